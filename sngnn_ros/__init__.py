@@ -1,0 +1,8 @@
+"""sngnn_ros: social compliance of robot poses from a graph attention network (SNGNN).
+
+The core (scene model, graph transforms, GAT, costmap engine, training) is
+ROS-free; `sngnn_ros.node` is the rclpy shell and `sngnn_ros.msg_adapters`
+converts messages.
+"""
+
+__version__ = "0.1.0"
