@@ -1,0 +1,140 @@
+"""Training and evaluation of the GAT on SocNav1 (ROS-free)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import torch
+
+from .data import GraphSet
+from .model import GAT, GATConfig, save_checkpoint
+from .scene import LabelledScene, mirror, read_socnav1
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 60  # upper bound on passes over the (mirrored) training set
+    patience: int = 12  # stop after this many epochs without a better dev MSE
+    batch_size: int = 64  # graphs per optimiser step
+    lr: float = 2e-3  # Adam learning rate (cosine-decayed to lr/20 over `epochs`)
+    weight_decay: float = 0.0  # L2 penalty
+    seed: int = 0  # seeds weight init and shuffling
+    mirror: bool = True  # add the left-right mirror image of every training scene
+    max_minutes: float = 20.0  # wall-clock budget; training stops at the end of an epoch past it
+    threads: int = 2  # torch intra-op threads
+
+
+def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
+    """Compliance predictions clamped to 0..1, one per graph."""
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for b in data.batches(batch_size):
+            out.append(model(b.x, b.src, b.dst, b.robot).clamp(0.0, 1.0))
+    return torch.cat(out).numpy()
+
+
+def mse(model: GAT, data: GraphSet) -> float:
+    """Mean squared error on the 0..1 scale."""
+    return float(np.mean((predict(model, data) - data.y.numpy()) ** 2))
+
+
+def train(
+    train_scenes: list[LabelledScene],
+    dev_scenes: list[LabelledScene],
+    model_config: GATConfig,
+    cfg: TrainConfig,
+    log: TextIO = sys.stderr,
+    on_epoch: Callable[[dict[str, Any]], None] | None = None,
+) -> tuple[GAT, dict[str, Any]]:
+    """Train with early stopping on the dev split; returns the best model and a history."""
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    t0 = time.monotonic()
+    scenes = list(train_scenes) + ([mirror(s) for s in train_scenes] if cfg.mirror else [])
+    tr = GraphSet(scenes, model_config.transform)
+    dev = GraphSet(dev_scenes, model_config.transform)
+    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}), dev: {len(dev)} graphs, "
+          f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
+
+    model = GAT(model_config)
+    mean, std = tr.feature_stats()
+    model.feat_mean.copy_(mean)
+    model.feat_std.copy_(std)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    steps_per_epoch = math.ceil(len(tr) / cfg.batch_size)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(
+        opt, T_max=cfg.epochs * steps_per_epoch, eta_min=cfg.lr / 20
+    )
+    best = (math.inf, -1, copy.deepcopy(model.state_dict()))
+    history = []
+    for epoch in range(1, cfg.epochs + 1):
+        model.train()
+        te = time.monotonic()
+        total = 0.0
+        for b in tr.batches(cfg.batch_size, rng):
+            opt.zero_grad()
+            loss = torch.mean((model(b.x, b.src, b.dst, b.robot) - b.y) ** 2)
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss.detach()) * len(b.y)
+        dev_mse = mse(model, dev)
+        if dev_mse < best[0]:
+            best = (dev_mse, epoch, copy.deepcopy(model.state_dict()))
+        elapsed = time.monotonic() - t0
+        row = {"epoch": epoch, "train_mse": total / len(tr), "dev_mse": dev_mse,
+               "best_dev_mse": best[0], "best_epoch": best[1], "seconds": elapsed}
+        history.append(row)
+        print(f"epoch {epoch:3d}/{cfg.epochs}  train {row['train_mse']:.5f}  dev {dev_mse:.5f}  "
+              f"best {best[0]:.5f} @{best[1]}  {time.monotonic() - te:.1f}s/epoch  "
+              f"{elapsed / 60:.1f} min", file=log, flush=True)
+        if on_epoch:
+            on_epoch(row)
+        if epoch - best[1] >= cfg.patience:
+            print(f"early stop: no better dev MSE for {cfg.patience} epochs", file=log)
+            break
+        if elapsed > cfg.max_minutes * 60:
+            print(f"time budget of {cfg.max_minutes} min reached", file=log)
+            break
+    model.load_state_dict(best[2])
+    model.eval()
+    info = {
+        "best_dev_mse": best[0],
+        "best_epoch": best[1],
+        "epochs_run": len(history),
+        "train_graphs": len(tr),
+        "dev_graphs": len(dev),
+        "minutes": (time.monotonic() - t0) / 60,
+        "history": history,
+        "model_config": dataclasses.asdict(model_config),
+        "train_config": dataclasses.asdict(cfg),
+    }
+    return model, info
+
+
+def train_files(
+    train_path: str | Path,
+    dev_path: str | Path,
+    out: str | Path,
+    model_config: GATConfig,
+    cfg: TrainConfig,
+    log: TextIO = sys.stderr,
+) -> dict[str, Any]:
+    """Read the splits, train, and write the checkpoint to `out`."""
+    model, info = train(read_socnav1(train_path), read_socnav1(dev_path), model_config, cfg, log)
+    meta = {k: v for k, v in info.items() if k != "history"}
+    meta["train_data"] = str(Path(train_path).name)
+    meta["dev_data"] = str(Path(dev_path).name)
+    save_checkpoint(model, out, meta)
+    return info
