@@ -1,0 +1,156 @@
+"""Social costmap maths: a grid of candidate poses, compliance -> cost, the room mask.
+
+Grid convention (that of nav_msgs/OccupancyGrid): cell (row, col) has its
+lower-left corner at origin + (col, row) * resolution, so its centre is at
+origin + (col + 0.5, row + 0.5) * resolution; cells are stored row-major,
+index = row * width + col. The grid is axis-aligned with the scene's frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .engine import ComplianceEstimator, ScenePlan
+from .scene import Scene, SceneError, points_in_polygon
+
+UNKNOWN = -1
+LETHAL = 100
+FREE = 0
+
+
+@dataclass(frozen=True)
+class GridGeometry:
+    """An axis-aligned grid: origin [m] of the corner of cell (0, 0), resolution [m/cell]."""
+
+    origin_x: float
+    origin_y: float
+    resolution: float
+    width: int  # cells along x
+    height: int  # cells along y
+
+    def __post_init__(self) -> None:
+        vals = (self.origin_x, self.origin_y, self.resolution)
+        if not all(math.isfinite(v) for v in vals):
+            raise SceneError(f"grid geometry must be finite, got {vals}")
+        if self.resolution <= 0 or self.width < 1 or self.height < 1:
+            raise SceneError(
+                f"grid needs resolution > 0 and at least one cell, got {self.resolution} m, "
+                f"{self.width}x{self.height}"
+            )
+
+    @classmethod
+    def centred(cls, cx: float, cy: float, size_x: float, size_y: float,
+                resolution: float) -> GridGeometry:
+        """A grid of about size_x × size_y metres centred on (cx, cy)."""
+        w = max(1, int(round(size_x / resolution)))
+        h = max(1, int(round(size_y / resolution)))
+        return cls(cx - 0.5 * w * resolution, cy - 0.5 * h * resolution, resolution, w, h)
+
+    @property
+    def n_cells(self) -> int:
+        return self.width * self.height
+
+    def cell_centres(self) -> NDArray[np.float64]:
+        """(height * width, 2) cell centres [m], row-major."""
+        cols = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
+        rows = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
+        xx, yy = np.meshgrid(cols, rows)
+        return np.stack([xx.ravel(), yy.ravel()], axis=1)
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int] | None:
+        """(row, col) of the cell holding (x, y), or None when outside the grid."""
+        col = math.floor((x - self.origin_x) / self.resolution)
+        row = math.floor((y - self.origin_y) / self.resolution)
+        if 0 <= col < self.width and 0 <= row < self.height:
+            return row, col
+        return None
+
+
+Aggregate = Literal["min", "mean"]
+
+
+@dataclass(frozen=True)
+class HeadingPolicy:
+    """Which robot heading(s) each cell is scored with.
+
+    - ``HeadingPolicy.fixed(yaw)``: every cell at one yaw [rad] (e.g. the robot's
+      current heading);
+    - ``HeadingPolicy.aggregate(n, "min" | "mean")``: n headings evenly spaced over
+      the full turn, combined per cell — "min" is the worst case (most cautious),
+      "mean" the average.
+    """
+
+    yaws: tuple[float, ...]
+    aggregate: Aggregate = "min"
+
+    @classmethod
+    def fixed(cls, yaw: float) -> HeadingPolicy:
+        return cls((float(yaw),), "min")
+
+    @classmethod
+    def around(cls, n: int, how: Aggregate = "min", offset: float = 0.0) -> HeadingPolicy:
+        if n < 1:
+            raise ValueError("need at least one heading")
+        return cls(tuple(offset + 2 * math.pi * k / n for k in range(n)), how)
+
+    def __post_init__(self) -> None:
+        if not self.yaws or not all(math.isfinite(y) for y in self.yaws):
+            raise SceneError(f"headings must be finite and non-empty, got {self.yaws}")
+        if self.aggregate not in ("min", "mean"):
+            raise ValueError(f"aggregate must be 'min' or 'mean', got {self.aggregate!r}")
+
+
+def compliance_to_cost(compliance: NDArray[np.floating]) -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * (1 - compliance)), compliance clipped to 0..1."""
+    c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
+    return np.rint(100.0 * (1.0 - c)).astype(np.int8)
+
+
+@dataclass(frozen=True)
+class Costmap:
+    """A social costmap: compliance (NaN outside the room) and cost (-1 unknown)."""
+
+    grid: GridGeometry
+    compliance: NDArray[np.float32]  # (height, width), NaN where not evaluated
+    cost: NDArray[np.int8]  # (height, width), 0..100, `outside` value outside the room
+    inside: NDArray[np.bool_]  # (height, width) cell centre inside the room polygon
+
+
+def compute_costmap(
+    estimator: ComplianceEstimator,
+    scene: Scene,
+    grid: GridGeometry,
+    headings: HeadingPolicy,
+    outside: int = UNKNOWN,
+    plan: ScenePlan | None = None,
+) -> Costmap:
+    """Evaluate the GAT at every cell centre of `grid` that lies inside the room.
+
+    Args:
+        outside: cost given to cells outside the room polygon: -1 (unknown,
+            default), 0 (free), 100 (lethal) or any value in -1..100.
+        plan: a plan of `scene` made earlier by `estimator.plan` (saves re-planning).
+    """
+    if not -1 <= outside <= 100:
+        raise ValueError(f"outside cost must be in -1..100, got {outside}")
+    plan = plan if plan is not None else estimator.plan(scene)
+    centres = grid.cell_centres()
+    inside = points_in_polygon(centres, scene.room)
+    pts = centres[inside]
+    comp = np.full(grid.n_cells, np.nan, dtype=np.float32)
+    if len(pts):
+        per_heading = []
+        for yaw in headings.yaws:
+            poses = np.column_stack([pts, np.full(len(pts), yaw)])
+            per_heading.append(estimator.score_plan(plan, poses))
+        stack = np.stack(per_heading)
+        comp[inside] = stack.min(0) if headings.aggregate == "min" else stack.mean(0)
+    cost = np.full(grid.n_cells, outside, dtype=np.int8)
+    cost[inside] = compliance_to_cost(comp[inside])
+    shape = (grid.height, grid.width)
+    return Costmap(grid, comp.reshape(shape), cost.reshape(shape), inside.reshape(shape))
