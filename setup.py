@@ -1,0 +1,62 @@
+"""Packaging for sngnn_ros (ament_python).
+
+Installed layout (colcon build, or ``pip install .`` into a venv):
+
+* Python: ``sngnn_ros`` and ``sngnn_ros.msg_adapters`` (from the top-level folder
+  ``msg_adapters/``, mapped into the package so no generic top-level module is
+  installed into a shared site-packages).
+* Data under ``share/sngnn_ros``: package.xml, ``models/`` (weights + model card,
+  found at run time through the ament index), ``config/``, ``launch/``, ``scenes/``.
+* Executables: ``sngnn`` (CLI), ``estimator`` (the node), ``scene_player``.
+  setup.cfg sends them to ``lib/sngnn_ros`` for ``ros2 run``; a wheel install
+  (pip) puts them in the environment's ``bin/``.
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "sngnn_ros"
+
+
+def files(*patterns: str) -> list[str]:
+    """Files matching the glob patterns, sorted (evaluated at build time)."""
+    return sorted({p for pattern in patterns for p in glob(pattern)})
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"])
+    + [f"{PACKAGE}.msg_adapters"]
+    + [f"{PACKAGE}.msg_adapters.{p}" for p in find_packages("msg_adapters")],
+    package_dir={f"{PACKAGE}.msg_adapters": "msg_adapters"},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/models", files("models/*.pt", "models/*.md", "models/*.json")),
+        (f"share/{PACKAGE}/config", files("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", files("launch/*.py")),
+        (f"share/{PACKAGE}/scenes", files("scenes/*.json")),
+    ],
+    python_requires=">=3.11",
+    # rclpy, the messages and torch come from ROS / tools/requirements.txt,
+    # not from pip metadata (a bare `torch` requirement would pull a CUDA build).
+    install_requires=["setuptools", "numpy"],
+    extras_require={
+        "test": ["pytest", "ruff", "torch-geometric==2.8.1", "colcon-common-extensions"],
+        "viz": ["matplotlib"],
+    },
+    tests_require=["pytest"],
+    maintainer="sngnn_ros maintainers",
+    maintainer_email="sngnn-ros@example.com",
+    description="Social compliance of robot poses from a graph attention network (SNGNN).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "sngnn = sngnn_ros.cli:main",
+            "estimator = sngnn_ros.node:main",
+            "scene_player = sngnn_ros.player:main",
+        ],
+    },
+)
