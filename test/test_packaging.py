@@ -173,8 +173,8 @@ def test_installed_package_layout(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     origins = json.loads(proc.stdout.strip().splitlines()[-1])
     site = Path(origins["sngnn_ros"] or "").parent.parent
-    assert origins["sngnn_ros"] and not Path(origins["sngnn_ros"]).is_relative_to(REPO), (
-        f"sngnn_ros is not installed in the venv: {origins}"
+    assert origins["sngnn_ros"] and Path(origins["sngnn_ros"]).is_relative_to(PREFIX), (
+        f"sngnn_ros is not imported from the venv {PREFIX}: {origins}"
     )
     assert origins["sngnn_ros.msg_adapters"] == str(
         site / "sngnn_ros" / "msg_adapters" / "__init__.py"
@@ -352,6 +352,7 @@ def test_colcon_installed_estimator_starts_and_stops_on_sigint(colcon_ws: Path) 
             log.append(line)
             if re.search(r"\bready\b", line, re.IGNORECASE):
                 ready = True
+                time.sleep(1.0)  # let it get from "ready" into spin()
                 break
         assert proc.poll() is None, f"estimator died (rc={proc.returncode}):\n{''.join(log)}"
         # `exec` in the bash command: the signal reaches the node process itself.
