@@ -47,12 +47,15 @@ class GraphSet:
         xs = [self.x[i] for i in idx]
         sizes = torch.tensor([len(x) for x in xs])
         offsets = torch.cumsum(sizes, 0) - sizes
-        edges = torch.cat([self.edges[i] + off for i, off in zip(idx, offsets.tolist())], dim=1)
+        pairs = zip(idx, offsets.tolist(), strict=True)
+        edges = torch.cat([self.edges[i] + off for i, off in pairs], dim=1)
         return GraphBatch(
             x=torch.cat(xs), src=edges[0], dst=edges[1], robot=offsets, y=self.y[list(idx)]
         )
 
-    def batches(self, batch_size: int, rng: np.random.Generator | None = None) -> Iterator[GraphBatch]:
+    def batches(
+        self, batch_size: int, rng: np.random.Generator | None = None
+    ) -> Iterator[GraphBatch]:
         order = np.arange(len(self)) if rng is None else rng.permutation(len(self))
         for start in range(0, len(self), batch_size):
             yield self.batch(order[start : start + batch_size].tolist())

@@ -192,6 +192,58 @@ def _relative_angle(
     return np.sin(rel), np.cos(rel)
 
 
+# columns of each node type's own features in the full feature vector
+TYPE_COLUMNS: dict[int, tuple[int, ...]] = {
+    ROBOT: (),
+    ROOM: (_ROOM, _ROOM + 1),
+    WALL: tuple(range(_WALL, _WALL + 3)),
+    HUMAN: tuple(range(_HUM, _HUM + 5)),
+    OBJECT: tuple(range(_OBJ, _OBJ + 5)),
+    INTERACTION: tuple(range(_INT, _INT + 3)),
+}
+
+
+def featurize_blocks(
+    topo: Topology, poses: NDArray[np.float64] | list
+) -> dict[int, NDArray[np.float64]]:
+    """Each node type's own feature columns (`TYPE_COLUMNS`) for each pose.
+
+    Returns a dict node type -> (n_type, P, k_type) array; nodes of one type are
+    contiguous in the topology's node order (robot, room, walls, humans,
+    objects, interactions). The robot has no features beyond its one-hot.
+    """
+    poses = poses_array(poses)
+    n_p = poses.shape[0]
+    n_e = topo.ent_xy.shape[0]
+    n_h = topo.n_humans
+    blocks: dict[int, NDArray[np.float64]] = {ROBOT: np.zeros((1, n_p, 0))}
+    ent = np.zeros((n_e, n_p, 5))
+    room = np.zeros((1, n_p, 2))
+    room[0, :, 1] = n_h
+    if n_e:
+        d, sb, cb = _polar(topo.ent_xy, poses)
+        so, co = _relative_angle(topo.ent_yaw, poses)
+        ent = np.stack([d, sb, cb, so, co], axis=-1)  # (n_e, P, 5)
+        if n_h:
+            room[0, :, 0] = d[:n_h].min(axis=0)
+    blocks[ROOM] = room
+    d, _, _ = _polar(topo.wall_mid, poses)
+    so, co = _relative_angle(topo.wall_dir, poses)
+    blocks[WALL] = np.stack([d, so, co], axis=-1)
+    blocks[HUMAN] = ent[:n_h]
+    blocks[OBJECT] = ent[n_h:]
+    inter = np.zeros((0, n_p, 3))
+    if topo.transform == 1 and len(topo.int_ends):
+        a = topo.ent_xy[topo.int_ends[:, 0]]
+        b = topo.ent_xy[topo.int_ends[:, 1]]
+        d, _, _ = _polar(0.5 * (a + b), poses)
+        ang = np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
+        so, co = _relative_angle(ang, poses)
+        inter = np.stack([d, so, co], axis=-1)
+    blocks[INTERACTION] = inter
+    return blocks
+
+
 def featurize(topo: Topology, poses: NDArray[np.float64] | list) -> NDArray[np.float32]:
     """Node features for each candidate robot pose, shape (N, P, F) float32.
 
@@ -199,35 +251,12 @@ def featurize(topo: Topology, poses: NDArray[np.float64] | list) -> NDArray[np.f
         topo: from `build_topology`.
         poses: (P, 3) robot poses x [m], y [m], yaw [rad] in the scene's frame.
     """
-    poses = poses_array(poses)
-    n_p = poses.shape[0]
-    n_w = topo.n_walls
-    n_e = topo.ent_xy.shape[0]
-    n_h = topo.n_humans
+    blocks = featurize_blocks(topo, poses)
+    n_p = blocks[ROBOT].shape[1]
     out = np.zeros((topo.n_nodes, n_p, N_FEATURES), dtype=np.float32)
     out[np.arange(topo.n_nodes), :, topo.node_type] = 1.0
-
-    fe = topo.first_entity
-    if n_e:
-        d, sb, cb = _polar(topo.ent_xy, poses)
-        so, co = _relative_angle(topo.ent_yaw, poses)
-        block = np.stack([d, sb, cb, so, co], axis=-1)  # (n_e, P, 5)
-        out[fe : fe + n_h, :, _HUM : _HUM + 5] = block[:n_h]
-        out[fe + n_h : fe + n_e, :, _OBJ : _OBJ + 5] = block[n_h:]
-        if n_h:
-            out[ROOM, :, _ROOM] = d[:n_h].min(axis=0)
-    out[ROOM, :, _ROOM + 1] = n_h
-
-    d, _, _ = _polar(topo.wall_mid, poses)
-    so, co = _relative_angle(topo.wall_dir, poses)
-    out[2 : 2 + n_w, :, _WALL : _WALL + 3] = np.stack([d, so, co], axis=-1)
-
-    if topo.transform == 1 and len(topo.int_ends):
-        a = topo.ent_xy[topo.int_ends[:, 0]]
-        b = topo.ent_xy[topo.int_ends[:, 1]]
-        d, _, _ = _polar(0.5 * (a + b), poses)
-        ang = np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
-        so, co = _relative_angle(ang, poses)
-        fi = fe + n_e
-        out[fi:, :, _INT : _INT + 3] = np.stack([d, so, co], axis=-1)
+    for t, cols in TYPE_COLUMNS.items():
+        rows = np.flatnonzero(topo.node_type == t)
+        if len(rows) and cols:
+            out[rows[0] : rows[-1] + 1, :, cols[0] : cols[-1] + 1] = blocks[t]
     return out

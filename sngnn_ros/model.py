@@ -8,9 +8,10 @@ node i with in-neighbours N(i) (self-loop included), per head h::
     α_ij     = softmax_{j in N(i)} e_ij
     x'_i     = || _h  Σ_j α_ij z_j   + b          (heads concatenated)
 
-Hidden layers are followed by ELU; the last layer has one head and one unit,
-and the network's output is that unit at the robot node (node 0 of every
-graph): the compliance score on the 0..1 scale (1 = nobody disturbed).
+Hidden layers are followed by ELU (or ReLU, `GATConfig.activation`); the last
+layer has one head and one unit, and the network's output is that unit at the
+robot node (node 0 of every graph): the compliance score on the 0..1 scale
+(1 = nobody disturbed).
 
 This module holds the parameters and a general edge-list forward for a batch
 of graphs of any topology (training, evaluation, the per-pose reference).
@@ -34,6 +35,8 @@ from torch import Tensor, nn
 from .graph import FEATURES, N_FEATURES
 
 CHECKPOINT_FORMAT = "sngnn_ros.gat/1"
+# in-place activations between layers, by name
+ACTIVATIONS = {"elu": F.elu_, "relu": F.relu_}
 
 
 @dataclass(frozen=True)
@@ -45,10 +48,13 @@ class GATConfig:
     alpha: float = 0.2  # negative slope of the LeakyReLU in the attention logits
     dropout: float = 0.0  # feature dropout before each layer (training only)
     transform: int = 1  # scene-to-graph transform the model was trained on
+    activation: str = "elu"  # between layers: "elu" (as in the GAT paper) or "relu" (cheaper)
 
     def __post_init__(self) -> None:
         if self.layers < 1 or self.hidden < 1 or self.heads < 1:
             raise ValueError(f"invalid GAT size: {self}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}")
 
     def widths(self) -> list[tuple[int, int, int]]:
         """(in_width, heads, units_per_head) of each layer."""
@@ -123,12 +129,13 @@ class GAT(nn.Module):
         """
         h = self.normalise(x)
         last = len(self.layers) - 1
+        act = F.elu if self.config.activation == "elu" else F.relu
         for i, layer in enumerate(self.layers):
             if self.config.dropout and self.training:
                 h = F.dropout(h, self.config.dropout)
             h = layer(h, src, dst)
             if i < last:
-                h = F.elu(h)
+                h = act(h)
         return h[robot, 0]
 
 

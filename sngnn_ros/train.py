@@ -31,6 +31,8 @@ class TrainConfig:
     mirror: bool = True  # add the left-right mirror image of every training scene
     max_minutes: float = 20.0  # wall-clock budget; training stops at the end of an epoch past it
     threads: int = 2  # torch intra-op threads
+    ema: float = 0.998  # decay of the exponential moving average of the weights (0 = off);
+    # the averaged weights are what is evaluated on dev and kept
 
 
 def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
@@ -76,6 +78,9 @@ def train(
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(
         opt, T_max=cfg.epochs * steps_per_epoch, eta_min=cfg.lr / 20
     )
+    averaged = torch.optim.swa_utils.AveragedModel(
+        model, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(cfg.ema)
+    ) if cfg.ema else None
     best = (math.inf, -1, copy.deepcopy(model.state_dict()))
     history = []
     for epoch in range(1, cfg.epochs + 1):
@@ -88,10 +93,13 @@ def train(
             loss.backward()
             opt.step()
             sched.step()
+            if averaged is not None:
+                averaged.update_parameters(model)
             total += float(loss.detach()) * len(b.y)
-        dev_mse = mse(model, dev)
+        kept = averaged.module if averaged is not None else model
+        dev_mse = mse(kept, dev)
         if dev_mse < best[0]:
-            best = (dev_mse, epoch, copy.deepcopy(model.state_dict()))
+            best = (dev_mse, epoch, copy.deepcopy(kept.state_dict()))
         elapsed = time.monotonic() - t0
         row = {"epoch": epoch, "train_mse": total / len(tr), "dev_mse": dev_mse,
                "best_dev_mse": best[0], "best_epoch": best[1], "seconds": elapsed}

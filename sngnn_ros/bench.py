@@ -1,0 +1,185 @@
+"""`sngnn bench`: costmap-engine speed against baselines measured in the same run.
+
+For a typical and the largest scene of a SocNav1 file and each pose count P,
+it times (median of `repeats`):
+
+- the engine: featurisation + batched forward of P poses (`ComplianceEstimator.score`);
+- a per-pose loop: one graph per forward pass (`score_reference`), timed on a
+  subset of poses and scaled, since it is linear in P;
+- PyTorch Geometric `GATConv` layers with the same weights on a disjoint
+  union of the P graphs (featurisation included, as a user of PyG would need);
+- a large fp32 matmul, as the machine's arithmetic ceiling.
+
+GFLOP/s counts the multiply-adds of the pruned forward the engine actually
+runs (weight matmuls + attention-weighted sums), so it is an efficiency
+figure against `matmul_gflops`.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .engine import ComplianceEstimator, ScenePlan
+from .graph import featurize
+from .resources import default_scene_path
+from .scene import LabelledScene, read_socnav1
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def matmul_gflops(n: int = 2048, repeats: int = 5) -> float:
+    a = torch.randn(n, n)
+    b = torch.randn(n, n)
+    t = _median_time(lambda: a @ b, repeats)
+    return 2 * n**3 / t / 1e9
+
+
+def plan_flops(est: ComplianceEstimator, plan: ScenePlan) -> int:
+    """Floating-point operations per pose of the pruned forward (2 per multiply-add)."""
+    flops = 0
+    from .graph import TYPE_COLUMNS
+
+    first = est._layers[0]
+    types = plan.topology.node_type[plan.input_nodes.numpy()]
+    for t in types:
+        flops += 2 * len(TYPE_COLUMNS[int(t)]) * first.weight.shape[1]
+    n_in = len(plan.input_nodes)
+    for li, (fl, lp) in enumerate(zip(est._layers, plan.layers, strict=True)):
+        if li > 0:
+            flops += 2 * n_in * fl.weight.shape[0] * fl.weight.shape[1]
+        for g in lp.groups:
+            flops += 2 * len(g.nbr) * fl.heads * fl.units
+        n_in = lp.n_out
+    return flops
+
+
+def _pyg_runner(est: ComplianceEstimator, scene: LabelledScene, n_poses: int):
+    """A closure running the same GAT as PyG GATConv layers on a disjoint union batch."""
+    from torch_geometric.nn import GATConv
+
+    model = est.model
+    convs = []
+    for layer in model.layers:
+        conv = GATConv(layer.weight.shape[0], layer.units, heads=layer.heads, concat=True,
+                       negative_slope=layer.alpha, add_self_loops=False, bias=True)
+        with torch.no_grad():
+            conv.lin.weight.copy_(layer.weight.T)
+            conv.att_src.copy_(layer.att_src[None])
+            conv.att_dst.copy_(layer.att_dst[None])
+            conv.bias.copy_(layer.bias)
+        convs.append(conv.eval())
+    act = torch.nn.functional.elu if model.config.activation == "elu" else torch.nn.functional.relu
+    plan = est.plan(scene.scene)
+    topo = plan.topology
+    n = topo.n_nodes
+    offsets = torch.arange(n_poses) * n
+    src = (torch.from_numpy(topo.src)[None] + offsets[:, None]).reshape(-1)
+    dst = (torch.from_numpy(topo.dst)[None] + offsets[:, None]).reshape(-1)
+    edge_index = torch.stack([src, dst])
+    rng = np.random.default_rng(0)
+    poses = _poses_in_room(scene, n_poses, rng)
+
+    def run() -> torch.Tensor:
+        x = torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_poses * n, -1)
+        h = model.normalise(x)
+        with torch.inference_mode():
+            for i, conv in enumerate(convs):
+                h = conv(h, edge_index)
+                if i < len(convs) - 1:
+                    h = act(h)
+        return h[offsets, 0].clamp(0, 1)
+
+    return run, poses
+
+
+def _poses_in_room(scene: LabelledScene, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n poses on a grid over the room's bounding box, heading 0 (as a costmap uses)."""
+    room = scene.scene.room
+    lo, hi = room.min(0), room.max(0)
+    side = int(np.ceil(np.sqrt(n)))
+    xs = np.linspace(lo[0], hi[0], side)
+    ys = np.linspace(lo[1], hi[1], side)
+    xx, yy = np.meshgrid(xs, ys)
+    pts = np.column_stack([xx.ravel(), yy.ravel()])[:n]
+    return np.column_stack([pts, np.zeros(len(pts))])
+
+
+def pick_scenes(scenes: list[LabelledScene]) -> list[tuple[str, LabelledScene]]:
+    """The median-sized ('typical') and the largest scene by node count."""
+    sizes = np.array([len(s.scene.humans) + len(s.scene.objects) + len(s.scene.room)
+                      + len(s.scene.unique_interactions()) for s in scenes])
+    order = np.argsort(sizes, kind="stable")
+    typical = scenes[int(order[len(order) // 2])]
+    largest = scenes[int(order[-1])]
+    return [("typical " + typical.identifier, typical), ("largest " + largest.identifier, largest)]
+
+
+def run_bench(
+    model_path: str | None = None,
+    data: str | None = None,
+    poses: list[int] | None = None,
+    repeats: int = 5,
+    pyg: bool = True,
+    threads: int = 2,
+    log=sys.stdout,
+) -> dict[str, Any]:
+    torch.set_num_threads(threads)
+    est = ComplianceEstimator.load(model_path)
+    if data is None:
+        dev = Path.cwd().parent / "shared" / "socnav1" / "socnav_dev.json"
+        data = str(dev) if dev.is_file() else str(default_scene_path())
+    scenes = read_socnav1(data)
+    poses = poses or [1, 100, 1000, 6400, 10000]
+    if pyg:
+        try:
+            import torch_geometric  # noqa: F401
+        except ImportError:
+            print("torch_geometric not installed: PyG baseline skipped", file=log)
+            pyg = False
+    peak = matmul_gflops()
+    cfg = est.config
+    print(f"model: GAT {cfg.layers} layers, {cfg.heads} heads x {cfg.hidden} units, "
+          f"{cfg.activation}; torch threads {torch.get_num_threads()}; "
+          f"matmul peak {peak:.1f} GFLOP/s", file=log)
+    print(f"{'scene':<24}{'nodes':>6}{'poses':>7}{'ms':>10}{'us/pose':>10}{'x loop':>9}"
+          f"{'x PyG':>8}{'GFLOP/s':>9}", file=log)
+    results = []
+    rng = np.random.default_rng(0)
+    for name, ls in pick_scenes(scenes):
+        plan = est.plan(ls.scene)
+        flops = plan_flops(est, plan)
+        # the per-pose loop is linear in P: time it once per scene on a subset
+        ref_poses = _poses_in_room(ls, 200, rng)
+        loop_per_pose = _median_time(lambda p=ref_poses, s=ls.scene: est.score_reference(s, p),
+                                     max(1, repeats // 2)) / len(ref_poses)
+        for n in poses:
+            pts = _poses_in_room(ls, n, rng)
+            t = _median_time(lambda p=pts, s=ls.scene: est.score(s, p), repeats)
+            row: dict[str, Any] = {
+                "scene": name, "nodes": plan.topology.n_nodes, "poses": n, "ms": t * 1e3,
+                "us_per_pose": t * 1e6 / n, "speedup_vs_loop": loop_per_pose * n / t,
+                "speedup_vs_pyg": float("nan"), "gflops": flops * n / t / 1e9,
+            }
+            if pyg:
+                run, pyg_poses = _pyg_runner(est, ls, n)
+                row["speedup_vs_pyg"] = _median_time(run, repeats) / t
+            results.append(row)
+            print(f"{name[:23]:<24}{row['nodes']:>6}{n:>7}{row['ms']:>10.2f}"
+                  f"{row['us_per_pose']:>10.2f}{row['speedup_vs_loop']:>9.1f}"
+                  f"{row['speedup_vs_pyg']:>8.1f}{row['gflops']:>9.2f}", file=log, flush=True)
+    return {"matmul_gflops": peak, "results": results}

@@ -1,0 +1,169 @@
+"""`sngnn`: the ROS-free command line — train, evaluate, benchmark, draw heat maps."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+
+
+def _default_data_dir() -> Path:
+    env = os.environ.get("SNGNN_DATA")
+    if env:
+        return Path(env)
+    for cand in (Path.cwd() / ".." / "shared" / "socnav1", Path.cwd() / "shared" / "socnav1"):
+        if cand.is_dir():
+            return cand.resolve()
+    return Path("socnav1")
+
+
+def _model_arg(value: str | None):
+    """Load the model named on the command line ('proxemics' = the model-based baseline)."""
+    if value == "proxemics":
+        from .proxemics import ProxemicsModel
+
+        return ProxemicsModel.load_default()
+    from .engine import ComplianceEstimator
+
+    return ComplianceEstimator.load(value)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .model import GATConfig
+    from .model_card import write_model_card
+    from .train import TrainConfig, train_files
+
+    data = _default_data_dir()
+    train_path = Path(args.train or data / "socnav_training.json")
+    dev_path = Path(args.dev or data / "socnav_dev.json")
+    for p in (train_path, dev_path):
+        if not p.is_file():
+            print(f"sngnn train: data file not found: {p} (use --train/--dev or SNGNN_DATA)",
+                  file=sys.stderr)
+            return 2
+    mc = GATConfig(hidden=args.hidden, heads=args.heads, layers=args.layers,
+                   alpha=args.alpha, activation=args.activation)
+    tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
+                     lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
+                     mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema)
+    out = Path(args.out)
+    info = train_files(train_path, dev_path, out, mc, tc)
+    command = "sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    card = write_model_card(out, info, command, train_path, dev_path)
+    print(f"wrote {out} and {card}; best dev MSE {info['best_dev_mse']:.5f} "
+          f"(epoch {info['best_epoch']}, {info['minutes']:.1f} min)")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import evaluate_file
+
+    try:
+        model = _model_arg(args.model)
+        result = evaluate_file(model, args.data)
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"sngnn evaluate: {exc}", file=sys.stderr)
+        return 2
+    print(f"{result['model']}: MSE {result['mse']:.5f} over {result['n']} scenes of {args.data}")
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_bench
+
+    result = run_bench(model_path=args.model, data=args.data, poses=args.poses,
+                       repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads)
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def cmd_heatmap(args: argparse.Namespace) -> int:
+    from .heatmap import draw_heatmap
+
+    try:
+        out = draw_heatmap(args.scene, args.output, index=args.index, model=args.model,
+                           resolution=args.resolution, yaw=args.yaw, headings=args.headings)
+    except (OSError, ValueError, RuntimeError, ImportError) as exc:
+        print(f"sngnn heatmap: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sngnn", description=__doc__)
+    p.add_argument("--version", action="version", version=f"sngnn_ros {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train the GAT on SocNav1 (mirror augmentation, "
+                       "early stopping on dev)")
+    t.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")
+    t.add_argument("--dev", help="development split used for early stopping")
+    t.add_argument("--out", default="models/sngnn_gat.pt", help="checkpoint to write")
+    t.add_argument("--hidden", type=int, default=32, help="units per head")
+    t.add_argument("--heads", type=int, default=2)
+    t.add_argument("--layers", type=int, default=4, help="GAT layers incl. the output layer")
+    t.add_argument("--alpha", type=float, default=0.2, help="LeakyReLU slope of attention")
+    t.add_argument("--activation", choices=("elu", "relu"), default="elu")
+    t.add_argument("--epochs", type=int, default=60)
+    t.add_argument("--patience", type=int, default=12)
+    t.add_argument("--batch-size", type=int, default=64)
+    t.add_argument("--lr", type=float, default=2e-3)
+    t.add_argument("--weight-decay", type=float, default=0.0)
+    t.add_argument("--ema", type=float, default=0.998, help="weight averaging decay (0 = off)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--max-minutes", type=float, default=20.0)
+    t.add_argument("--no-mirror", action="store_true", help="skip the mirror augmentation")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser("evaluate", help="MSE (0..1 scale) of a model over a SocNav1 file")
+    e.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
+    e.add_argument("--model", help="checkpoint path (default: the shipped model) or 'proxemics'")
+    e.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    e.set_defaults(func=cmd_evaluate)
+
+    b = sub.add_parser("bench", help="costmap engine speed vs a per-pose loop and PyG")
+    b.add_argument("--model", help="checkpoint (default: the shipped model)")
+    b.add_argument("--data", help="SocNav1 file to take scenes from (default: dev split, "
+                   "else the bundled scene)")
+    b.add_argument("--poses", type=int, nargs="+", default=[1, 100, 1000, 6400, 10000])
+    b.add_argument("--repeats", type=int, default=5)
+    b.add_argument("--threads", type=int, default=2)
+    b.add_argument("--no-pyg", action="store_true", help="skip the PyTorch Geometric baseline")
+    b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    b.set_defaults(func=cmd_bench)
+
+    h = sub.add_parser("heatmap", help="draw a scene and its compliance heat map to a PNG")
+    h.add_argument("scene", help="SocNav1 JSON-lines file")
+    h.add_argument("-o", "--output", required=True, help="PNG to write")
+    h.add_argument("--index", type=int, default=0, help="line of the file (0-based)")
+    h.add_argument("--model", help="checkpoint (default: the shipped model)")
+    h.add_argument("--resolution", type=float, default=0.05, help="[m/cell]")
+    h.add_argument("--yaw", type=float, default=0.0,
+                   help="robot heading at every cell [rad] (REP 103, 0 = the scene's +x)")
+    h.add_argument("--headings", type=int, default=0,
+                   help="if > 0, take the worst case over this many headings instead of --yaw")
+    h.set_defaults(func=cmd_heatmap)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    t0 = time.monotonic()
+    rc = args.func(args)
+    if os.environ.get("SNGNN_VERBOSE"):
+        print(f"({time.monotonic() - t0:.1f}s)", file=sys.stderr)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,49 @@
+"""MSE of a model over a SocNav1 file, on the 0..1 scale (as the paper reports it)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from .data import GraphSet
+from .engine import ComplianceEstimator
+from .scene import LabelledScene, read_socnav1
+from .train import predict
+
+
+class SceneScorer(Protocol):
+    """Anything that scores SocNav1 scenes with the robot at its own origin."""
+
+    name: str
+
+    def predict_scenes(self, scenes: list[LabelledScene]) -> np.ndarray: ...
+
+
+def predict_scenes(model: ComplianceEstimator | SceneScorer, scenes: list[LabelledScene]):
+    """Compliance 0..1 for each scene (robot at the origin of the scene's frame)."""
+    if isinstance(model, ComplianceEstimator):
+        return predict(model.model, GraphSet(scenes, model.config.transform))
+    return np.asarray(model.predict_scenes(scenes), dtype=np.float64)
+
+
+def model_name(model: ComplianceEstimator | SceneScorer) -> str:
+    if isinstance(model, ComplianceEstimator):
+        return f"gat {model.config.layers}x{model.config.heads}x{model.config.hidden}"
+    return model.name
+
+
+def evaluate_scenes(model, scenes: list[LabelledScene]) -> dict[str, Any]:
+    y = np.array([s.score for s in scenes])
+    if np.any(np.isnan(y)):
+        raise ValueError("every scene needs a score to be evaluated")
+    pred = predict_scenes(model, scenes)
+    return {"model": model_name(model), "mse": float(np.mean((pred - y) ** 2)), "n": len(y)}
+
+
+def evaluate_file(model, path: str | Path) -> dict[str, Any]:
+    """Evaluate on a SocNav1 JSON-lines file; errors name the file and line."""
+    result = evaluate_scenes(model, read_socnav1(path))
+    result["data"] = str(path)
+    return result

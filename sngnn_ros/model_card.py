@@ -1,0 +1,105 @@
+"""The model card written beside every trained checkpoint."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .engine import ComplianceEstimator
+from .evaluate import evaluate_file
+from .model import file_sha256
+
+
+def write_model_card(
+    checkpoint: Path, info: dict[str, Any], command: str, train_path: Path, dev_path: Path
+) -> Path:
+    """Evaluate the written checkpoint on dev (as `sngnn evaluate` does) and describe it."""
+    est = ComplianceEstimator.load(checkpoint)
+    dev = evaluate_file(est, dev_path)
+    mc, tc = info["model_config"], info["train_config"]
+    n_params = sum(p.numel() for p in est.model.parameters())
+    card = checkpoint.with_name("MODEL_CARD.md") if checkpoint.name == "sngnn_gat.pt" \
+        else checkpoint.with_suffix(".md")
+    rows = "\n".join(
+        f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
+    )
+    eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
+    card.write_text(f"""# Model card: `{checkpoint.name}`
+
+A graph attention network (GAT) that scores how socially acceptable it is for
+a robot to stand at a pose, given the people, objects, interactions and walls
+around it: 1 = nobody disturbed, 0 = very disturbing. It implements the GAT of
+"Graph Neural Networks for Human-aware Social Navigation" (Manso et al.) on
+the paper's first scene-to-graph transform, trained by this package's own
+training command.
+
+## Data
+
+SocNav1 by Luis J. Manso, Pilar Bachiller, Pedro Núñez, Luis V. Calderita and
+Diego R. Faria, licensed CC BY 4.0 (upstream: gnns4hri/SocNav1). This model is
+derived from it.
+
+- training: `{train_path.name}`, {info['train_graphs']} graphs (the 8,168 scenes
+  plus their left-right mirror images{'' if tc['mirror'] else ' — mirror off'});
+- development: `{dev_path.name}`, {info['dev_graphs']} scenes, used for early
+  stopping and model selection only;
+- the test split was not used.
+
+## Command
+
+```
+{command}
+```
+
+{info['epochs_run']} epochs run in {info['minutes']:.1f} min on
+{platform.machine()} with {tc['threads']} torch threads (torch {torch.__version__});
+best epoch {info['best_epoch']}.
+
+## Metrics
+
+| split | MSE (0..1 scale) | scenes | measured by |
+| --- | --- | --- | --- |
+| development | **{dev['mse']:.5f}** | {dev['n']} | `{eval_cmd}` |
+
+For reference (from the paper, not measured here): best GAT 0.01701 on dev
+after 5,000 runs and 0.03173 on test; humans relabelling the dev split 0.022.
+The dataset's label noise floor (pooled within-scenario variance) is about
+0.0158.
+
+## Architecture
+
+| field | value |
+| --- | --- |
+| layers | {mc['layers']} GAT layers (the last: 1 head, 1 unit, read at the robot node) |
+| hidden | {mc['heads']} heads × {mc['hidden']} units, {mc['activation']} between layers |
+| attention LeakyReLU slope | {mc['alpha']} |
+| input | {mc['in_features']} features per node, standardised with training-set statistics |
+| parameters | {n_params} |
+
+## Training
+
+Adam, lr {tc['lr']} cosine-decayed to lr/20, batch {tc['batch_size']} graphs,
+weight decay {tc['weight_decay']}, exponential moving average of the weights
+(decay {tc['ema']}) evaluated and kept, early stopping with patience
+{tc['patience']} on the dev MSE, seed {tc['seed']}.
+
+| epoch | train MSE | dev MSE |
+| --- | --- | --- |
+{rows}
+
+## Files
+
+- `{checkpoint.name}`: sha256 `{file_sha256(checkpoint)}`
+- written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}
+
+## Use and limits
+
+Scores are relative to the robot pose; scenes in any frame are supported.
+SocNav1 is simulated single-room scenes labelled by a small group of people;
+it says nothing about crowds, children, corridors or cultural differences.
+""", encoding="utf-8")
+    return card
