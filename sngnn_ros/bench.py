@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from .engine import ComplianceEstimator, ScenePlan
-from .graph import featurize
+from .graph import TYPE_COLUMNS, featurize
 from .resources import default_scene_path
 from .scene import LabelledScene, read_socnav1
 
@@ -51,20 +51,15 @@ def matmul_gflops(n: int = 2048, repeats: int = 5) -> float:
 
 def plan_flops(est: ComplianceEstimator, plan: ScenePlan) -> int:
     """Floating-point operations per pose of the pruned forward (2 per multiply-add)."""
-    flops = 0
-    from .graph import TYPE_COLUMNS
-
     first = est._layers[0]
-    types = plan.topology.node_type[plan.input_nodes.numpy()]
-    for t in types:
-        flops += 2 * len(TYPE_COLUMNS[int(t)]) * first.weight.shape[1]
-    n_in = len(plan.input_nodes)
+    flops = 0
+    for t, r0, r1 in plan.type_spans:
+        flops += 2 * (r1 - r0) * len(TYPE_COLUMNS[t]) * first.weight.shape[1]
     for li, (fl, lp) in enumerate(zip(est._layers, plan.layers, strict=True)):
         if li > 0:
-            flops += 2 * n_in * fl.weight.shape[0] * fl.weight.shape[1]
+            flops += 2 * lp.n_in * fl.weight.shape[0] * fl.weight.shape[1]
         for g in lp.groups:
             flops += 2 * len(g.nbr) * fl.heads * fl.units
-        n_in = lp.n_out
     return flops
 
 

@@ -38,30 +38,35 @@ DEFAULT_CHUNK = 1024
 
 @dataclass(frozen=True)
 class _Group:
-    """Destinations with the same in-degree k > 1, contiguous in the layer's output."""
+    """Destinations with the same in-degree k > 1 (rows of the layer's input and output)."""
 
-    start: int  # first output row
-    dst_in: Tensor  # (D,) the destinations as rows of this layer's input
-    nbr: Tensor  # (D * k,) neighbour rows of this layer's input, destination-major
+    dst: Tensor  # (D,) rows of the destinations
+    dst_span: tuple[int, int] | None  # (first, end) when `dst` is a contiguous range
+    nbr: Tensor  # (D * k,) rows of their in-neighbours, destination-major
+    nbr_span: tuple[int, int] | None  # (first, end) when D == 1 and `nbr` is contiguous
     k: int
 
 
 @dataclass(frozen=True)
 class _LayerPlan:
-    n_out: int
-    self_only_in: Tensor  # (S,) input rows of the output rows 0..S-1 (self-loop only)
-    groups: tuple[_Group, ...]
+    n_in: int  # this layer reads rows 0..n_in-1 of the previous output
+    n_out: int  # and produces rows 0..n_out-1
+    groups: tuple[_Group, ...]  # rows not in a group have only their self-loop
 
 
 @dataclass(frozen=True)
 class ScenePlan:
-    """Everything about one scene that does not depend on the robot pose."""
+    """Everything about one scene that does not depend on the robot pose.
+
+    Rows are the needed nodes ordered by how deep into the network they are
+    needed (the robot first), so that every layer reads a prefix of the
+    previous layer's rows and writes a shorter prefix.
+    """
 
     topology: Topology
-    input_nodes: Tensor  # (n0,) nodes whose layer-1 output is computed, in node order
-    type_slices: tuple[tuple[int, int, int], ...]  # (node type, first row, end row) of inputs
+    rows: Tensor  # (n0,) node index of each row
+    type_spans: tuple[tuple[int, int, int], ...]  # (node type, first row, end row)
     layers: tuple[_LayerPlan, ...]
-    output_nodes: tuple[tuple[int, ...], ...]  # node of each output row, per layer
 
 
 @dataclass(frozen=True)
@@ -135,63 +140,63 @@ class ComplianceEstimator:
         in_nbrs: list[list[int]] = [[] for _ in range(topo.n_nodes)]
         for s, d in zip(topo.src.tolist(), topo.dst.tolist(), strict=True):
             in_nbrs[d].append(s)
-        # nodes whose output each layer must produce, from the robot backwards
-        needed: list[set[int]] = [{0}]
-        for _ in range(n_layers):
-            needed.insert(0, {s for d in needed[0] for s in in_nbrs[d]})
-        inputs = sorted(needed[0])
-        order = list(inputs)  # row order of layer 1's input
-        layers, outputs = [], []
+        # depth[n]: the last layer whose output at node n is read (robot: the last layer)
+        depth = {0: n_layers}
+        frontier = {0}
+        for li in range(n_layers, 0, -1):
+            frontier = {s for d in frontier for s in in_nbrs[d]}
+            for n in frontier:
+                depth.setdefault(n, li - 1)
+        rows = sorted(depth, key=lambda n: (-depth[n], n))
+        row_of = {n: r for r, n in enumerate(rows)}
+
+        def span(idx: list[int]) -> tuple[int, int] | None:
+            return (idx[0], idx[-1] + 1) if idx == list(range(idx[0], idx[-1] + 1)) else None
+
+        layers = []
         for li in range(1, n_layers + 1):
-            rows_in = {node: r for r, node in enumerate(order)}
-            dsts = sorted(needed[li])
-            self_only = [n for n in dsts if in_nbrs[n] == [n]]
+            n_in = sum(1 for n in rows if depth[n] >= li - 1)
+            n_out = sum(1 for n in rows if depth[n] >= li)
             by_degree: dict[int, list[int]] = {}
-            for n in dsts:
+            for n in rows[:n_out]:
                 if in_nbrs[n] != [n]:
                     by_degree.setdefault(len(in_nbrs[n]), []).append(n)
-            out_order = list(self_only)
             groups = []
             for k, nodes in sorted(by_degree.items()):
+                dst = [row_of[n] for n in nodes]
+                nbr = [row_of[s] for n in nodes for s in in_nbrs[n]]
+                if len(nodes) == 1:
+                    nbr.sort()  # attention is order-free; sorted rows are often one range
                 groups.append(_Group(
-                    start=len(out_order),
-                    dst_in=torch.tensor([rows_in[n] for n in nodes]),
-                    nbr=torch.tensor([rows_in[s] for n in nodes for s in in_nbrs[n]]),
-                    k=k,
+                    dst=torch.tensor(dst), dst_span=span(dst), nbr=torch.tensor(nbr),
+                    nbr_span=span(nbr) if len(nodes) == 1 else None, k=k,
                 ))
-                out_order += nodes
-            layers.append(_LayerPlan(
-                n_out=len(out_order),
-                self_only_in=torch.tensor([rows_in[n] for n in self_only], dtype=torch.long),
-                groups=tuple(groups),
-            ))
-            outputs.append(tuple(out_order))
-            order = out_order
-        types = topo.node_type[inputs]
-        slices = []
+            layers.append(_LayerPlan(n_in, n_out, tuple(groups)))
+        types = topo.node_type[rows]
+        spans = []
         for t in np.unique(types):
-            rows = np.flatnonzero(types == t)
-            slices.append((int(t), int(rows[0]), int(rows[-1]) + 1))
-        return ScenePlan(topo, torch.tensor(inputs), tuple(slices), tuple(layers), tuple(outputs))
+            r = np.flatnonzero(types == t)
+            assert r[-1] - r[0] + 1 == len(r), "nodes of one type share a depth"
+            spans.append((int(t), int(r[0]), int(r[-1]) + 1))
+        return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers))
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
-        """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every input node: (n0, P, H*C + 2H)."""
+        """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every row: (n0, P, H*C + 2H)."""
         fl = self._layers[0]
         assert fl.type_weight is not None and fl.type_const is not None
         blocks = featurize_blocks(plan.topology, poses)
-        inputs = plan.input_nodes.numpy()
-        first = {t: int(np.flatnonzero(plan.topology.node_type == t)[0]) for t, _, _ in
-                 plan.type_slices}
+        rows = plan.rows.numpy()
+        node_type = plan.topology.node_type
         n_p = poses.shape[0]
-        zc = torch.empty((len(inputs), n_p, fl.weight.shape[1]))
-        for t, r0, r1 in plan.type_slices:
+        zc = torch.empty((len(rows), n_p, fl.weight.shape[1]))
+        for t, r0, r1 in plan.type_spans:
             const = fl.type_const[t]
             if t == ROBOT:
                 zc[r0:r1] = const
                 continue
-            off = first[t]
-            feats = blocks[t][inputs[r0:r1] - off].astype(np.float32)  # (n_t, P, k_t)
+            first_node = int(np.flatnonzero(node_type == t)[0])
+            feats = blocks[t][rows[r0:r1] - first_node].astype(np.float32)  # (n_t, P, k_t)
             x = torch.from_numpy(feats.reshape(-1, feats.shape[-1]))
             torch.addmm(const, x, fl.type_weight[t], out=zc[r0:r1].view(-1, zc.shape[-1]))
         return zc
@@ -200,30 +205,37 @@ class ComplianceEstimator:
         """Raw robot output (P,) for poses (P, 3)."""
         zc = self._first_projection(plan, poses)
         n_p = poses.shape[0]
-        h = zc  # replaced by each layer's output
+        h = zc  # each layer's output, rows 0..n_out-1
         last = len(self._layers) - 1
         act = ACTIVATIONS[self.config.activation]
         for li, (fl, lp) in enumerate(zip(self._layers, plan.layers, strict=True)):
-            hc = fl.heads * fl.units
+            hc, nh = fl.heads * fl.units, fl.heads
             if li > 0:
-                n_in = h.shape[0]
-                zc = (h.view(n_in * n_p, -1) @ fl.weight).view(n_in, n_p, -1)
-            z = zc[..., :hc]
-            a_src = zc[..., hc : hc + fl.heads]
-            a_dst = zc[..., hc + fl.heads :]
-            out = torch.empty((lp.n_out, n_p, hc))
-            n_self = len(lp.self_only_in)
-            if n_self:
-                torch.index_select(z, 0, lp.self_only_in, out=out[:n_self])
+                x = h[: lp.n_in].reshape(lp.n_in * n_p, -1)
+                zc = (x @ fl.weight).view(lp.n_in, n_p, -1)
+            # z, a_src, a_dst: strided views of one buffer, (n_in, P, H*C), (n_in, P, H) x2
+            z, a_src, a_dst = zc[..., :hc], zc[..., hc : hc + nh], zc[..., hc + nh :]
+            results = []
             for g in lp.groups:
-                d = len(g.dst_in)
+                d = len(g.dst)
+                if g.nbr_span is not None:  # one destination over a range of rows: no gather
+                    e = a_src[g.nbr_span[0] : g.nbr_span[1]].unsqueeze(0)
+                    zz = z[g.nbr_span[0] : g.nbr_span[1]].unsqueeze(0)
+                else:
+                    e = a_src.index_select(0, g.nbr).view(d, g.k, n_p, nh)
+                    zz = z.index_select(0, g.nbr).view(d, g.k, n_p, hc)
                 # attention logits over each destination's k in-neighbours: (D, k, P, H)
-                e = a_src.index_select(0, g.nbr).view(d, g.k, n_p, fl.heads)
-                e = e + a_dst.index_select(0, g.dst_in).unsqueeze(1)
-                att = torch.softmax(F.leaky_relu_(e, fl.alpha), dim=1).unsqueeze(-1)
-                zz = z.index_select(0, g.nbr).view(d, g.k, n_p, fl.heads, fl.units)
-                agg = out[g.start : g.start + d].view(d, n_p, fl.heads, fl.units)
-                torch.sum(zz.mul_(att), dim=1, out=agg)
+                e = e + a_dst.index_select(0, g.dst).unsqueeze(1)
+                att = torch.softmax(F.leaky_relu_(e, fl.alpha), dim=1)
+                weighted = zz.view(d, g.k, n_p, nh, fl.units) * att.unsqueeze(-1)
+                results.append(weighted.sum(1).view(d, n_p, hc))  # (D, P, H*C)
+            # rows with only a self-loop keep z (attention weight 1); the others are replaced
+            for g, agg in zip(lp.groups, results, strict=True):
+                if g.dst_span is not None:
+                    z[g.dst_span[0] : g.dst_span[1]] = agg
+                else:
+                    z.index_copy_(0, g.dst, agg)
+            out = z[: lp.n_out]
             out += fl.bias
             h = act(out) if li < last else out
         return h[0, :, 0]
