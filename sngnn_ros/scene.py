@@ -65,6 +65,8 @@ class Interaction:
 
 def _as_polygon(room: Any) -> NDArray[np.float64]:
     arr = np.asarray(room, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 2))
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise SceneError(f"room must be a sequence of (x, y) points, got shape {arr.shape}")
     return arr
