@@ -1,0 +1,30 @@
+# Parameters of the sngnn_estimator node (all of them, at their defaults).
+# Use:  estimator --ros-args --params-file config/estimator.yaml
+#       (or launch/estimator.launch.py, which loads the installed copy).
+# Doubles must be written with a decimal point (5.0, not 5): ROS rejects an
+# integer for a double parameter. See docs/node.md for every parameter.
+sngnn_estimator:
+  ros__parameters:
+    # --- read at start-up only -------------------------------------------
+    model_path: ""            # '' = the shipped model (share/sngnn_ros/models/sngnn_gat.pt) or $SNGNN_MODEL
+    frame_id: ""              # '' = adopt the frame of the first input; inputs are never transformed (no tf2)
+    threads: 0                # torch intra-op threads; 0 = torch's default
+    # --- map --------------------------------------------------------------
+    rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
+    max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit
+    grid_mode: "robot"        # robot: centred on the robot, follows it | fixed: corner at fixed_origin_x/y
+    grid_width_m: 8.0         # [m]
+    grid_height_m: 8.0        # [m]
+    resolution: 0.1           # [m/cell]
+    fixed_origin_x: 0.0       # grid_mode fixed: corner of cell (0, 0) [m]
+    fixed_origin_y: 0.0
+    heading_mode: "robot"     # robot: robot's yaw at every cell | min | mean over n_headings yaws
+    n_headings: 8
+    outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
+    # --- interactions -------------------------------------------------------
+    infer_interactions: true  # infer from geometry when no `interactions` message is in use
+    interaction_hh_distance: 1.6   # [m] two people closer than this, facing each other
+    interaction_ho_distance: 1.2   # [m] a person this close to an object, facing it
+    interaction_facing_deg: 45.0   # [deg] half-angle of the facing cone
+    # --- inference ----------------------------------------------------------
+    chunk: 1024               # candidate poses per inference pass (bounds memory)

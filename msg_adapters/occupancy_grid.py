@@ -1,0 +1,64 @@
+"""`sngnn_ros.costmap.Costmap` <-> nav_msgs/OccupancyGrid: the one place the layout is decided.
+
+Layout (nav_msgs/OccupancyGrid, as map_server and Nav2 read it):
+row-major ``data[row * width + col]``, row 0 at the lowest y; ``info.origin``
+is the pose of the corner of cell (0, 0) (identity orientation: the grid is
+axis-aligned with the frame), so the centre of cell (row, col) is at
+origin + ((col + 0.5), (row + 0.5)) * resolution; values 0..100 and -1 unknown.
+"""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+from geometry_msgs.msg import Point, Pose, Quaternion
+from nav_msgs.msg import MapMetaData, OccupancyGrid
+from numpy.typing import NDArray
+
+from sngnn_ros.costmap import Costmap, GridGeometry
+
+from .common import AdapterError, make_header, ns_to_stamp
+
+__all__ = ["costmap_to_occupancy_grid", "occupancy_grid_to_cost"]
+
+
+def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) -> OccupancyGrid:
+    """The OccupancyGrid of a costmap (cost 0..100, -1 unknown), in `frame_id` at `stamp_ns`."""
+    g = costmap.grid
+    cost = np.ascontiguousarray(costmap.cost, dtype=np.int8)
+    if cost.shape != (g.height, g.width):
+        raise AdapterError(f"cost has shape {cost.shape}, grid is {g.height}x{g.width}")
+    if cost.size and (cost.min() < -1 or cost.max() > 100):
+        raise AdapterError("cost values must be -1..100")
+    info = MapMetaData(
+        map_load_time=ns_to_stamp(stamp_ns),
+        resolution=float(g.resolution),
+        width=int(g.width),
+        height=int(g.height),
+        origin=Pose(position=Point(x=float(g.origin_x), y=float(g.origin_y), z=0.0),
+                    orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+    )
+    msg = OccupancyGrid(header=make_header(frame_id, stamp_ns), info=info)
+    msg.data = array.array("b", cost.tobytes())  # row-major: index = row * width + col
+    return msg
+
+
+def occupancy_grid_to_cost(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np.int8]]:
+    """Inverse of `costmap_to_occupancy_grid`: the geometry and the (height, width) costs.
+
+    Raises:
+        AdapterError: a rotated origin, or data whose length is not width * height.
+    """
+    info = msg.info
+    q = info.origin.orientation
+    if (q.x, q.y, q.z) != (0.0, 0.0, 0.0) or q.w != 1.0:
+        raise AdapterError(f"grid origin is rotated {(q.x, q.y, q.z, q.w)}: only axis-aligned "
+                           "grids are supported")
+    w, h = int(info.width), int(info.height)
+    data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
+    if data.size != w * h:
+        raise AdapterError(f"grid data has {data.size} cells, width*height is {w * h}")
+    grid = GridGeometry(float(info.origin.position.x), float(info.origin.position.y),
+                        float(info.resolution), w, h)
+    return grid, data.reshape(h, w).copy()

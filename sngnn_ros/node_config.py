@@ -1,0 +1,160 @@
+"""The estimator node's parameters, as ROS-free data: names, defaults, ranges, validation.
+
+`sngnn_ros.node` turns `PARAMETERS` into declared ROS parameters (each with a
+ParameterDescriptor built from its `ParamSpec`), validates every change with
+`validate`, and reads the values into the frozen `EstimatorConfig` handed to
+the rest of the code. `config/estimator.yaml` lists the same defaults (a test
+checks that).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+__all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
+
+GRID_MODES = ("robot", "fixed")
+HEADING_MODES = ("robot", "min", "mean")
+MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name, default (its type is the parameter's type), documentation."""
+
+    name: str
+    default: Any
+    description: str
+    range: tuple[float, float] | None = None  # inclusive, numbers only
+    choices: tuple[str, ...] | None = None  # strings only
+    read_only: bool = False  # a change needs a restart
+
+    @property
+    def constraints(self) -> str:
+        if self.choices:
+            return "one of: " + ", ".join(self.choices)
+        if self.range:
+            return f"{self.range[0]} .. {self.range[1]}"
+        return ""
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("model_path", "", "SNGNN checkpoint (.pt); '' = the model shipped with the package "
+              "(or $SNGNN_MODEL)", read_only=True),
+    ParamSpec("frame_id", "", "frame every input must be in; '' = adopt the frame of the first "
+              "input, then require all inputs to agree (no tf2: inputs are not transformed)",
+              read_only=True),
+    ParamSpec("threads", 0, "torch intra-op threads; 0 = torch's default", (0, 256),
+              read_only=True),
+    ParamSpec("rate_hz", 5.0, "maximum costmap rate [Hz]; a map is computed only when inputs "
+              "changed", (0.1, 100.0)),
+    ParamSpec("max_input_age_s", 2.0, "inputs with header.stamp older than this [s] are not used "
+              "(0 = no limit; a zero stamp never ages; the room never ages)", (0.0, 86400.0)),
+    ParamSpec("grid_mode", "robot", "'robot': the grid is centred on the robot and follows it; "
+              "'fixed': corner at fixed_origin_x/y", choices=GRID_MODES),
+    ParamSpec("grid_width_m", 8.0, "grid size along x [m]", (0.01, 1000.0)),
+    ParamSpec("grid_height_m", 8.0, "grid size along y [m]", (0.01, 1000.0)),
+    ParamSpec("resolution", 0.1, "cell size [m/cell]", (0.005, 10.0)),
+    ParamSpec("fixed_origin_x", 0.0, "grid_mode fixed: x of the corner of cell (0, 0) [m]",
+              (-1e6, 1e6)),
+    ParamSpec("fixed_origin_y", 0.0, "grid_mode fixed: y of the corner of cell (0, 0) [m]",
+              (-1e6, 1e6)),
+    ParamSpec("heading_mode", "robot", "robot yaw at each cell: 'robot' = the robot's current "
+              "yaw; 'min'/'mean' over n_headings evenly spaced yaws", choices=HEADING_MODES),
+    ParamSpec("n_headings", 8, "headings per cell for heading_mode min/mean", (1, 64)),
+    ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
+              "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
+    ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
+              "interactions message is in use"),
+    ParamSpec("interaction_hh_distance", 1.6, "two people closer than this [m] who face each "
+              "other interact", (0.0, 20.0)),
+    ParamSpec("interaction_ho_distance", 1.2, "a person closer than this [m] to an object who "
+              "faces it interacts with it", (0.0, 20.0)),
+    ParamSpec("interaction_facing_deg", 45.0, "half-angle [deg] of the cone around a person's "
+              "yaw in which the other party must be", (0.0, 180.0)),
+    ParamSpec("chunk", 1024, "candidate poses per inference pass (bounds memory)", (1, 1_000_000)),
+)
+
+_SPECS = {s.name: s for s in PARAMETERS}
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """The node's settings (see `PARAMETERS` for meanings and units)."""
+
+    model_path: str = ""
+    frame_id: str = ""
+    threads: int = 0
+    rate_hz: float = 5.0
+    max_input_age_s: float = 2.0
+    grid_mode: str = "robot"
+    grid_width_m: float = 8.0
+    grid_height_m: float = 8.0
+    resolution: float = 0.1
+    fixed_origin_x: float = 0.0
+    fixed_origin_y: float = 0.0
+    heading_mode: str = "robot"
+    n_headings: int = 8
+    outside_room_cost: int = -1
+    infer_interactions: bool = True
+    interaction_hh_distance: float = 1.6
+    interaction_ho_distance: float = 1.2
+    interaction_facing_deg: float = 45.0
+    chunk: int = 1024
+
+    @classmethod
+    def from_values(cls, values: dict[str, Any]) -> EstimatorConfig:
+        """Build and validate; `ValueError` with the reason when a value is bad."""
+        reason = validate(values)
+        if reason:
+            raise ValueError(reason)
+        return cls(**{f.name: values[f.name] for f in fields(cls) if f.name in values})
+
+    @property
+    def needs_robot(self) -> bool:
+        """Whether a map can only be made once the robot pose is known."""
+        return self.grid_mode == "robot" or self.heading_mode == "robot"
+
+    @property
+    def grid_cells(self) -> tuple[int, int]:
+        """(width, height) in cells."""
+        return (max(1, round(self.grid_width_m / self.resolution)),
+                max(1, round(self.grid_height_m / self.resolution)))
+
+
+def _check_one(spec: ParamSpec, value: Any) -> str | None:
+    kind = type(spec.default)
+    if kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, kind) and (kind is bool or not isinstance(value, bool))
+    if not ok:
+        return f"{spec.name} must be a {kind.__name__}, got {value!r}"
+    if kind in (int, float):
+        if not math.isfinite(value):
+            return f"{spec.name} must be finite, got {value}"
+        if spec.range and not spec.range[0] <= value <= spec.range[1]:
+            return f"{spec.name}={value} is outside {spec.range[0]}..{spec.range[1]}"
+    if spec.choices and value not in spec.choices:
+        return f"{spec.name}={value!r} is not one of {', '.join(spec.choices)}"
+    return None
+
+
+def validate(values: dict[str, Any]) -> str | None:
+    """The reason `values` (name -> value, all parameters or a subset) are unusable, or None."""
+    for name, value in values.items():
+        spec = _SPECS.get(name)
+        if spec is None:
+            return f"unknown parameter {name!r}"
+        reason = _check_one(spec, value)
+        if reason:
+            return reason
+    merged = {s.name: s.default for s in PARAMETERS} | dict(values)
+    w = merged["grid_width_m"] / merged["resolution"]
+    h = merged["grid_height_m"] / merged["resolution"]
+    if w * h > MAX_CELLS:
+        return (f"grid of {merged['grid_width_m']} x {merged['grid_height_m']} m at "
+                f"{merged['resolution']} m/cell has {w * h:.0f} cells, more than {MAX_CELLS}")
+    return None

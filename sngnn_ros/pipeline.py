@@ -1,0 +1,336 @@
+"""What the estimator node does between messages and the model, without ROS.
+
+`SceneInputs` keeps the latest accepted input of each kind (people, objects,
+room, robot pose, explicit interactions) with its frame and times, enforces
+the frame rule and the input age limit, and hands out consistent snapshots.
+`build_scene`, `grid_for` and `headings_for` turn a snapshot and an
+`EstimatorConfig` into the arguments of `sngnn_ros.costmap.compute_costmap`.
+`LatencyStats` summarises compute time and input-to-costmap latency.
+
+Times: ``stamp_ns`` are message stamps on the ROS clock ([ns], 0 = no
+stamp); ``arrival_ns`` are `time.monotonic_ns()` readings taken when a
+message arrived, used for latency.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any, Generic, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .costmap import GridGeometry, HeadingPolicy
+from .interactions import infer_interactions
+from .node_config import EstimatorConfig
+from .scene import Entity, Interaction, Scene
+
+__all__ = [
+    "InputError",
+    "InteractionRef",
+    "LatencyStats",
+    "SceneInputs",
+    "Snapshot",
+    "Stamped",
+    "build_scene",
+    "grid_for",
+    "headings_for",
+]
+
+T = TypeVar("T")
+
+PEOPLE, OBJECTS, ROOM, ROBOT = "people", "objects", "room", "robot_pose"
+INTERACTIONS = "interactions"
+KINDS = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
+
+
+class InputError(ValueError):
+    """An input that is not used, or a snapshot that cannot be made.
+
+    Attributes:
+        kind: a short machine-readable reason ('frame', 'stale', 'missing', 'invalid').
+    """
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class Stamped(Generic[T]):
+    """A converted value with the frame and time of the message it came from.
+
+    Attributes:
+        value: the plain-Python/numpy content.
+        frame_id: ``header.frame_id`` of the message ('' for header-less messages).
+        stamp_ns: ``header.stamp`` [ns]; 0 means "no stamp": the value never ages.
+    """
+
+    value: T
+    frame_id: str
+    stamp_ns: int
+
+
+@dataclass(frozen=True)
+class InteractionRef:
+    """An explicit interaction by array index: people[person] with people/objects[other]."""
+
+    person: int
+    other: int
+    other_is_object: bool
+
+
+@dataclass(frozen=True)
+class _Slot:
+    value: Any
+    frame_id: str
+    stamp_ns: int
+    arrival_ns: int  # monotonic clock
+    received_ns: int  # node clock
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A consistent set of inputs (all in `frame_id`) taken at one instant."""
+
+    version: int  # SceneInputs.version when taken
+    frame_id: str
+    people: tuple[Entity, ...]
+    objects: tuple[Entity, ...]
+    room: NDArray[np.float64]
+    robot: tuple[float, float, float] | None  # x [m], y [m], yaw [rad]
+    interactions: tuple[InteractionRef, ...] | None  # None: no explicit interactions in use
+    latest_arrival_ns: int  # monotonic arrival time of the newest input used
+    data_stamp_ns: int  # node-clock time of the newest input used (its stamp, or its arrival)
+
+
+class SceneInputs:
+    """Thread-safe store of the latest input of each kind.
+
+    Frame rule: with ``frame_id`` set, every input must be in that frame; with
+    ``frame_id=''`` the frame of the first accepted input is adopted and all
+    later inputs must agree. Inputs are never transformed (no tf2).
+
+    Age rule (``max_age_ns`` > 0): people, objects and the robot pose whose
+    stamp is older than the limit on the node clock are not used; a zero
+    stamp never ages. The room never ages (it is map data, often latched).
+    Explicit interactions (no header) age from their arrival.
+    """
+
+    def __init__(self, frame_id: str = "", monotonic_ns: Any = time.monotonic_ns) -> None:
+        self._lock = threading.Lock()
+        self._fixed_frame = frame_id
+        self._frame: str | None = frame_id or None
+        self._slots: dict[str, _Slot] = {}
+        self._version = 0
+        self._monotonic_ns = monotonic_ns
+
+    @property
+    def frame_id(self) -> str | None:
+        """The frame in use (None until the first input when not fixed)."""
+        with self._lock:
+            return self._frame
+
+    @property
+    def version(self) -> int:
+        """Incremented by every accepted input (and by `touch`)."""
+        with self._lock:
+            return self._version
+
+    def touch(self) -> None:
+        """Mark the inputs changed (e.g. after a parameter change) without new data."""
+        with self._lock:
+            self._version += 1
+
+    def check_frame(self, frame_id: str, what: str) -> str:
+        """Raise `InputError('frame')` unless `frame_id` is the frame in use; return the frame."""
+        with self._lock:
+            return self._check_frame(frame_id, what, adopt=False)
+
+    def _check_frame(self, frame_id: str, what: str, adopt: bool) -> str:
+        if self._frame is None:
+            if adopt:
+                self._frame = frame_id
+            return frame_id
+        if frame_id != self._frame:
+            origin = "parameter frame_id" if self._fixed_frame else "the first input"
+            raise InputError(
+                "frame",
+                f"{what} is in frame '{frame_id}' but the scene is in frame '{self._frame}' "
+                f"(set by {origin}); inputs are not transformed (no tf2)",
+            )
+        return frame_id
+
+    @staticmethod
+    def _age_s(stamp_ns: int, now_ns: int) -> float:
+        return (now_ns - stamp_ns) * 1e-9 if stamp_ns else 0.0
+
+    def put(self, kind: str, item: Stamped[Any], now_ns: int, max_age_s: float = 0.0) -> None:
+        """Accept the latest `item` of `kind` (see KINDS); `InputError` when it is not used.
+
+        Args:
+            now_ns: the node clock [ns], to judge the stamp's age.
+            max_age_s: the age limit [s]; 0 = none.
+        """
+        if kind not in KINDS:
+            raise ValueError(f"unknown input kind {kind!r}")
+        if kind not in (ROOM, INTERACTIONS) and max_age_s > 0:
+            age = self._age_s(item.stamp_ns, now_ns)
+            if age > max_age_s:
+                raise InputError("stale", f"{kind} is {age:.2f} s old (max_input_age_s "
+                                          f"{max_age_s:g}); not used")
+        with self._lock:
+            if kind != INTERACTIONS:
+                self._check_frame(item.frame_id, kind, adopt=True)
+            self._slots[kind] = _Slot(item.value, item.frame_id, item.stamp_ns,
+                                      self._monotonic_ns(), now_ns)
+            self._version += 1
+
+    def snapshot(self, now_ns: int, max_age_s: float = 0.0, need_robot: bool = True) -> Snapshot:
+        """The latest inputs, checked for presence and age; `InputError` with the reason.
+
+        People and room are required, the robot pose only with `need_robot`;
+        objects never received count as none; explicit interactions count only
+        while not older than `max_age_s`.
+        """
+        with self._lock:
+            slots = dict(self._slots)
+            version, frame = self._version, self._frame
+        required = [PEOPLE, ROOM] + ([ROBOT] if need_robot else [])
+        missing = [k for k in required if k not in slots]
+        if missing:
+            raise InputError("missing", "waiting for " + ", ".join(missing))
+        if max_age_s > 0:
+            for k in (PEOPLE, OBJECTS, ROBOT):
+                if k not in slots:
+                    continue
+                age = self._age_s(slots[k].stamp_ns, now_ns)
+                if age <= max_age_s:
+                    continue
+                if k == ROBOT and not need_robot:
+                    del slots[k]  # optional here: a stale pose is simply not used
+                    continue
+                raise InputError("stale", f"latest {k} is {age:.2f} s old "
+                                          f"(max_input_age_s {max_age_s:g})")
+        inter = slots.get(INTERACTIONS)
+        if inter is not None and max_age_s > 0:
+            if (self._monotonic_ns() - inter.arrival_ns) * 1e-9 > max_age_s:
+                inter = None
+        used = [slots[k] for k in (PEOPLE, OBJECTS, ROOM, ROBOT) if k in slots]
+        if inter is not None:
+            used.append(inter)
+        robot = slots[ROBOT].value if ROBOT in slots else None
+        return Snapshot(
+            version=version,
+            frame_id=frame or "",
+            people=tuple(slots[PEOPLE].value),
+            objects=tuple(slots[OBJECTS].value) if OBJECTS in slots else (),
+            room=slots[ROOM].value,
+            robot=tuple(robot) if robot is not None else None,
+            interactions=tuple(inter.value) if inter is not None else None,
+            latest_arrival_ns=max(s.arrival_ns for s in used),
+            data_stamp_ns=max(s.stamp_ns or s.received_ns for s in used),
+        )
+
+
+def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[str]]:
+    """The validated `Scene` of a snapshot, and warnings about dropped explicit interactions.
+
+    Ids follow SocNav1: robot 0, people 1..n, objects n+1..n+m (array order).
+    Interactions: the explicit ones when a message is in use, else inferred
+    (`infer_interactions` with the configured thresholds) when enabled, else none.
+
+    Raises:
+        SceneError: the scene is unusable (see `Scene.validate`).
+    """
+    n = len(snap.people)
+    humans = tuple(replace(e, id=1 + k) for k, e in enumerate(snap.people))
+    objects = tuple(replace(e, id=1 + n + k) for k, e in enumerate(snap.objects))
+    warnings: list[str] = []
+    inters: tuple[Interaction, ...]
+    if snap.interactions is not None:
+        kept = []
+        for r in snap.interactions:
+            limit = len(objects) if r.other_is_object else n
+            if not (0 <= r.person < n and 0 <= r.other < limit):
+                kind = "objects" if r.other_is_object else "people"
+                warnings.append(f"interaction people[{r.person}] - {kind}[{r.other}] dropped: "
+                                f"index out of range ({n} people, {len(objects)} objects)")
+                continue
+            other = objects[r.other] if r.other_is_object else humans[r.other]
+            if other.id != humans[r.person].id:
+                kept.append(Interaction(humans[r.person].id, other.id))
+        inters = tuple(kept)
+    elif config.infer_interactions:
+        inters = infer_interactions(
+            humans, objects, config.interaction_hh_distance, config.interaction_ho_distance,
+            math.radians(config.interaction_facing_deg),
+        )
+    else:
+        inters = ()
+    scene = Scene(humans, objects, inters, snap.room).validate()
+    return scene, warnings
+
+
+def grid_for(config: EstimatorConfig, robot: Sequence[float] | None) -> GridGeometry:
+    """The grid to evaluate: fixed, or centred on the robot (origin snapped to the resolution).
+
+    Snapping keeps cell boundaries in place as the robot moves (no sub-cell
+    shimmer): the grid centre is within one cell of the robot.
+    """
+    w, h = config.grid_cells
+    res = config.resolution
+    if config.grid_mode == "fixed":
+        return GridGeometry(config.fixed_origin_x, config.fixed_origin_y, res, w, h)
+    if robot is None:
+        raise ValueError("grid_mode 'robot' needs the robot pose")
+    ox = math.floor((robot[0] - 0.5 * w * res) / res + 0.5) * res
+    oy = math.floor((robot[1] - 0.5 * h * res) / res + 0.5) * res
+    return GridGeometry(ox, oy, res, w, h)
+
+
+def headings_for(config: EstimatorConfig, robot: Sequence[float] | None) -> HeadingPolicy:
+    """The robot heading(s) each cell is scored with."""
+    if config.heading_mode == "robot":
+        if robot is None:
+            raise ValueError("heading_mode 'robot' needs the robot pose")
+        return HeadingPolicy.fixed(robot[2])
+    return HeadingPolicy.around(config.n_headings, config.heading_mode)  # type: ignore[arg-type]
+
+
+class LatencyStats:
+    """Rolling window of (compute time, input-to-costmap latency) [s] of recent maps."""
+
+    def __init__(self, window: int = 200) -> None:
+        self._compute: deque[float] = deque(maxlen=window)
+        self._latency: deque[float] = deque(maxlen=window)
+        self._lock = threading.Lock()
+        self.count = 0
+
+    def add(self, compute_s: float, latency_s: float) -> None:
+        with self._lock:
+            self._compute.append(compute_s)
+            self._latency.append(latency_s)
+            self.count += 1
+
+    @staticmethod
+    def _p(values: Sequence[float], q: float) -> float:
+        return float(np.percentile(np.asarray(values), q)) if values else math.nan
+
+    def summary(self) -> dict[str, float]:
+        """median/p95 of compute and latency [ms] over the window, and the map count."""
+        with self._lock:
+            c, lat = list(self._compute), list(self._latency)
+        return {
+            "maps": float(self.count),
+            "compute_median_ms": 1e3 * (statistics.median(c) if c else math.nan),
+            "compute_p95_ms": 1e3 * self._p(c, 95),
+            "latency_median_ms": 1e3 * (statistics.median(lat) if lat else math.nan),
+            "latency_p95_ms": 1e3 * self._p(lat, 95),
+        }

@@ -1,0 +1,245 @@
+"""The node's ROS-free logic: parameters, the input store, scene/grid/heading choice."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sngnn_ros.node_config import PARAMETERS, EstimatorConfig, validate
+from sngnn_ros.pipeline import (
+    INTERACTIONS,
+    OBJECTS,
+    PEOPLE,
+    ROBOT,
+    ROOM,
+    InputError,
+    InteractionRef,
+    LatencyStats,
+    SceneInputs,
+    Stamped,
+    build_scene,
+    grid_for,
+    headings_for,
+)
+from sngnn_ros.scene import Entity, Interaction, SceneError
+
+REPO = Path(__file__).resolve().parents[1]
+SEC = 1_000_000_000
+ROOM_SQ = np.array([(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])
+
+
+class FakeMonotonic:
+    def __init__(self) -> None:
+        self.t = 0
+
+    def __call__(self) -> int:
+        return self.t
+
+
+def filled(frame: str = "map", stamp: int = 0) -> SceneInputs:
+    inp = SceneInputs()
+    inp.put(PEOPLE, Stamped((Entity(0, 1.0, 0.0, math.pi), Entity(1, 2.0, 0.0, 0.0)), frame,
+                            stamp), now_ns=10 * SEC)
+    inp.put(ROOM, Stamped(ROOM_SQ, frame, stamp), now_ns=10 * SEC)
+    inp.put(ROBOT, Stamped((0.0, 0.0, 0.0), frame, stamp), now_ns=10 * SEC)
+    return inp
+
+
+# ------------------------------------------------------------------ config
+
+
+def test_defaults_are_valid_and_match_the_dataclass() -> None:
+    defaults = {s.name: s.default for s in PARAMETERS}
+    assert validate(defaults) is None
+    assert EstimatorConfig.from_values(defaults) == EstimatorConfig()
+    assert EstimatorConfig().grid_cells == (80, 80)
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"resolution": 0.0}, "outside"),
+    ({"rate_hz": math.nan}, "finite"),
+    ({"grid_mode": "moving"}, "not one of"),
+    ({"heading_mode": "max"}, "not one of"),
+    ({"n_headings": 2.0}, "must be a int"),
+    ({"infer_interactions": 1}, "must be a bool"),
+    ({"outside_room_cost": 101}, "outside"),
+    ({"grid_width_m": 1000.0, "grid_height_m": 1000.0, "resolution": 0.1}, "cells"),
+    ({"nonsense": 1}, "unknown"),
+])
+def test_bad_values_are_rejected_with_a_reason(values: dict, words: str) -> None:
+    reason = validate(values)
+    assert reason and words in reason
+    with pytest.raises(ValueError, match=words):
+        EstimatorConfig.from_values({s.name: s.default for s in PARAMETERS} | values)
+
+
+def test_config_yaml_lists_every_parameter_with_its_default() -> None:
+    yaml = pytest.importorskip("yaml")
+    doc = yaml.safe_load((REPO / "config" / "estimator.yaml").read_text())
+    params = doc["sngnn_estimator"]["ros__parameters"]
+    assert params == {s.name: s.default for s in PARAMETERS}
+    for s in PARAMETERS:  # same types as declared (a 5 for a double would be rejected by ROS)
+        assert type(params[s.name]) is type(s.default), s.name
+
+
+def test_needs_robot() -> None:
+    assert EstimatorConfig().needs_robot
+    assert not EstimatorConfig(grid_mode="fixed", heading_mode="min").needs_robot
+    assert EstimatorConfig(grid_mode="fixed", heading_mode="robot").needs_robot
+
+
+# ------------------------------------------------------------------ SceneInputs
+
+
+def test_first_frame_is_adopted_and_others_rejected_naming_both() -> None:
+    inp = filled("map")
+    assert inp.frame_id == "map"
+    with pytest.raises(InputError, match="'odom'.*'map'") as err:
+        inp.put(PEOPLE, Stamped((), "odom", 0), now_ns=0)
+    assert err.value.kind == "frame"
+    with pytest.raises(InputError, match="'odom'.*'map'"):
+        inp.check_frame("odom", "poses[0]")
+    assert inp.check_frame("map", "x") == "map"
+
+
+def test_fixed_frame_parameter() -> None:
+    inp = SceneInputs("world")
+    with pytest.raises(InputError, match="parameter frame_id"):
+        inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=0)
+    inp.put(ROOM, Stamped(ROOM_SQ, "world", 0), now_ns=0)
+
+
+def test_missing_inputs_are_named() -> None:
+    inp = SceneInputs()
+    with pytest.raises(InputError, match="people, room, robot_pose") as err:
+        inp.snapshot(0)
+    assert err.value.kind == "missing"
+    inp.put(PEOPLE, Stamped((), "map", 0), now_ns=0)
+    inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=0)
+    with pytest.raises(InputError, match="robot_pose"):
+        inp.snapshot(0, need_robot=True)
+    snap = inp.snapshot(0, need_robot=False)
+    assert snap.people == () and snap.objects == () and snap.robot is None
+    assert snap.interactions is None
+
+
+def test_age_limit() -> None:
+    inp = filled(stamp=9 * SEC)
+    assert inp.snapshot(10 * SEC, max_age_s=2.0).robot == (0.0, 0.0, 0.0)
+    with pytest.raises(InputError, match="people is 3.00 s old") as err:
+        inp.snapshot(12 * SEC, max_age_s=2.0)
+    assert err.value.kind == "stale"
+    inp.snapshot(12 * SEC, max_age_s=0.0)  # 0 = no limit
+    # a stale message is refused on arrival
+    with pytest.raises(InputError, match="stale|old"):
+        inp.put(PEOPLE, Stamped((), "map", 1 * SEC), now_ns=12 * SEC, max_age_s=2.0)
+    # a zero stamp never ages; the room never ages
+    inp2 = filled(stamp=0)
+    inp2.put(ROOM, Stamped(ROOM_SQ, "map", 1), now_ns=0, max_age_s=1.0)
+    assert inp2.snapshot(100 * SEC, max_age_s=1.0) is not None
+
+
+def test_stale_robot_is_dropped_when_not_needed() -> None:
+    inp = filled(stamp=0)
+    inp.put(ROBOT, Stamped((1.0, 1.0, 0.0), "map", 5 * SEC), now_ns=5 * SEC)
+    snap = inp.snapshot(10 * SEC, max_age_s=2.0, need_robot=False)
+    assert snap.robot is None
+    with pytest.raises(InputError, match="robot_pose"):
+        inp.snapshot(10 * SEC, max_age_s=2.0, need_robot=True)
+
+
+def test_versions_and_latest_arrival() -> None:
+    clock = FakeMonotonic()
+    inp = SceneInputs(monotonic_ns=clock)
+    v0 = inp.version
+    clock.t = 100
+    inp.put(PEOPLE, Stamped((), "map", 0), now_ns=7)
+    clock.t = 250
+    inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=8)
+    snap = inp.snapshot(0, need_robot=False)
+    assert snap.version == v0 + 2 and snap.latest_arrival_ns == 250
+    assert snap.data_stamp_ns == 8  # zero stamps: the node-clock arrival time
+    inp.touch()
+    assert inp.version == v0 + 3
+
+
+def test_explicit_interactions_age_from_arrival() -> None:
+    clock = FakeMonotonic()
+    inp = SceneInputs(monotonic_ns=clock)
+    inp.put(PEOPLE, Stamped((), "map", 0), now_ns=0)
+    inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=0)
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 1, False),), "", 0), now_ns=0)
+    assert inp.snapshot(0, max_age_s=1.0, need_robot=False).interactions is not None
+    clock.t = 2 * SEC
+    assert inp.snapshot(0, max_age_s=1.0, need_robot=False).interactions is None
+
+
+# ------------------------------------------------------------------ scene, grid, headings
+
+
+def test_build_scene_ids_and_inferred_interactions() -> None:
+    inp = filled()
+    inp.put(OBJECTS, Stamped((Entity(0, 2.5, 1.0, 0.0),), "map", 0), now_ns=0)
+    scene, warnings = build_scene(inp.snapshot(0), EstimatorConfig())
+    assert [h.id for h in scene.humans] == [1, 2] and [o.id for o in scene.objects] == [3]
+    # person 1 at x=1 faces -x (away from person 2): no interaction
+    assert scene.interactions == () and warnings == []
+    inp.put(PEOPLE, Stamped((Entity(0, 1.0, 0.0, 0.0), Entity(1, 2.0, 0.0, math.pi)), "map", 0),
+            now_ns=0)
+    scene, _ = build_scene(inp.snapshot(0), EstimatorConfig())
+    assert scene.interactions == (Interaction(1, 2), Interaction(2, 1))
+    scene, _ = build_scene(inp.snapshot(0), EstimatorConfig(infer_interactions=False))
+    assert scene.interactions == ()
+
+
+def test_build_scene_explicit_interactions_win_and_bad_indices_are_dropped() -> None:
+    inp = filled()
+    inp.put(OBJECTS, Stamped((Entity(0, 2.5, 1.0, 0.0),), "map", 0), now_ns=0)
+    refs = (InteractionRef(0, 1, False), InteractionRef(1, 0, True), InteractionRef(0, 5, False),
+            InteractionRef(0, 3, True))
+    inp.put(INTERACTIONS, Stamped(refs, "", 0), now_ns=0)
+    scene, warnings = build_scene(inp.snapshot(0), EstimatorConfig())
+    assert scene.interactions == (Interaction(1, 2), Interaction(2, 3))
+    assert len(warnings) == 2 and "out of range" in warnings[0]
+
+
+def test_build_scene_rejects_an_unusable_scene() -> None:
+    inp = filled()
+    inp.put(ROOM, Stamped(np.array([(0.0, 0.0), (1.0, 0.0), (2.0, 0.0)]), "map", 0), now_ns=0)
+    with pytest.raises(SceneError):
+        build_scene(inp.snapshot(0), EstimatorConfig())
+
+
+def test_grid_for_fixed_and_robot_centred_snapped() -> None:
+    cfg = EstimatorConfig(grid_mode="fixed", fixed_origin_x=-2.0, fixed_origin_y=1.0,
+                          grid_width_m=4.0, grid_height_m=2.0, resolution=0.5)
+    g = grid_for(cfg, None)
+    assert (g.origin_x, g.origin_y, g.width, g.height, g.resolution) == (-2.0, 1.0, 8, 4, 0.5)
+    cfg = EstimatorConfig(grid_width_m=4.0, grid_height_m=4.0, resolution=0.2)
+    g = grid_for(cfg, (1.03, -0.97, 0.0))
+    assert (g.width, g.height) == (20, 20)
+    assert g.origin_x == pytest.approx(-1.0) and g.origin_y == pytest.approx(-3.0)
+    cx, cy = g.origin_x + 2.0, g.origin_y + 2.0
+    assert abs(cx - 1.03) <= 0.1 + 1e-9 and abs(cy + 0.97) <= 0.1 + 1e-9
+    with pytest.raises(ValueError, match="robot pose"):
+        grid_for(EstimatorConfig(), None)
+
+
+def test_headings_for() -> None:
+    assert headings_for(EstimatorConfig(), (0.0, 0.0, 1.25)).yaws == (1.25,)
+    h = headings_for(EstimatorConfig(heading_mode="mean", n_headings=4), None)
+    assert h.aggregate == "mean" and len(h.yaws) == 4
+    with pytest.raises(ValueError):
+        headings_for(EstimatorConfig(), None)
+
+
+def test_latency_stats() -> None:
+    s = LatencyStats(window=3)
+    assert math.isnan(s.summary()["latency_median_ms"])
+    for k in range(5):
+        s.add(0.01 * k, 0.1 * k)
+    out = s.summary()
+    assert out["maps"] == 5 and out["latency_median_ms"] == pytest.approx(300.0)
