@@ -1,0 +1,218 @@
+"""Costmap maths, the batched engine against the per-pose loop, and checkpoint handling."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from sngnn_ros.costmap import (
+    UNKNOWN,
+    GridGeometry,
+    HeadingPolicy,
+    compliance_to_cost,
+    compute_costmap,
+)
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.model import GAT, CheckpointError, GATConfig, load_checkpoint, save_checkpoint
+from sngnn_ros.scene import Entity, Scene, SceneError
+
+ROOM = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)]
+
+
+@pytest.fixture(scope="module")
+def shipped(shipped_model_path):
+    return ComplianceEstimator.load(shipped_model_path)
+
+
+def random_gat(seed: int, **kw) -> GAT:
+    torch.manual_seed(seed)
+    m = GAT(GATConfig(**kw))
+    with torch.no_grad():
+        for p in m.parameters():
+            p.normal_(0.0, 0.25)
+        m.layers[-1].weight.mul_(0.2)
+        m.layers[-1].bias.fill_(0.5)
+        m.feat_mean.uniform_(-0.5, 0.5)
+        m.feat_std.uniform_(1.0, 3.0)
+    return m.eval()
+
+
+# ---------------------------------------------------------------- grid geometry
+def test_grid_cell_centres_row_major():
+    g = GridGeometry(origin_x=1.0, origin_y=-2.0, resolution=0.5, width=3, height=2)
+    c = g.cell_centres()
+    assert c.shape == (6, 2)
+    assert tuple(c[0]) == (1.25, -1.75)  # cell (0, 0): corner + half a cell
+    assert tuple(c[1]) == (1.75, -1.75)  # next column first (row-major)
+    assert tuple(c[3]) == (1.25, -1.25)  # row 1
+    assert g.cell_of(1.3, -1.3) == (1, 0)
+    assert g.cell_of(0.9, -1.3) is None
+
+
+def test_centred_grid():
+    g = GridGeometry.centred(2.0, 3.0, 8.0, 4.0, 0.1)
+    assert (g.width, g.height) == (80, 40)
+    assert g.origin_x == pytest.approx(-2.0) and g.origin_y == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("kw", [dict(resolution=0.0), dict(width=0), dict(origin_x=math.nan)])
+def test_bad_grid_rejected(kw):
+    args = dict(origin_x=0.0, origin_y=0.0, resolution=0.1, width=10, height=10) | kw
+    with pytest.raises(SceneError):
+        GridGeometry(**args)
+
+
+def test_compliance_to_cost():
+    assert compliance_to_cost(np.array([1.0, 0.0, 0.5, 1.7, -0.2, 0.994])).tolist() == [
+        0, 100, 50, 0, 100, 1]
+
+
+def test_headings():
+    h = HeadingPolicy.around(4, "mean")
+    assert h.yaws == pytest.approx((0, math.pi / 2, math.pi, 3 * math.pi / 2))
+    with pytest.raises(SceneError):
+        HeadingPolicy((math.nan,))
+    with pytest.raises(ValueError):
+        HeadingPolicy.around(0)
+
+
+# ------------------------------------------------------------- batched engine
+@pytest.mark.parametrize("act", ["elu", "relu"])
+@pytest.mark.parametrize("layers", [2, 3, 4])
+def test_engine_equals_per_pose_loop(fixture_scenes, act, layers):
+    est = ComplianceEstimator(random_gat(layers, layers=layers, activation=act), chunk=37)
+    rng = np.random.default_rng(layers)
+    varied = 0
+    for ls in fixture_scenes[::6]:
+        poses = np.column_stack([rng.uniform(-6, 6, 40), rng.uniform(-6, 6, 40),
+                                 rng.uniform(-math.pi, math.pi, 40)])
+        fast = est.score(ls.scene, poses)
+        ref = est.score_reference(ls.scene, poses)
+        np.testing.assert_allclose(fast, ref, atol=1e-5)
+        varied += int(np.ptp(ref) > 1e-3 and ((ref > 0) & (ref < 1)).mean() > 0.5)
+    assert varied >= 3, "the random model must give unclamped, varying outputs"
+
+
+def test_engine_shipped_model_equals_loop(shipped, fixture_scenes):
+    rng = np.random.default_rng(0)
+    for ls in fixture_scenes[::10]:
+        poses = np.column_stack([rng.uniform(-5, 5, 60), rng.uniform(-5, 5, 60),
+                                 rng.uniform(-math.pi, math.pi, 60)])
+        np.testing.assert_allclose(shipped.score(ls.scene, poses),
+                                   shipped.score_reference(ls.scene, poses), atol=1e-5)
+
+
+def test_engine_at_origin_matches_batched_evaluation(shipped, fixture_scenes):
+    from sngnn_ros.evaluate import predict_scenes
+
+    per_scene = np.array([shipped.score(ls.scene, np.zeros((1, 3)))[0] for ls in fixture_scenes])
+    np.testing.assert_allclose(per_scene, predict_scenes(shipped, fixture_scenes), atol=1e-5)
+
+
+def test_engine_chunking_and_empty(shipped, fixture_scenes):
+    sc = fixture_scenes[0].scene
+    poses = np.column_stack([np.linspace(-3, 3, 501), np.zeros(501), np.zeros(501)])
+    a = ComplianceEstimator(shipped.model, chunk=7).score(sc, poses)
+    b = ComplianceEstimator(shipped.model, chunk=10000).score(sc, poses)
+    np.testing.assert_allclose(a, b, atol=1e-6)
+    assert shipped.score(sc, np.zeros((0, 3))).shape == (0,)
+    with pytest.raises(SceneError):
+        shipped.score(sc, [[0.0, math.nan, 0.0]])
+
+
+# ------------------------------------------------------------ shipped behaviour
+def test_shipped_model_costs_more_next_to_a_person(shipped):
+    """A person facing the robot's cell: standing on top of them is bad, far away fine."""
+    sc = Scene(humans=(Entity(1, 0.0, 0.0, 0.0),), room=ROOM)
+    near, far = shipped.score(sc, [[0.4, 0.0, math.pi], [3.5, 3.5, math.pi]])
+    assert near < 0.5 < far
+    assert far - near > 0.3
+
+
+def test_shipped_model_front_of_person_worse_than_behind(shipped):
+    sc = Scene(humans=(Entity(1, 0.0, 0.0, 0.0),), room=ROOM)  # faces +x
+    front, behind = shipped.score(sc, [[1.0, 0.0, math.pi], [-1.0, 0.0, 0.0]])
+    assert front < behind
+
+
+def test_empty_room_is_compliant(shipped):
+    sc = Scene(room=ROOM)
+    assert shipped.score(sc, [[0.0, 0.0, 0.0]])[0] > 0.85
+
+
+def test_costmap_outside_policy_and_geometry(shipped):
+    sc = Scene(humans=(Entity(1, 0.0, 0.0, 0.0),), room=[(-1, -1), (1, -1), (1, 1), (-1, 1)])
+    g = GridGeometry.centred(0.0, 0.0, 4.0, 4.0, 0.25)
+    cm = compute_costmap(shipped, sc, g, HeadingPolicy.fixed(0.0))
+    assert cm.cost.shape == (16, 16) and cm.cost.dtype == np.int8
+    assert (cm.cost[~cm.inside] == UNKNOWN).all()
+    assert cm.inside.sum() == 64  # 2 m x 2 m room at 0.25 m
+    assert ((cm.cost[cm.inside] >= 0) & (cm.cost[cm.inside] <= 100)).all()
+    assert np.isnan(cm.compliance[~cm.inside]).all()
+    lethal = compute_costmap(shipped, sc, g, HeadingPolicy.fixed(0.0), outside=100)
+    assert (lethal.cost[~lethal.inside] == 100).all()
+    with pytest.raises(ValueError):
+        compute_costmap(shipped, sc, g, HeadingPolicy.fixed(0.0), outside=101)
+
+
+def test_costmap_values_equal_engine_scores(shipped, fixture_scenes):
+    ls = fixture_scenes[1]
+    g = GridGeometry.centred(0.0, 0.0, 6.0, 6.0, 0.5)
+    cm = compute_costmap(shipped, ls.scene, g, HeadingPolicy.fixed(0.3))
+    centres = g.cell_centres()[cm.inside.ravel()]
+    direct = shipped.score(ls.scene, np.column_stack([centres, np.full(len(centres), 0.3)]))
+    np.testing.assert_allclose(cm.compliance[cm.inside], direct, atol=1e-6)
+
+
+def test_costmap_heading_aggregates(shipped, fixture_scenes):
+    ls = fixture_scenes[2]
+    g = GridGeometry.centred(0.0, 0.0, 4.0, 4.0, 0.5)
+    yaws = HeadingPolicy.around(4, "min").yaws
+    per = [compute_costmap(shipped, ls.scene, g, HeadingPolicy.fixed(y)).compliance for y in yaws]
+    worst = compute_costmap(shipped, ls.scene, g, HeadingPolicy.around(4, "min")).compliance
+    mean = compute_costmap(shipped, ls.scene, g, HeadingPolicy.around(4, "mean")).compliance
+    inside = ~np.isnan(worst)
+    np.testing.assert_allclose(worst[inside], np.min(per, 0)[inside], atol=1e-6)
+    np.testing.assert_allclose(mean[inside], np.mean(per, 0)[inside], atol=1e-6)
+
+
+# ------------------------------------------------------------------ checkpoints
+def test_checkpoint_round_trip(tmp_path):
+    m = random_gat(1, hidden=8, heads=3, layers=3)
+    p = tmp_path / "m.pt"
+    save_checkpoint(m, p, {"note": "x"})
+    m2, meta = load_checkpoint(p)
+    assert meta == {"note": "x"} and m2.config == m.config
+    for a, b in zip(m.state_dict().values(), m2.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_missing_and_corrupt_checkpoints(tmp_path):
+    with pytest.raises(CheckpointError, match="not found"):
+        load_checkpoint(tmp_path / "nope.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(CheckpointError, match="cannot read"):
+        load_checkpoint(bad)
+    torch.save({"format": "something/else"}, bad)
+    with pytest.raises(CheckpointError, match="not a"):
+        load_checkpoint(bad)
+
+
+def test_incompatible_checkpoint(tmp_path):
+    m = random_gat(2, hidden=8)
+    p = tmp_path / "m.pt"
+    save_checkpoint(m, p)
+    payload = torch.load(p, weights_only=True)
+    payload["config"]["hidden"] = 16  # shapes no longer match
+    torch.save(payload, p)
+    with pytest.raises(CheckpointError, match="shape"):
+        load_checkpoint(p)
+    payload["config"]["hidden"] = 8
+    payload["features"] = payload["features"][:-1]
+    torch.save(payload, p)
+    with pytest.raises(CheckpointError, match="feature schema"):
+        load_checkpoint(p)
