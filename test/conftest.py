@@ -4,15 +4,78 @@ Tests import the *installed* package (tools/test: .venv/bin/pytest with
 --import-mode=importlib). When a developer runs them against the source tree
 instead (PYTHONPATH=<repo>), `msg_adapters/` is not inside `sngnn_ros/`: map
 it the way setup.py's package_dir does, so `sngnn_ros.msg_adapters` imports.
+
+One section per area; add yours in a section of its own.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import sngnn_ros
+import pytest
 
+import sngnn_ros
+from sngnn_ros.resources import DEFAULT_MODEL, ResourceError, find_resource
+from sngnn_ros.scene import LabelledScene, read_socnav1
+
+# ============================================================ source-tree runs (node / adapters)
 _REPO = Path(__file__).resolve().parents[1]
 if Path(sngnn_ros.__file__).resolve().parent == _REPO / "sngnn_ros":
     if str(_REPO) not in sngnn_ros.__path__:
         sngnn_ros.__path__.append(str(_REPO))  # sngnn_ros.msg_adapters -> <repo>/msg_adapters
+
+
+# ============================================================ data and models (core)
+TEST_DATA = Path(__file__).resolve().parent / "data"
+# SocNav1 (Manso, Bachiller, Núñez, Calderita, Faria; CC BY 4.0): a 60-line
+# fixture that is always there (test/data/README.md), and the full splits,
+# which only some machines have (tests using them are marked `dataset`).
+
+
+@pytest.fixture(scope="session")
+def fixture_path() -> Path:
+    """test/data/socnav1_fixture.json: 60 SocNav1 lines (dev and training, see its README)."""
+    return TEST_DATA / "socnav1_fixture.json"
+
+
+@pytest.fixture(scope="session")
+def _fixture_scenes_cache(fixture_path: Path) -> tuple[LabelledScene, ...]:
+    return tuple(read_socnav1(fixture_path))
+
+
+@pytest.fixture
+def fixture_scenes(_fixture_scenes_cache: tuple[LabelledScene, ...]) -> list[LabelledScene]:
+    """`read_socnav1` of the fixture (a fresh list per test; the scenes are immutable)."""
+    return list(_fixture_scenes_cache)
+
+
+@pytest.fixture(scope="session")
+def socnav_dir() -> Path:
+    """The SocNav1 splits: $SNGNN_DATA, else ../shared/socnav1 beside the repository.
+
+    Skips the test when they are absent; tests using this fixture get the
+    `dataset` marker automatically (see `pytest_collection_modifyitems`).
+    """
+    env = os.environ.get("SNGNN_DATA")
+    path = Path(env) if env else _REPO.parent / "shared" / "socnav1"
+    needed = ("socnav_training.json", "socnav_dev.json")
+    if not all((path / name).is_file() for name in needed):
+        pytest.skip(f"SocNav1 data set not found in {path} (set SNGNN_DATA)")
+    return path
+
+
+@pytest.fixture(scope="session")
+def shipped_model_path() -> Path:
+    """The GAT checkpoint installed with the package (share/sngnn_ros/models)."""
+    try:
+        return find_resource("models", DEFAULT_MODEL)
+    except ResourceError as exc:
+        pytest.skip(f"shipped model not installed: {exc}")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark every test that uses `socnav_dir` as `dataset` (deselect with -m "not dataset")."""
+    for item in items:
+        if "socnav_dir" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.dataset)
