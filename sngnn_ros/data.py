@@ -17,13 +17,17 @@ ORIGIN = np.zeros((1, 3))
 
 @dataclass
 class GraphBatch:
-    """A disjoint union of graphs. Shapes: x (n, F), src/dst (E,), robot (B,), y (B,)."""
+    """A disjoint union of graphs.
+
+    Shapes: x (n, F), src/dst/edge_type (E,), robot (B,), y (B,).
+    """
 
     x: Tensor
     src: Tensor
     dst: Tensor
     robot: Tensor
     y: Tensor
+    edge_type: Tensor
 
 
 class GraphSet:
@@ -36,7 +40,7 @@ class GraphSet:
         for ls in scenes:
             topo = build_topology(ls.scene, transform)
             self.x.append(torch.from_numpy(featurize(topo, ORIGIN)[:, 0, :]))
-            self.edges.append(torch.from_numpy(np.stack([topo.src, topo.dst])))
+            self.edges.append(torch.from_numpy(np.stack([topo.src, topo.dst, topo.edge_type])))
             ys.append(ls.score)
         self.y = torch.tensor(ys, dtype=torch.float32)
 
@@ -48,9 +52,11 @@ class GraphSet:
         sizes = torch.tensor([len(x) for x in xs])
         offsets = torch.cumsum(sizes, 0) - sizes
         pairs = zip(idx, offsets.tolist(), strict=True)
-        edges = torch.cat([self.edges[i] + off for i, off in pairs], dim=1)
+        shift = torch.tensor([[1], [1], [0]])  # offset node ids, not edge types
+        edges = torch.cat([self.edges[i] + shift * off for i, off in pairs], dim=1)
         return GraphBatch(
-            x=torch.cat(xs), src=edges[0], dst=edges[1], robot=offsets, y=self.y[list(idx)]
+            x=torch.cat(xs), src=edges[0], dst=edges[1], robot=offsets, y=self.y[list(idx)],
+            edge_type=edges[2],
         )
 
     def batches(

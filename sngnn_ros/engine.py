@@ -100,7 +100,9 @@ class ComplianceEstimator:
         self.chunk = chunk
         if threads is not None:
             torch.set_num_threads(threads)
-        self._layers = self._fold(model)
+        # the shared-topology fast path is specific to the GAT; other architectures
+        # run through their own edge-list forward on a disjoint union of the P graphs
+        self._layers = self._fold(model) if isinstance(model, GAT) else ()
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> ComplianceEstimator:
@@ -136,6 +138,8 @@ class ComplianceEstimator:
     def plan(self, scene: Scene) -> ScenePlan:
         """Plan the forward pass for `scene` (raises `SceneError` if it is invalid)."""
         topo = build_topology(scene, self.config.transform)
+        if not self._layers:
+            return ScenePlan(topo, torch.arange(topo.n_nodes), (), ())
         n_layers = len(self._layers)
         in_nbrs: list[list[int]] = [[] for _ in range(topo.n_nodes)]
         for s, d in zip(topo.src.tolist(), topo.dst.tolist(), strict=True):
@@ -201,8 +205,21 @@ class ComplianceEstimator:
             torch.addmm(const, x, fl.type_weight[t], out=zc[r0:r1].view(-1, zc.shape[-1]))
         return zc
 
+    def _forward_union(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
+        """Any architecture: its edge-list forward over the disjoint union of P graphs."""
+        topo = plan.topology
+        n, n_p = topo.n_nodes, poses.shape[0]
+        x = torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_p * n, -1)
+        offsets = torch.arange(n_p) * n
+        src = (torch.from_numpy(topo.src)[None] + offsets[:, None]).reshape(-1)
+        dst = (torch.from_numpy(topo.dst)[None] + offsets[:, None]).reshape(-1)
+        etype = torch.from_numpy(topo.edge_type).repeat(n_p)
+        return self.model(x, src, dst, offsets, etype)
+
     def _forward(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
         """Raw robot output (P,) for poses (P, 3)."""
+        if not self._layers:
+            return self._forward_union(plan, poses)
         zc = self._first_projection(plan, poses)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1
@@ -266,10 +283,11 @@ class ComplianceEstimator:
         topo = build_topology(scene, self.config.transform)
         src = torch.from_numpy(topo.src)
         dst = torch.from_numpy(topo.dst)
+        etype = torch.from_numpy(topo.edge_type)
         robot = torch.zeros(1, dtype=torch.long)
         out = np.empty(len(poses), dtype=np.float32)
         with torch.inference_mode():
             for i, pose in enumerate(poses):
                 x = torch.from_numpy(featurize(topo, pose[None])[:, 0, :])
-                out[i] = float(self.model(x, src, dst, robot).clamp(0.0, 1.0))
+                out[i] = float(self.model(x, src, dst, robot, etype).clamp(0.0, 1.0))
         return out

@@ -110,6 +110,8 @@ class GAT(nn.Module):
     (stored buffers, part of the checkpoint).
     """
 
+    ARCH = "gat"
+
     def __init__(self, config: GATConfig) -> None:
         super().__init__()
         self.config = config
@@ -122,10 +124,14 @@ class GAT(nn.Module):
     def normalise(self, x: Tensor) -> Tensor:
         return (x - self.feat_mean) / self.feat_std
 
-    def forward(self, x: Tensor, src: Tensor, dst: Tensor, robot: Tensor) -> Tensor:
+    def forward(
+        self, x: Tensor, src: Tensor, dst: Tensor, robot: Tensor, edge_type: Tensor | None = None
+    ) -> Tensor:
         """Raw (unclamped) compliance at the nodes `robot` (B,) of a disjoint union.
 
-        Shapes: x (n, F), src/dst (E,), robot (B,) -> (B,)
+        Shapes: x (n, F), src/dst (E,), robot (B,) -> (B,). `edge_type` is unused
+        (transform 1 has no edge labels); it is accepted so all architectures
+        share one signature.
         """
         h = self.normalise(x)
         last = len(self.layers) - 1
@@ -139,16 +145,40 @@ class GAT(nn.Module):
         return h[robot, 0]
 
 
+# --------------------------------------------------------------- architectures
+# name -> (config dataclass, model class); every model class has ARCH, .config
+# (with .transform), feat_mean/feat_std buffers and
+# forward(x, src, dst, robot, edge_type) -> (B,)
+ARCHITECTURES: dict[str, tuple[type, type]] = {"gat": (GATConfig, GAT)}
+
+
+def register_architecture(name: str, config_cls: type, model_cls: type) -> None:
+    ARCHITECTURES[name] = (config_cls, model_cls)
+
+
+def _load_registry() -> None:
+    from . import archs  # noqa: F401  registers the other architectures
+
+
+def build_model(config: Any) -> nn.Module:
+    """The model for a config dataclass of any registered architecture."""
+    _load_registry()
+    for _name, (cfg_cls, model_cls) in ARCHITECTURES.items():
+        if type(config) is cfg_cls and getattr(config, "arch", _name) == _name:
+            return model_cls(config)
+    raise ValueError(f"no architecture for config {config!r}")
+
+
 # ------------------------------------------------------------------ checkpoints
 class CheckpointError(RuntimeError):
     """A model file that is missing, corrupt or incompatible with this code."""
 
 
-def save_checkpoint(model: GAT, path: str | Path, meta: dict[str, Any] | None = None) -> None:
+def save_checkpoint(model: nn.Module, path: str | Path, meta: dict[str, Any] | None = None) -> None:
     """Write a versioned checkpoint: format, config, feature schema, weights, metadata."""
     payload = {
         "format": CHECKPOINT_FORMAT,
-        "arch": "gat",
+        "arch": model.ARCH,
         "config": dataclasses.asdict(model.config),
         "features": list(FEATURES),
         "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
@@ -161,7 +191,7 @@ def save_checkpoint(model: GAT, path: str | Path, meta: dict[str, Any] | None = 
     tmp.replace(path)
 
 
-def load_checkpoint(path: str | Path) -> tuple[GAT, dict[str, Any]]:
+def load_checkpoint(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:
     """Load a checkpoint written by `save_checkpoint`, checking format, schema and shapes."""
     path = Path(path)
     if not path.is_file():
@@ -173,13 +203,17 @@ def load_checkpoint(path: str | Path) -> tuple[GAT, dict[str, Any]]:
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         fmt = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         raise CheckpointError(f"{path}: not a {CHECKPOINT_FORMAT} checkpoint (format {fmt!r})")
-    if payload.get("arch") != "gat":
-        raise CheckpointError(f"{path}: architecture {payload.get('arch')!r} is not supported")
+    _load_registry()
+    arch = payload.get("arch")
+    if arch not in ARCHITECTURES:
+        raise CheckpointError(f"{path}: architecture {arch!r} is not supported "
+                              f"(known: {sorted(ARCHITECTURES)})")
+    config_cls, model_cls = ARCHITECTURES[arch]
     if list(payload.get("features", [])) != list(FEATURES):
         raise CheckpointError(f"{path}: feature schema differs from this version's")
     try:
-        config = GATConfig(**payload["config"])
-        model = GAT(config)
+        config = config_cls(**payload["config"])
+        model = model_cls(config)
         state = payload["state_dict"]
         expected = model.state_dict()
         if set(state) != set(expected):
@@ -205,5 +239,5 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def describe(model: GAT) -> str:
+def describe(model: nn.Module) -> str:
     return json.dumps(dataclasses.asdict(model.config))

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from .data import GraphSet
-from .model import GAT, GATConfig, save_checkpoint
+from .model import GAT, GATConfig, build_model, save_checkpoint
 from .scene import LabelledScene, mirror, read_socnav1
 
 
@@ -41,7 +41,7 @@ def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
     out = []
     with torch.no_grad():
         for b in data.batches(batch_size):
-            out.append(model(b.x, b.src, b.dst, b.robot).clamp(0.0, 1.0))
+            out.append(model(b.x, b.src, b.dst, b.robot, b.edge_type).clamp(0.0, 1.0))
     return torch.cat(out).numpy()
 
 
@@ -69,7 +69,7 @@ def train(
     print(f"train: {len(tr)} graphs (mirror={cfg.mirror}), dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
 
-    model = GAT(model_config)
+    model = build_model(model_config)
     mean, std = tr.feature_stats()
     model.feat_mean.copy_(mean)
     model.feat_std.copy_(std)
@@ -89,7 +89,7 @@ def train(
         total = 0.0
         for b in tr.batches(cfg.batch_size, rng):
             opt.zero_grad()
-            loss = torch.mean((model(b.x, b.src, b.dst, b.robot) - b.y) ** 2)
+            loss = torch.mean((model(b.x, b.src, b.dst, b.robot, b.edge_type) - b.y) ** 2)
             loss.backward()
             opt.step()
             sched.step()
