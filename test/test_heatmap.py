@@ -1,0 +1,112 @@
+"""Heat maps: the compliance grid's geometry, the PNG, errors and the `sngnn heatmap` command."""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+
+import numpy as np
+import pytest
+
+from sngnn_ros.cli import main as sngnn
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.heatmap import SceneIndexError, compliance_grid, draw_heatmap, read_scene_line
+from sngnn_ros.proxemics import ProxemicsModel
+
+LONE_HUMAN = 22  # fixture line: dev scene 00851 A, one human 1.4 m in front of the robot
+
+
+def png_size(path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    return struct.unpack(">II", head[16:24])
+
+
+@pytest.fixture(scope="module")
+def shipped(shipped_model_path):
+    return ComplianceEstimator.load(shipped_model_path)
+
+
+def test_read_scene_line(fixture_path, fixture_scenes):
+    ls = read_scene_line(fixture_path, LONE_HUMAN)
+    ref = fixture_scenes[LONE_HUMAN]
+    assert (ls.identifier, ls.score, ls.scene.humans) == (ref.identifier, ref.score,
+                                                          ref.scene.humans)
+    np.testing.assert_array_equal(ls.scene.room, ref.scene.room)
+    (h,) = ls.scene.humans
+    assert 1.0 < h.x < 2.0 and abs(h.y) < 0.3  # in front (REP 103: +x forward)
+    with pytest.raises(SceneIndexError, match=r"index 60 out of range.*60 scenes"):
+        read_scene_line(fixture_path, 60)
+    with pytest.raises(ValueError, match=">= 0"):
+        read_scene_line(fixture_path, -1)
+
+
+@pytest.mark.parametrize("scorer", ["gat", "proxemics"])
+def test_low_compliance_blob_is_around_the_human_in_front(fixture_scenes, shipped, scorer):
+    """The frame check: a human ahead of the robot makes the cells around *them* worst."""
+    ls = fixture_scenes[LONE_HUMAN]
+    (h,) = ls.scene.humans
+    model = shipped if scorer == "gat" else ProxemicsModel()
+    grid, comp, at_robot, _ = compliance_grid(ls, model, resolution=0.2)
+    assert comp.shape == (grid.height, grid.width)
+    assert np.isnan(comp).any() and np.isfinite(comp).mean() > 0.5  # outside the room: NaN
+    centres = grid.cell_centres().reshape(grid.height, grid.width, 2)
+    dist = np.hypot(centres[..., 0] - h.x, centres[..., 1] - h.y)
+    worst = np.unravel_index(np.nanargmin(comp), comp.shape)
+    assert dist[worst] < 0.6
+    near = np.nanmean(np.where(dist < 0.6, comp, np.nan))
+    mirror = np.hypot(centres[..., 0] + h.x, centres[..., 1] - h.y) < 0.6  # same spot behind
+    assert near < np.nanmean(np.where(mirror, comp, np.nan)) - 0.2
+    assert near < np.nanmean(np.where(dist > 3.0, comp, np.nan)) - 0.3
+    assert at_robot == pytest.approx(float(model.score(ls.scene, np.zeros((1, 3)))[0]))
+
+
+def test_worst_case_headings_is_a_lower_bound(fixture_scenes, shipped):
+    ls = fixture_scenes[5]
+    _, fixed, _, _ = compliance_grid(ls, shipped, resolution=0.3, yaw=0.0)
+    _, worst, _, _ = compliance_grid(ls, shipped, resolution=0.3, headings=4)  # 0 is one of them
+    ok = np.isfinite(fixed)
+    np.testing.assert_array_equal(ok, np.isfinite(worst))
+    assert np.all(worst[ok] <= fixed[ok] + 1e-6)
+    assert np.any(worst[ok] < fixed[ok] - 1e-3)
+    with pytest.raises(ValueError, match="headings"):
+        compliance_grid(ls, shipped, resolution=0.3, headings=-1)
+
+
+def test_draw_heatmap_writes_a_png_of_the_requested_size(tmp_path, fixture_path,
+                                                         shipped_model_path):
+    pytest.importorskip("matplotlib")
+    out = draw_heatmap(fixture_path, tmp_path / "a" / "h.png", index=12,
+                       model=shipped_model_path, resolution=0.25, figsize=(6.0, 5.0), dpi=50)
+    assert out == tmp_path / "a" / "h.png"
+    assert png_size(out) == (300, 250)
+    from matplotlib.image import imread
+
+    img = imread(out)[..., :3]
+    assert img.shape == (250, 300, 3)
+    colours = np.unique((img * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 50  # a heat map, not a blank canvas
+    # the default size follows the room's shape; "proxemics" works as a model too
+    tall = draw_heatmap(fixture_path, tmp_path / "p.png", index=LONE_HUMAN,
+                        model=ProxemicsModel(), resolution=0.3, dpi=40)
+    w, h = png_size(tall)
+    assert h > w  # scene 00851 A is deeper (x) than wide (y)
+
+
+def test_missing_matplotlib_says_how_to_install(tmp_path, fixture_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    with pytest.raises(ImportError, match="pip install matplotlib / the viz extra"):
+        draw_heatmap(fixture_path, tmp_path / "x.png")
+
+
+def test_sngnn_heatmap_command(tmp_path, fixture_path, shipped_model_path, capsys):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "cli.png"
+    rc = sngnn(["heatmap", str(fixture_path), "-o", str(out), "--index", "3", "--model",
+                str(shipped_model_path), "--resolution", "0.4", "--yaw", str(math.pi / 2)])
+    assert rc == 0 and png_size(out)[0] > 100
+    assert "wrote" in capsys.readouterr().out
+    rc = sngnn(["heatmap", str(fixture_path), "-o", str(out), "--index", "99"])
+    assert rc == 2
+    assert "out of range" in capsys.readouterr().err
