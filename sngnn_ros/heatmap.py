@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from .costmap import GridGeometry, HeadingPolicy, compute_costmap
 from .engine import ComplianceEstimator
+from .evaluate import model_name
 from .proxemics import ProxemicsModel
 from .scene import LabelledScene, SceneError, from_socnav1, points_in_polygon
 
@@ -106,7 +107,6 @@ def compliance_grid(
     origin = np.zeros((1, 3))
     if isinstance(scorer, ComplianceEstimator):
         comp = compute_costmap(scorer, sc, grid, policy).compliance
-        name = f"GAT {scorer.config.layers}x{scorer.config.heads}x{scorer.config.hidden}"
     else:
         centres = grid.cell_centres()
         inside = points_in_polygon(centres, sc.room)
@@ -115,9 +115,8 @@ def compliance_grid(
                for y in policy.yaws]
         flat[inside] = np.min(per, axis=0) if policy.aggregate == "min" else np.mean(per, axis=0)
         comp = flat.reshape(grid.height, grid.width)
-        name = scorer.name
     at_robot = float(scorer.score(sc, origin)[0])
-    return grid, comp, at_robot, name
+    return grid, comp, at_robot, model_name(scorer)
 
 
 def _pad_one_cell(comp: NDArray[np.float32]) -> NDArray[np.float32]:
