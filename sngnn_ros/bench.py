@@ -114,6 +114,32 @@ def _poses_in_room(scene: LabelledScene, n: int, rng: np.random.Generator) -> np
     return np.column_stack([pts, np.zeros(len(pts))])
 
 
+_MEMORY_PROBE = """
+import resource, sys, numpy as np, torch
+torch.set_num_threads(int(sys.argv[4]))
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.scene import read_socnav1
+from sngnn_ros.bench import _poses_in_room
+est = ComplianceEstimator.load(sys.argv[1] or None)
+ls = read_socnav1(sys.argv[2])[int(sys.argv[3])]
+poses = _poses_in_room(ls, 40000, np.random.default_rng(0))
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+out = est.score(ls.scene, poses)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(before / 1024, after / 1024, len(out))
+"""
+
+
+def peak_memory_mb(model_path: str | None, data: str, index: int, threads: int) -> dict:
+    """Peak resident memory of a fresh process scoring 40,000 poses of one scene [MiB]."""
+    import subprocess
+
+    res = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, model_path or "", data,
+                          str(index), str(threads)], capture_output=True, text=True, check=True)
+    before, after, _n = res.stdout.split()
+    return {"poses": 40000, "peak_rss_mb": float(after), "rss_before_mb": float(before)}
+
+
 def pick_scenes(scenes: list[LabelledScene]) -> list[tuple[str, LabelledScene]]:
     """The median-sized ('typical') and the largest scene by node count."""
     sizes = np.array([len(s.scene.humans) + len(s.scene.objects) + len(s.scene.room)
@@ -177,4 +203,10 @@ def run_bench(
             print(f"{name[:23]:<24}{row['nodes']:>6}{n:>7}{row['ms']:>10.2f}"
                   f"{row['us_per_pose']:>10.2f}{row['speedup_vs_loop']:>9.1f}"
                   f"{row['speedup_vs_pyg']:>8.1f}{row['gflops']:>9.2f}", file=log, flush=True)
-    return {"matmul_gflops": peak, "results": results}
+    largest = pick_scenes(scenes)[1][1]
+    mem = peak_memory_mb(model_path, data,
+                         next(i for i, s in enumerate(scenes) if s is largest), threads)
+    print(f"peak memory scoring {mem['poses']} poses of the largest scene in a fresh process: "
+          f"{mem['peak_rss_mb']:.0f} MiB (of which {mem['rss_before_mb']:.0f} MiB before "
+          f"scoring)", file=log)
+    return {"matmul_gflops": peak, "results": results, "memory": mem}
