@@ -30,7 +30,10 @@ def predict_scenes(model: ComplianceEstimator | SceneScorer, scenes: list[Labell
 
 def model_name(model: ComplianceEstimator | SceneScorer) -> str:
     if isinstance(model, ComplianceEstimator):
-        return f"gat {model.config.layers}x{model.config.heads}x{model.config.hidden}"
+        cfg = model.config
+        arch = getattr(model.model, "ARCH", "gat")
+        heads = f"{cfg.heads}x" if hasattr(cfg, "heads") else ""
+        return f"{arch} {cfg.layers} layers {heads}{cfg.hidden}"
     return model.name
 
 

@@ -94,10 +94,10 @@ class GATLayer(nn.Module):
         s_src = (z * self.att_src).sum(-1)  # (n, H)
         s_dst = (z * self.att_dst).sum(-1)
         e = F.leaky_relu(s_src[src] + s_dst[dst], self.alpha)  # (E, H)
-        e_max = torch.full((n, self.heads), -torch.inf, dtype=e.dtype)
+        e_max = torch.full((n, self.heads), -torch.inf, dtype=e.dtype, device=e.device)
         e_max = e_max.scatter_reduce(0, dst[:, None].expand_as(e), e, "amax")
         w = torch.exp(e - e_max[dst])
-        denom = torch.zeros((n, self.heads), dtype=e.dtype).index_add_(0, dst, w)
+        denom = torch.zeros((n, self.heads), dtype=e.dtype, device=e.device).index_add_(0, dst, w)
         att = w / denom[dst]  # (E, H)
         out = torch.zeros_like(z).index_add_(0, dst, z[src] * att[..., None])
         return out.reshape(n, -1) + self.bias
