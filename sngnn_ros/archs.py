@@ -45,6 +45,11 @@ ARCHS = (
 _ACT = {"elu": F.elu, "relu": F.relu}
 
 
+def paper_transform(arch: str) -> int:
+    """The transform the paper ran `arch` on: 1 ("Alg. 1") for gat and gcn, else 2."""
+    return 1 if arch in ("gat", "gcn") else 2
+
+
 def _glorot(t: Tensor) -> Tensor:
     """Glorot-uniform over the last two dimensions (PyG's `inits.glorot`)."""
     a = (6.0 / (t.size(-2) + t.size(-1))) ** 0.5

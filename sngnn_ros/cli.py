@@ -35,7 +35,7 @@ def _model_arg(value: str | None):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .model import GATConfig
+    from .archs import make_config, paper_transform
     from .model_card import write_model_card
     from .train import TrainConfig, train_files
 
@@ -47,12 +47,18 @@ def cmd_train(args: argparse.Namespace) -> int:
             print(f"sngnn train: data file not found: {p} (use --train/--dev or SNGNN_DATA)",
                   file=sys.stderr)
             return 2
-    mc = GATConfig(hidden=args.hidden, heads=args.heads, layers=args.layers,
-                   alpha=args.alpha, activation=args.activation)
+    try:  # --hidden: units per head for gat, the layer width for the others
+        mc = make_config(args.arch, hidden=args.hidden, heads=args.heads, layers=args.layers,
+                         alpha=args.alpha, activation=args.activation,
+                         transform=args.transform or paper_transform(args.arch))
+    except ValueError as exc:
+        print(f"sngnn train: {exc}", file=sys.stderr)
+        return 2
     tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
                      lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
                      mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema)
-    out = Path(args.out)
+    out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
+                            else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
     info = train_files(train_path, dev_path, out, mc, tc)
     command = "sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     card = write_model_card(out, info, command, train_path, dev_path)
@@ -73,6 +79,40 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"{result['model']}: MSE {result['mse']:.5f} over {result['n']} scenes of {args.data}")
     if args.json:
         print(json.dumps(result))
+    return 0
+
+
+def cmd_search(args: argparse.Namespace) -> int:
+    from .scene import read_socnav1
+    from .search import ALL_ARCHS, SearchConfig, run_search
+
+    data = _default_data_dir()
+    paths = [Path(args.train or data / "socnav_training.json"),
+             Path(args.dev or data / "socnav_dev.json")]
+    for p in paths:
+        if not p.is_file():
+            print(f"sngnn search: data file not found: {p}", file=sys.stderr)
+            return 2
+    archs = ALL_ARCHS if args.arch == "all" else tuple(args.arch.split(","))
+    transforms = (1, 2) if args.transform == "both" else (int(args.transform),)
+    try:
+        search = SearchConfig(space=args.space, lr_range=args.lr_range, epochs=args.epochs,
+                              trial_minutes=args.trial_minutes, ema=args.ema,
+                              threads=args.threads, seed=args.seed)
+        run_search(read_socnav1(paths[0]), read_socnav1(paths[1]), archs, transforms,
+                   args.trials, search, args.results, minutes=args.minutes,
+                   command="sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+                   train_log=sys.stderr if args.verbose else None)
+    except ValueError as exc:
+        print(f"sngnn search: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    from .search import write_table
+
+    print(write_table(args.results, args.out), end="")
     return 0
 
 
@@ -108,7 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
                        "early stopping on dev)")
     t.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")
     t.add_argument("--dev", help="development split used for early stopping")
-    t.add_argument("--out", default="models/sngnn_gat.pt", help="checkpoint to write")
+    t.add_argument("--out", help="checkpoint to write (default: models/sngnn_gat.pt for gat, "
+                   "models/sngnn_<arch>_t<transform>.pt otherwise)")
+    t.add_argument("--arch", default="gat", help="gat (default), gcn, rgcn, ggnn, "
+                   "rgcn_gat_stacked, rgcn_gat_interleaved or rgcn_gat_decreasing; --hidden "
+                   "is units per head for gat, the hidden layer width for the others")
+    t.add_argument("--transform", type=int, choices=(1, 2),
+                   help="scene-to-graph transform (default: 1 for gat and gcn, else 2)")
     t.add_argument("--hidden", type=int, default=32, help="units per head")
     t.add_argument("--heads", type=int, default=2)
     t.add_argument("--layers", type=int, default=4, help="GAT layers incl. the output layer")
@@ -124,6 +170,32 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-minutes", type=float, default=20.0)
     t.add_argument("--no-mirror", action="store_true", help="skip the mirror augmentation")
     t.set_defaults(func=cmd_train)
+
+    s = sub.add_parser("search", help="random hyper-parameter search over the paper's "
+                       "architectures (resumable; one JSON line per trial)")
+    s.add_argument("--arch", default="all", help="'all' or comma-separated names")
+    s.add_argument("--transform", choices=("1", "2", "both"), default="both")
+    s.add_argument("--trials", type=int, default=2, help="trials per architecture and transform")
+    s.add_argument("--minutes", type=float, help="start no trial after this many minutes")
+    s.add_argument("--epochs", type=int, default=4, help="epoch cap per trial")
+    s.add_argument("--trial-minutes", type=float, default=2.0, help="wall-clock cap per trial")
+    s.add_argument("--space", choices=("cpu", "paper"), default="cpu",
+                   help="sizes: the paper's Table 2 ranges or a CPU-sized version")
+    s.add_argument("--lr-range", choices=("wide", "paper"), default="wide",
+                   help="learning rate: wide 1e-4..5e-3 or the paper's 1e-6..1e-4")
+    s.add_argument("--ema", type=float, default=0.0, help="weight averaging decay (0 = off)")
+    s.add_argument("--threads", type=int, default=1)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--results", default="docs/architectures_results.jsonl")
+    s.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")
+    s.add_argument("--dev", help="development split")
+    s.add_argument("-v", "--verbose", action="store_true", help="print every epoch")
+    s.set_defaults(func=cmd_search)
+
+    tb = sub.add_parser("table", help="markdown table of a search's results")
+    tb.add_argument("--results", default="docs/architectures_results.jsonl")
+    tb.add_argument("--out", help="markdown file to put the table in (between its markers)")
+    tb.set_defaults(func=cmd_table)
 
     e = sub.add_parser("evaluate", help="MSE (0..1 scale) of a model over a SocNav1 file")
     e.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
