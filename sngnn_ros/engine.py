@@ -252,9 +252,10 @@ class ComplianceEstimator:
                     z[g.dst_span[0] : g.dst_span[1]] = agg
                 else:
                     z.index_copy_(0, g.dst, agg)
-            out = z[: lp.n_out]
-            out += fl.bias
-            h = act(out) if li < last else out
+            # bias and activation, written contiguously so the next matmul reads dense rows
+            h = torch.add(z[: lp.n_out], fl.bias, out=torch.empty((lp.n_out, n_p, hc)))
+            if li < last:
+                act(h)
         return h[0, :, 0]
 
     def score_plan(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
