@@ -27,6 +27,8 @@ def write_model_card(
     rows = "\n".join(
         f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
     )
+    arch = getattr(est.model, "ARCH", "gat")
+    config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
@@ -74,11 +76,10 @@ The dataset's label noise floor (pooled within-scenario variance) is about
 
 | field | value |
 | --- | --- |
-| layers | {mc['layers']} GAT layers (the last: 1 head, 1 unit, read at the robot node) |
-| hidden | {mc['heads']} heads × {mc['hidden']} units, {mc['activation']} between layers |
-| attention LeakyReLU slope | {mc['alpha']} |
-| input | {mc['in_features']} features per node, standardised with training-set statistics |
+| architecture | `{arch}` on scene-to-graph transform {mc.get('transform', 1)} |
+{config_rows}
 | parameters | {n_params} |
+| input | node features standardised with training-set statistics |
 
 ## Training
 
