@@ -282,10 +282,12 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None) -> GridGeom
     """The grid to evaluate: fixed, or centred on the robot (origin snapped to the resolution).
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
-    shimmer): the grid centre is within one cell of the robot.
+    shimmer): the grid centre is within one cell of the robot. The resolution
+    is rounded to float32, the type of OccupancyGrid's ``info.resolution``, so
+    the published message describes exactly the cells that were evaluated.
     """
     w, h = config.grid_cells
-    res = config.resolution
+    res = float(np.float32(config.resolution))
     if config.grid_mode == "fixed":
         return GridGeometry(config.fixed_origin_x, config.fixed_origin_y, res, w, h)
     if robot is None:
