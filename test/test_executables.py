@@ -1,0 +1,158 @@
+"""End to end: the installed `estimator` and `scene_player` executables and the demo.
+
+These run the console scripts installed next to this interpreter (tools/test
+installs the package into .venv first), as separate processes, in a clean
+environment (no PYTHONPATH: the installed package, not the source tree).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+EXES = {name: BIN / name for name in ("estimator", "scene_player")}
+SMALL = ["-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.2"]
+
+pytestmark = [
+    pytest.mark.ros,
+    pytest.mark.skipif(not all(p.is_file() for p in EXES.values()),
+                       reason="estimator/scene_player not installed next to sys.executable "
+                              "(run tools/test, which installs the package)"),
+]
+
+
+@pytest.fixture(scope="module")
+def env() -> dict[str, str]:
+    e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    e.update(ROS_DOMAIN_ID=str(random.randint(0, 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+             AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
+             RCUTILS_LOGGING_BUFFERED_STREAM="1")
+    return e
+
+
+class Proc:
+    def __init__(self, cmd: list[str], env: dict[str, str], cwd: Path) -> None:
+        self.p = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        self.lines: list[str] = []
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.p.stdout is not None
+        for line in self.p.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def stop(self) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(2)  # SIGINT, like Ctrl-C
+            try:
+                self.p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+        return self.p.returncode
+
+
+@pytest.fixture
+def procs() -> Iterator[list[Proc]]:
+    running: list[Proc] = []
+    yield running
+    for p in running:
+        p.stop()
+
+
+def test_installed_estimator_and_scene_player_make_a_map(env, procs, tmp_path) -> None:
+    import rclpy
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float32
+
+    from sngnn_ros.node import COMPLIANCE_QOS, MAP_QOS
+
+    est = Proc([str(EXES["estimator"]), "--ros-args", *SMALL], env, tmp_path)
+    player = Proc([str(EXES["scene_player"]), "--rate", "4", "--offset", "10.0", "-5.0", "0.5"],
+                  env, tmp_path)
+    procs += [est, player]
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("exe_test", context=ctx)
+        maps: list[OccupancyGrid] = []
+        scores: list[float] = []
+        node.create_subscription(OccupancyGrid, "social_costmap", maps.append, MAP_QOS)
+        node.create_subscription(Float32, "compliance", lambda m: scores.append(m.data),
+                                 COMPLIANCE_QOS)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + 60
+        while (not maps or not scores) and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+            assert est.p.poll() is None, f"estimator died:\n{est.output}"
+            assert player.p.poll() is None, f"scene_player died:\n{player.output}"
+        assert maps, f"no map in 60 s\n{est.output}\n{player.output}"
+        m = maps[0]
+        assert m.header.frame_id == "map"
+        assert (m.info.width, m.info.height) == (20, 20)
+        assert m.info.resolution == pytest.approx(0.2)
+        # robot-centred grid around the offset robot pose (10, -5)
+        assert m.info.origin.position.x == pytest.approx(8.0)
+        assert m.info.origin.position.y == pytest.approx(-7.0)
+        assert scores and 0.0 <= scores[0] <= 1.0
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert "sngnn_estimator ready" in est.output
+    assert est.stop() == 0 and player.stop() == 0
+    assert "Traceback" not in est.output + player.output
+
+
+def test_demo_once_prints_a_map(env, tmp_path) -> None:
+    e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 50) % 102))
+    proc = subprocess.run(
+        [sys.executable, "-P", "-m", "sngnn_ros.demo", "--once", "--timeout", "60", "--rate", "4",
+         *[a for kv in ("grid_width_m:=4.0", "grid_height_m:=4.0", "resolution:=0.2")
+           for a in ("-p", kv)]],
+        env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert "social_costmap: 20 x 20 cells at 0.2 m" in out
+    assert "compliance at the robot pose: 0." in out or "compliance at the robot pose: 1." in out
+    assert "latency" in out
+    drawing = [ln for ln in out.splitlines() if len(ln) == 20]
+    assert len(drawing) == 10 and any(ch in ln for ln in drawing for ch in "^>v<")
+
+
+@pytest.mark.parametrize("content", [None, b"definitely not a checkpoint"])
+def test_bad_model_file_is_fatal_at_start_up(env, tmp_path, content) -> None:
+    model = tmp_path / ("corrupt.pt" if content else "missing.pt")
+    if content:
+        model.write_bytes(content)
+    proc = subprocess.run(
+        [str(EXES["estimator"]), "--ros-args", "-p", f"model_path:={model}"],
+        env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0, out
+    assert str(model) in out and "cannot start" in out, out
+    assert "Traceback" not in out
+
+
+def test_bad_parameter_is_fatal_at_start_up(env, tmp_path) -> None:
+    proc = subprocess.run([str(EXES["estimator"]), "--ros-args", "-p", "grid_mode:=diagonal"],
+                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0 and "grid_mode" in out, out
