@@ -156,3 +156,13 @@ def test_bad_parameter_is_fatal_at_start_up(env, tmp_path) -> None:
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
     out = proc.stdout + proc.stderr
     assert proc.returncode != 0 and "grid_mode" in out, out
+
+
+def test_demo_fails_clearly_when_the_estimator_cannot_start(env, tmp_path) -> None:
+    e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 25) % 102))
+    proc = subprocess.run(
+        [sys.executable, "-P", "-m", "sngnn_ros.demo", "--once", "--timeout", "60",
+         "-p", f"model_path:={tmp_path / 'nope.pt'}"],
+        env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1
+    assert "estimator exited with status 1" in proc.stderr and "nope.pt" in proc.stderr

@@ -261,3 +261,18 @@ def test_service_request_and_response() -> None:
     assert list(resp.costs) == pytest.approx([0.0, 75.0, 0.0])
     resp = fill_response(srv.GetCompliance.Response(), False, "why")
     assert not resp.success and resp.message == "why" and len(resp.costs) == 0
+
+
+def test_player_turns_socnav1_links_into_index_pairs() -> None:
+    from sngnn_ros.player import interaction_refs
+    from sngnn_ros.scene import Interaction, Scene
+
+    humans = tuple(Entity(i, float(i), 0.0, 0.0) for i in (1, 3, 4, 5))
+    objects = (Entity(2, 0.0, 1.0, 0.0),)
+    links = (Interaction(1, 2), Interaction(4, 5), Interaction(5, 4), Interaction(2, 3))
+    scene = Scene(humans, objects, links, [(-9, -9), (9, -9), (9, 9), (-9, 9)])
+    assert interaction_refs(scene) == (InteractionRef(0, 0, True), InteractionRef(2, 3, False),
+                                       InteractionRef(1, 0, True))
+    # round trip through the message: the estimator rebuilds the same pairs
+    assert interactions_from_msg(interactions_to_msg(interaction_refs(scene))) == \
+        interaction_refs(scene)

@@ -243,3 +243,29 @@ def test_latency_stats() -> None:
         s.add(0.01 * k, 0.1 * k)
     out = s.summary()
     assert out["maps"] == 5 and out["latency_median_ms"] == pytest.approx(300.0)
+
+
+# ------------------------------------------------------------------ demo drawing
+
+
+def test_render_ascii_orientation_markers_and_unknown() -> None:
+    from sngnn_ros.costmap import GridGeometry
+    from sngnn_ros.demo import ROBOT_CHARS, SHADES, UNKNOWN_CHAR, render_ascii
+
+    grid = GridGeometry(0.0, 0.0, 1.0, width=4, height=4)
+    cost = np.zeros((4, 4), np.int8)
+    cost[3, 3] = 100  # row 3 = highest y: the top line, right end
+    cost[:2, 0] = -1  # two unknown cells = one character block (2 rows tall)
+    lines = render_ascii(grid, cost, people=[(1.5, 0.5)], robot=(2.5, 0.5, math.pi / 2),
+                         max_cols=4)
+    assert len(lines) == 2 and all(len(ln) == 4 for ln in lines)
+    assert lines[0][3] == SHADES[-1]
+    assert lines[1][0] == UNKNOWN_CHAR
+    assert lines[1][1] == "P" and lines[1][2] == ROBOT_CHARS[1]  # robot faces +y: '^'
+    assert lines[0][0] == SHADES[0]
+    # downsampling keeps the costliest cell of a block
+    big = np.zeros((40, 100), np.int8)
+    big[7, 55] = 60
+    out = render_ascii(GridGeometry(0, 0, 0.1, 100, 40), big, max_cols=50)
+    assert len(out[0]) == 50 and len(out) == 10
+    assert sum(ch != SHADES[0] for ln in out for ch in ln) == 1
