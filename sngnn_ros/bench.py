@@ -122,7 +122,7 @@ from sngnn_ros.scene import read_socnav1
 from sngnn_ros.bench import _poses_in_room
 est = ComplianceEstimator.load(sys.argv[1] or None)
 ls = read_socnav1(sys.argv[2])[int(sys.argv[3])]
-poses = _poses_in_room(ls, 40000, np.random.default_rng(0))
+poses = _poses_in_room(ls, int(sys.argv[5]), np.random.default_rng(0))
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 out = est.score(ls.scene, poses)
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -130,14 +130,16 @@ print(before / 1024, after / 1024, len(out))
 """
 
 
-def peak_memory_mb(model_path: str | None, data: str, index: int, threads: int) -> dict:
-    """Peak resident memory of a fresh process scoring 40,000 poses of one scene [MiB]."""
+def peak_memory_mb(model_path: str | None, data: str, index: int, threads: int,
+                   n_poses: int = 40000) -> dict:
+    """Peak resident memory of a fresh process scoring `n_poses` poses of one scene [MiB]."""
     import subprocess
 
     res = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, model_path or "", data,
-                          str(index), str(threads)], capture_output=True, text=True, check=True)
-    before, after, _n = res.stdout.split()
-    return {"poses": 40000, "peak_rss_mb": float(after), "rss_before_mb": float(before)}
+                          str(index), str(threads), str(n_poses)],
+                         capture_output=True, text=True, check=True)
+    before, after, _n = res.stdout.split()[-3:]
+    return {"poses": n_poses, "peak_rss_mb": float(after), "rss_before_mb": float(before)}
 
 
 def pick_scenes(scenes: list[LabelledScene]) -> list[tuple[str, LabelledScene]]:
@@ -157,6 +159,7 @@ def run_bench(
     repeats: int = 5,
     pyg: bool = True,
     threads: int = 2,
+    memory_poses: int = 40000,
     log=sys.stdout,
 ) -> dict[str, Any]:
     torch.set_num_threads(threads)
@@ -205,7 +208,8 @@ def run_bench(
                   f"{row['speedup_vs_pyg']:>8.1f}{row['gflops']:>9.2f}", file=log, flush=True)
     largest = pick_scenes(scenes)[1][1]
     mem = peak_memory_mb(model_path, data,
-                         next(i for i, s in enumerate(scenes) if s is largest), threads)
+                         next(i for i, s in enumerate(scenes) if s is largest), threads,
+                         memory_poses)
     print(f"peak memory scoring {mem['poses']} poses of the largest scene in a fresh process: "
           f"{mem['peak_rss_mb']:.0f} MiB (of which {mem['rss_before_mb']:.0f} MiB before "
           f"scoring)", file=log)

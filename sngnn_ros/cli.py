@@ -60,7 +60,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
                             else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
     info = train_files(train_path, dev_path, out, mc, tc)
-    command = "sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = "sngnn " + " ".join(shlex.quote(a) for a in args.argv)
     card = write_model_card(out, info, command, train_path, dev_path)
     print(f"wrote {out} and {card}; best dev MSE {info['best_dev_mse']:.5f} "
           f"(epoch {info['best_epoch']}, {info['minutes']:.1f} min)")
@@ -120,7 +120,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import run_bench
 
     result = run_bench(model_path=args.model, data=args.data, poses=args.poses,
-                       repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads)
+                       repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads,
+                       memory_poses=args.memory_poses)
     if args.json:
         print(json.dumps(result))
     return 0
@@ -211,6 +212,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=5)
     b.add_argument("--threads", type=int, default=2)
     b.add_argument("--no-pyg", action="store_true", help="skip the PyTorch Geometric baseline")
+    b.add_argument("--memory-poses", type=int, default=40000,
+                   help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     b.set_defaults(func=cmd_bench)
 
@@ -229,7 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     t0 = time.monotonic()
     rc = args.func(args)
     if os.environ.get("SNGNN_VERBOSE"):

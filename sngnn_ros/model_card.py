@@ -28,6 +28,9 @@ def write_model_card(
         f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
     )
     arch = getattr(est.model, "ARCH", "gat")
+    n_train = info["train_graphs"] // (2 if tc["mirror"] else 1)
+    scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
+                   else f"{n_train} scenes, no mirror augmentation")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     card.write_text(f"""# Model card: `{checkpoint.name}`
@@ -45,8 +48,7 @@ SocNav1 by Luis J. Manso, Pilar Bachiller, Pedro Núñez, Luis V. Calderita and
 Diego R. Faria, licensed CC BY 4.0 (upstream: gnns4hri/SocNav1). This model is
 derived from it.
 
-- training: `{train_path.name}`, {info['train_graphs']} graphs (the 8,168 scenes
-  plus their left-right mirror images{'' if tc['mirror'] else ' — mirror off'});
+- training: `{train_path.name}`, {info['train_graphs']} graphs ({scenes_line});
 - development: `{dev_path.name}`, {info['dev_graphs']} scenes, used for early
   stopping and model selection only;
 - the test split was not used.

@@ -1,0 +1,117 @@
+"""The `sngnn` command line: train, evaluate, bench — on the fixture and the real splits."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from sngnn_ros.cli import main
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.evaluate import evaluate_file
+from sngnn_ros.model import load_checkpoint
+
+
+def last_json(out: str) -> dict:
+    return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, fixture_path):
+    """Train twice with the same seed on the fixture (train = dev = fixture, 2 epochs)."""
+    outs = []
+    for k in range(2):
+        out = tmp_path_factory.mktemp(f"run{k}") / "m.pt"
+        rc = main(["train", "--train", str(fixture_path), "--dev", str(fixture_path),
+                   "--out", str(out), "--epochs", "2", "--hidden", "8", "--layers", "3",
+                   "--batch-size", "16", "--seed", "3"])
+        assert rc == 0
+        outs.append(out)
+    return outs
+
+
+def test_train_writes_checkpoint_and_card(tiny_run):
+    ckpt = tiny_run[0]
+    model, meta = load_checkpoint(ckpt)
+    assert model.config.hidden == 8 and model.config.layers == 3
+    assert meta["epochs_run"] == 2 and meta["train_graphs"] == 2 * meta["dev_graphs"]  # mirrored
+    card = ckpt.with_suffix(".md").read_text()
+    assert "SocNav1" in card and "CC BY 4.0" in card
+    assert "sngnn train" in card and "--seed 3" in card
+    assert f"{meta['best_dev_mse']:.5f}" in card
+
+
+def test_training_is_reproducible(tiny_run):
+    a, _ = load_checkpoint(tiny_run[0])
+    b, _ = load_checkpoint(tiny_run[1])
+    for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+        assert ka == kb and torch.equal(va, vb), ka
+
+
+def test_evaluate_json(tiny_run, fixture_path, capsys):
+    assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
+                 "--json"]) == 0
+    res = last_json(capsys.readouterr().out)
+    assert res["n"] == 60 and 0 <= res["mse"] < 1
+    _, meta = load_checkpoint(tiny_run[0])
+    assert res["mse"] == pytest.approx(meta["best_dev_mse"], abs=1e-6)
+
+
+def test_evaluate_proxemics(fixture_path, capsys):
+    assert main(["evaluate", "--data", str(fixture_path), "--model", "proxemics", "--json"]) == 0
+    res = last_json(capsys.readouterr().out)
+    assert res["model"] == "proxemics" and res["n"] == 60
+
+
+def test_evaluate_errors(tmp_path, fixture_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{broken\n")
+    assert main(["evaluate", "--data", str(bad)]) == 2
+    assert "bad.json:1" in capsys.readouterr().err
+    corrupt = tmp_path / "m.pt"
+    corrupt.write_bytes(b"not a checkpoint")
+    assert main(["evaluate", "--data", str(fixture_path), "--model", str(corrupt)]) == 2
+    assert "cannot read model file" in capsys.readouterr().err
+    assert main(["evaluate", "--data", str(tmp_path / "missing.json")]) == 2
+
+
+def test_installed_entry_point(fixture_path):
+    exe = shutil.which("sngnn") or str(Path(sys.executable).with_name("sngnn"))
+    if not Path(exe).exists():
+        pytest.skip("sngnn entry point not installed (run tools/bootstrap)")
+    res = subprocess.run([exe, "evaluate", "--data", str(fixture_path), "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert last_json(res.stdout)["n"] == 60
+
+
+def test_bench_json(fixture_path, capsys):
+    assert main(["bench", "--data", str(fixture_path), "--poses", "1", "50", "--repeats", "1",
+                 "--no-pyg", "--memory-poses", "300", "--json"]) == 0
+    res = last_json(capsys.readouterr().out)
+    assert res["matmul_gflops"] > 0
+    assert {r["poses"] for r in res["results"]} == {1, 50}
+    keys = {"scene", "nodes", "poses", "ms", "us_per_pose", "speedup_vs_loop", "speedup_vs_pyg",
+            "gflops"}
+    for r in res["results"]:
+        assert keys <= set(r) and r["ms"] > 0
+    assert res["memory"]["peak_rss_mb"] > 0
+    # the 50-pose batch beats 50 single-graph passes
+    row = next(r for r in res["results"] if r["poses"] == 50)
+    assert row["speedup_vs_loop"] > 1 and not math.isnan(row["gflops"])
+
+
+@pytest.mark.dataset
+def test_shipped_model_dev_mse(socnav_dir, shipped_model_path):
+    """The shipped model's dev MSE is what its model card reports (the issue's ≤ 0.0170 goal)."""
+    res = evaluate_file(ComplianceEstimator.load(shipped_model_path),
+                        socnav_dir / "socnav_dev.json")
+    assert res["n"] == 556
+    card = (shipped_model_path.parent / "MODEL_CARD.md").read_text()
+    assert f"**{res['mse']:.5f}**" in card
