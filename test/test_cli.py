@@ -93,7 +93,7 @@ def test_installed_entry_point(fixture_path):
 
 def test_bench_json(fixture_path, capsys):
     assert main(["bench", "--data", str(fixture_path), "--poses", "1", "50", "--repeats", "1",
-                 "--no-pyg", "--memory-poses", "300", "--json"]) == 0
+                 "--no-pyg", "--memory-poses", "300", "--threads", "1", "--json"]) == 0
     res = last_json(capsys.readouterr().out)
     assert res["matmul_gflops"] > 0
     assert {r["poses"] for r in res["results"]} == {1, 50}
