@@ -272,7 +272,7 @@ class ArchConfig:
         return out
 
 
-class _Readout(nn.Module):
+class _ArchBase(nn.Module):
     """What every model here shares: the config, input standardisation, relations per edge."""
 
     ARCH = ""  # registry name, set by each model class
@@ -297,7 +297,7 @@ class _Readout(nn.Module):
         return edge_type
 
 
-class LayerStack(_Readout):
+class LayerStack(_ArchBase):
     """GCN / RGCN / GAT layers as `ArchConfig.plan` lists them, ELU between, robot read-out."""
 
     def __init__(self, config: ArchConfig) -> None:
@@ -323,7 +323,7 @@ class LayerStack(_Readout):
         Shapes: x (n, F), src/dst/edge_type (E,), robot (B,) -> (B,).
         """
         _check_graph(x.shape[0], src, dst)
-        rel = self.relation_of(src, edge_type)
+        rel = self.relation_of(src, edge_type) if "rgcn" in self.kinds else None
         act = _ACT[self.config.activation]
         h = self.normalise(x)
         last = len(self.layers) - 1
@@ -364,7 +364,7 @@ class RGCNGATDecreasing(LayerStack):
     ARCH = "rgcn_gat_decreasing"
 
 
-class GGNN(_Readout):
+class GGNN(_ArchBase):
     """One typed `GGNNLayer` of ``layers - 1`` steps at width ``hidden``, then a
     linear 1-unit readout at the robot node: y = h_robot^(T) · w + b.
 
@@ -387,7 +387,7 @@ class GGNN(_Readout):
         return self.readout(h[robot])[:, 0]
 
 
-MODELS: dict[str, type[_Readout]] = {
+MODELS: dict[str, type[_ArchBase]] = {
     cls.ARCH: cls
     for cls in (GCN, RGCN, GGNN, RGCNGATStacked, RGCNGATInterleaved, RGCNGATDecreasing)
 }

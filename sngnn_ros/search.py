@@ -165,13 +165,19 @@ def run_search(
             written.append(row)
             result = (f"dev {row['dev_mse']:.5f} @ epoch {row['best_epoch']}/{row['epochs_run']}"
                       if "error" not in row else f"failed: {row['error']}")
-            print(f"[{i}/{len(todo)}] {a} T{t} trial {k}: {_describe(mc, tc)}: {result} "
+            sizes = _describe(a, row["model_config"], row["train_config"])
+            print(f"[{i}/{len(todo)}] {a} T{t} trial {k}: {sizes}: {result} "
                   f"({row['seconds']:.0f} s; {(time.monotonic() - t0) / 60:.1f} min in all)",
                   file=log, flush=True)
     return written
 
 
-def _run_trial(train_scenes, dev_scenes, arch, transform, trial, mc, tc, settings, command, log):
+def _run_trial(
+    train_scenes: list[LabelledScene], dev_scenes: list[LabelledScene], arch: str,
+    transform: int, trial: int, mc: Any, tc: TrainConfig, settings: dict[str, Any],
+    command: str, log: TextIO,
+) -> dict[str, Any]:
+    """Train one trial; its results-file row (with an `error` if training raised)."""
     t0 = time.monotonic()
     row: dict[str, Any] = {
         "arch": arch, "transform": transform, "trial": trial, "search": settings,
@@ -195,30 +201,14 @@ def _run_trial(train_scenes, dev_scenes, arch, transform, trial, mc, tc, setting
     return row
 
 
-def _width(mc: Any) -> int:
-    """Width of a hidden layer (a GATConfig counts units per head; others the width)."""
-    return mc.hidden if hasattr(mc, "arch") else mc.hidden * mc.heads
-
-
-def _uses_attention(arch: str) -> bool:
-    return arch == "gat" or arch.startswith("rgcn_gat")
-
-
-def _describe(mc: Any, tc: TrainConfig) -> str:
-    arch = getattr(mc, "arch", "gat")
-    att = f", {mc.heads} heads, alpha {mc.alpha:.2f}" if _uses_attention(arch) else ""
-    return (f"{mc.layers} layers × {_width(mc)}{att}, batch {tc.batch_size}, "
-            f"lr {tc.lr:.2g}, wd {tc.weight_decay:.1g}")
+def _describe(arch: str, mc: dict[str, Any], tc: dict[str, Any]) -> str:
+    """One trial's sizes in a few words: layers × width, heads, batch, learning rate."""
+    width = mc["hidden"] if "arch" in mc else mc["hidden"] * mc["heads"]  # gat: units per head
+    heads = f", {mc['heads']} heads" if arch == "gat" or arch.startswith("rgcn_gat") else ""
+    return f"{mc['layers']}×{width}{heads}, batch {tc['batch_size']}, lr {tc['lr']:.2g}"
 
 
 # ----------------------------------------------------------------------- table
-def _describe_row(r: dict[str, Any]) -> str:
-    mc, tc = r["model_config"], r["train_config"]
-    width = mc["hidden"] * mc["heads"] if "arch" not in mc else mc["hidden"]
-    heads = f"{mc['heads']} heads" if _uses_attention(r["arch"]) else "—"
-    return f"{mc['layers']}×{width}, {heads}, batch {tc['batch_size']}, lr {tc['lr']:.2g}"
-
-
 def render_table(rows: Iterable[dict[str, Any]]) -> str:
     """Markdown: one line per (architecture, transform) with trials, best dev MSE, paper figure."""
     rows = list(rows)
@@ -236,9 +226,10 @@ def render_table(rows: Iterable[dict[str, Any]]) -> str:
         best = min(ok, key=lambda r: r["dev_mse"]) if ok else None
         paper = PAPER_MSE.get((arch, t))
         failed = len(rs) - len(ok)
+        sizes = _describe(arch, best["model_config"], best["train_config"]) if best else ""
         lines.append(
             f"| {arch} | {t} | {len(rs)}{f' ({failed} failed)' if failed else ''} | "
-            + (f"{best['dev_mse']:.5f} | {_describe_row(best)} | "
+            + (f"{best['dev_mse']:.5f} | {sizes} | "
                f"{best['best_epoch']}/{best['epochs_run']} | " if best else "— | — | — | ")
             + f"{np.mean([r['seconds'] for r in rs]):.0f} | "
             + (f"{paper:.5f}" if paper is not None else "—") + " |"

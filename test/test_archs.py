@@ -161,7 +161,7 @@ MODEL_CASES = [(a, t) for a in ("gat", *ARCHS) for t in (1, 2)]
 
 def small_model(arch: str, transform: int, scenes: list[LabelledScene]) -> torch.nn.Module:
     """A small random model with the fixture's input statistics and non-zero biases."""
-    torch.manual_seed(hash((arch, transform)) % 1000)
+    torch.manual_seed(MODEL_CASES.index((arch, transform)))
     hidden = 12 if arch == "gat" else 24  # gat: units per head
     model = build_model(make_config(arch, hidden=hidden, heads=2, layers=3, transform=transform))
     mean, std = GraphSet(scenes, transform).feature_stats()
