@@ -56,7 +56,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 2
     tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
                      lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
-                     mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema)
+                     mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
+                     threads=args.threads)
     out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
                             else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
     info = train_files(train_path, dev_path, out, mc, tc)
@@ -158,10 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scene-to-graph transform (default: 1 for gat and gcn, else 2)")
     t.add_argument("--hidden", type=int, default=32, help="units per head")
     t.add_argument("--heads", type=int, default=2)
-    t.add_argument("--layers", type=int, default=4, help="GAT layers incl. the output layer")
+    t.add_argument("--layers", type=int, default=5, help="GAT layers incl. the output layer")
     t.add_argument("--alpha", type=float, default=0.2, help="LeakyReLU slope of attention")
     t.add_argument("--activation", choices=("elu", "relu"), default="elu")
-    t.add_argument("--epochs", type=int, default=60)
+    t.add_argument("--epochs", type=int, default=40)
     t.add_argument("--patience", type=int, default=12)
     t.add_argument("--batch-size", type=int, default=64)
     t.add_argument("--lr", type=float, default=2e-3)
@@ -170,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--max-minutes", type=float, default=20.0)
     t.add_argument("--no-mirror", action="store_true", help="skip the mirror augmentation")
+    t.add_argument("--threads", type=int, default=2,
+                   help="torch threads (results are reproducible for a given thread count)")
     t.set_defaults(func=cmd_train)
 
     s = sub.add_parser("search", help="random hyper-parameter search over the paper's "

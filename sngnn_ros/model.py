@@ -44,7 +44,7 @@ class GATConfig:
     in_features: int = N_FEATURES  # node feature width (graph.FEATURES)
     hidden: int = 32  # units per head in hidden layers
     heads: int = 2  # attention heads in hidden layers (concatenated)
-    layers: int = 4  # GAT layers in total, the 1-unit output layer included
+    layers: int = 5  # GAT layers in total, the 1-unit output layer included
     alpha: float = 0.2  # negative slope of the LeakyReLU in the attention logits
     dropout: float = 0.0  # feature dropout before each layer (training only)
     transform: int = 1  # scene-to-graph transform the model was trained on

@@ -35,12 +35,12 @@ def write_model_card(
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
-A graph attention network (GAT) that scores how socially acceptable it is for
-a robot to stand at a pose, given the people, objects, interactions and walls
-around it: 1 = nobody disturbed, 0 = very disturbing. It implements the GAT of
-"Graph Neural Networks for Human-aware Social Navigation" (Manso et al.) on
-the paper's first scene-to-graph transform, trained by this package's own
-training command.
+A graph neural network (`{arch}`) that scores how socially acceptable it is
+for a robot to stand at a pose, given the people, objects, interactions and
+walls around it: 1 = nobody disturbed, 0 = very disturbing. It follows "Graph
+Neural Networks for Human-aware Social Navigation" (Manso et al.), on the
+paper's scene-to-graph transform {mc.get('transform', 1)}, trained by this
+package's own training command.
 
 ## Data
 
@@ -53,6 +53,10 @@ derived from it.
   stopping and model selection only;
 - the test split was not used.
 
+Model selection: the size, activation and seed were chosen by their dev MSE
+among a few short runs; early stopping keeps the epoch with the best dev MSE.
+Nothing else is fitted to the dev split.
+
 ## Command
 
 ```
@@ -60,8 +64,9 @@ derived from it.
 ```
 
 {info['epochs_run']} epochs run in {info['minutes']:.1f} min on
-{platform.machine()} with {tc['threads']} torch threads (torch {torch.__version__});
-best epoch {info['best_epoch']}.
+{platform.machine()} with {tc['threads']} torch thread(s) (torch {torch.__version__});
+best epoch {info['best_epoch']}. Training is deterministic for a given thread
+count: the command above rebuilds the same weights.
 
 ## Metrics
 

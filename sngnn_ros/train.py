@@ -22,7 +22,7 @@ from .scene import LabelledScene, mirror, read_socnav1
 
 @dataclass(frozen=True)
 class TrainConfig:
-    epochs: int = 60  # upper bound on passes over the (mirrored) training set
+    epochs: int = 40  # upper bound on passes over the (mirrored) training set
     patience: int = 12  # stop after this many epochs without a better dev MSE
     batch_size: int = 64  # graphs per optimiser step
     lr: float = 2e-3  # Adam learning rate (cosine-decayed to lr/20 over `epochs`)
