@@ -76,6 +76,7 @@ from .resources import ResourceError, default_model_path
 from .scene import Scene, SceneError
 
 NODE_NAME = "sngnn_estimator"
+POLL_PERIOD_S = 0.02  # how often the map timer looks for changed inputs [s]
 
 #: Inputs: best effort matches both reliable (`ros2 topic pub`) and best-effort
 #: (sensor) publishers, and latched (transient-local) ones; depth 1: latest wins.
@@ -194,8 +195,11 @@ class SocialCostmapNode(Node):
         self._service = self.create_service(GetCompliance, "get_compliance",
                                             self._on_get_compliance,
                                             callback_group=self._service_group)
-        self._timer = self.create_timer(1.0 / cfg.rate_hz, self._on_timer,
+        # The timer polls faster than rate_hz so a changed input is picked up within
+        # POLL_PERIOD_S, while maps still start at most rate_hz times a second.
+        self._timer = self.create_timer(min(POLL_PERIOD_S, 1.0 / cfg.rate_hz), self._on_timer,
                                         callback_group=self._timer_group)
+        self._last_map_start = -math.inf
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
 
@@ -287,6 +291,10 @@ class SocialCostmapNode(Node):
         version = self.inputs.version
         if version == self._last_version:
             return
+        now = time.monotonic()
+        if now - self._last_map_start < 1.0 / self.config.rate_hz:
+            return  # changed, but the last map started less than a period ago
+        self._last_map_start = now
         self._last_version = version
         try:
             self._make_map()
@@ -382,7 +390,7 @@ class SocialCostmapNode(Node):
             new = self._config
         self.estimator.chunk = new.chunk
         if new.rate_hz != old.rate_hz:
-            self._timer.timer_period_ns = int(1e9 / new.rate_hz)
+            self._timer.timer_period_ns = int(1e9 * min(POLL_PERIOD_S, 1.0 / new.rate_hz))
         self.inputs.touch()  # recompute with the new settings
         self.get_logger().info("parameters changed: " + ", ".join(
             f"{n}={values[n]!r}" for n in sorted(names) if n in values))
