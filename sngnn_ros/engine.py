@@ -28,12 +28,24 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor
 
-from .graph import ROBOT, TYPE_COLUMNS, Topology, build_topology, featurize, featurize_blocks
+from .graph import (
+    HUMAN,
+    INTERACTION,
+    OBJECT,
+    ROBOT,
+    ROOM,
+    TYPE_COLUMNS,
+    WALL,
+    Topology,
+    build_topology,
+    featurize,
+    featurize_blocks,
+)
 from .model import ACTIVATIONS, GAT, load_checkpoint
 from .resources import default_model_path
 from .scene import Scene, poses_array
 
-DEFAULT_CHUNK = 1024
+DEFAULT_CHUNK = 512
 
 
 @dataclass(frozen=True)
@@ -72,7 +84,8 @@ class ScenePlan:
 @dataclass(frozen=True)
 class _FoldedLayer:
     weight: Tensor  # (in, H*C + 2H): [W | W a_src | W a_dst]
-    bias: Tensor  # (H*C,)
+    bias: Tensor  # (H*C + 2H,): [b | 0 | 0] — attention weights sum to 1, so the layer's
+    # bias can be added to every z_j before the weighted sum instead of after it
     heads: int
     units: int
     alpha: float
@@ -122,6 +135,7 @@ class ComplianceEstimator:
                 w_src = torch.einsum("fhc,hc->fh", w3, layer.att_src)
                 w_dst = torch.einsum("fhc,hc->fh", w3, layer.att_dst)
                 wcat = torch.cat([w, w_src, w_dst], dim=1)
+                bias = torch.cat([layer.bias.detach(), torch.zeros(2 * h)])
                 tw = tc = None
                 if i == 0:  # fold (x - mean) / std and the one-hot columns into per-type terms
                     inv = 1.0 / model.feat_std
@@ -130,9 +144,8 @@ class ComplianceEstimator:
                     tw, tc = {}, {}
                     for t, cols in TYPE_COLUMNS.items():
                         tw[t] = scaled[list(cols)].contiguous()
-                        tc[t] = (scaled[t] + shift).contiguous()
-                out.append(_FoldedLayer(wcat.contiguous(), layer.bias.detach().clone(),
-                                        h, c, layer.alpha, tw, tc))
+                        tc[t] = (scaled[t] + shift + bias).contiguous()
+                out.append(_FoldedLayer(wcat.contiguous(), bias, h, c, layer.alpha, tw, tc))
         return tuple(out)
 
     def plan(self, scene: Scene) -> ScenePlan:
@@ -151,7 +164,11 @@ class ComplianceEstimator:
             frontier = {s for d in frontier for s in in_nbrs[d]}
             for n in frontier:
                 depth.setdefault(n, li - 1)
-        rows = sorted(depth, key=lambda n: (-depth[n], n))
+        # Rows by depth (deepest first). Within a depth, humans and objects come before
+        # the room and walls first, so that the robot's in-neighbours (robot, humans,
+        # objects, room) and the room's (room, walls) are each one contiguous range.
+        type_rank = {ROBOT: 0, HUMAN: 1, OBJECT: 2, ROOM: 3, WALL: 4, INTERACTION: 5}
+        rows = sorted(depth, key=lambda n: (-depth[n], type_rank[int(topo.node_type[n])], n))
         row_of = {n: r for r, n in enumerate(rows)}
 
         def span(idx: list[int]) -> tuple[int, int] | None:
@@ -228,34 +245,46 @@ class ComplianceEstimator:
         for li, (fl, lp) in enumerate(zip(self._layers, plan.layers, strict=True)):
             hc, nh = fl.heads * fl.units, fl.heads
             if li > 0:
-                x = h[: lp.n_in].reshape(lp.n_in * n_p, -1)
-                zc = (x @ fl.weight).view(lp.n_in, n_p, -1)
-            # z, a_src, a_dst: strided views of one buffer, (n_in, P, H*C), (n_in, P, H) x2
+                x = h[: lp.n_in].view(lp.n_in * n_p, -1)
+                zc = torch.addmm(fl.bias, x, fl.weight).view(lp.n_in, n_p, -1)
+            # z (+ bias), a_src, a_dst: strided views of one buffer, (n_in, P, H*C), (n_in, P, H)
             z, a_src, a_dst = zc[..., :hc], zc[..., hc : hc + nh], zc[..., hc + nh :]
-            results = []
+            # rows with only a self-loop (attention weight 1) output z itself; the output
+            # is made contiguous for the next matmul
+            h = z[: lp.n_out].contiguous()
+            if li < last:
+                act(h)
             for g in lp.groups:
                 d = len(g.dst)
                 if g.nbr_span is not None:  # one destination over a range of rows: no gather
                     e = a_src[g.nbr_span[0] : g.nbr_span[1]].unsqueeze(0)
-                    zz = z[g.nbr_span[0] : g.nbr_span[1]].unsqueeze(0)
                 else:
                     e = a_src.index_select(0, g.nbr).view(d, g.k, n_p, nh)
-                    zz = z.index_select(0, g.nbr).view(d, g.k, n_p, hc)
-                # attention logits over each destination's k in-neighbours: (D, k, P, H)
-                e = e + a_dst.index_select(0, g.dst).unsqueeze(1)
-                att = torch.softmax(F.leaky_relu_(e, fl.alpha), dim=1)
-                weighted = zz.view(d, g.k, n_p, nh, fl.units) * att.unsqueeze(-1)
-                results.append(weighted.sum(1).view(d, n_p, hc))  # (D, P, H*C)
-            # rows with only a self-loop keep z (attention weight 1); the others are replaced
-            for g, agg in zip(lp.groups, results, strict=True):
                 if g.dst_span is not None:
-                    z[g.dst_span[0] : g.dst_span[1]] = agg
+                    e_dst = a_dst[g.dst_span[0] : g.dst_span[1]]
                 else:
-                    z.index_copy_(0, g.dst, agg)
-            # bias and activation, written contiguously so the next matmul reads dense rows
-            h = torch.add(z[: lp.n_out], fl.bias, out=torch.empty((lp.n_out, n_p, hc)))
-            if li < last:
-                act(h)
+                    e_dst = a_dst.index_select(0, g.dst)
+                # attention logits over each destination's k in-neighbours: (D, k, P, H)
+                e = e + e_dst.unsqueeze(1)
+                att = torch.softmax(F.leaky_relu_(e, fl.alpha), dim=1).unsqueeze(-1)
+                # Σ_j α_ij z_j as k fused multiply-adds over (D, P, H, C) slices
+                agg = torch.empty((d, n_p, nh, fl.units))
+                for j in range(g.k):
+                    if g.nbr_span is not None:
+                        zj = z[g.nbr_span[0] + j].view(1, n_p, nh, fl.units)
+                    else:
+                        zj = z.index_select(0, g.nbr[j :: g.k]).view(d, n_p, nh, fl.units)
+                    if j == 0:
+                        torch.mul(zj, att[:, 0], out=agg)
+                    else:
+                        agg.addcmul_(zj, att[:, j])
+                agg = agg.view(d, n_p, hc)  # (D, P, H*C)
+                if li < last:
+                    act(agg)
+                if g.dst_span is not None:
+                    h[g.dst_span[0] : g.dst_span[1]] = agg
+                else:
+                    h.index_copy_(0, g.dst, agg)
         return h[0, :, 0]
 
     def score_plan(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
