@@ -115,7 +115,13 @@ def _poses_in_room(scene: LabelledScene, n: int, rng: np.random.Generator) -> np
 
 
 _MEMORY_PROBE = """
-import resource, sys, numpy as np, torch
+import sys, numpy as np, torch
+
+def hwm():  # peak resident set of this process [KiB] (VmHWM: not inherited across exec)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return float(line.split()[1])
+
 torch.set_num_threads(int(sys.argv[4]))
 from sngnn_ros.engine import ComplianceEstimator
 from sngnn_ros.scene import read_socnav1
@@ -123,9 +129,9 @@ from sngnn_ros.bench import _poses_in_room
 est = ComplianceEstimator.load(sys.argv[1] or None)
 ls = read_socnav1(sys.argv[2])[int(sys.argv[3])]
 poses = _poses_in_room(ls, int(sys.argv[5]), np.random.default_rng(0))
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = hwm()
 out = est.score(ls.scene, poses)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+after = hwm()
 print(before / 1024, after / 1024, len(out))
 """
 
