@@ -46,6 +46,7 @@ from .resources import default_model_path
 from .scene import Scene, poses_array
 
 DEFAULT_CHUNK = 512
+FEATURIZE_CHUNKS = 8  # chunks featurised together
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,7 @@ class _LayerPlan:
     n_in: int  # this layer reads rows 0..n_in-1 of the previous output
     n_out: int  # and produces rows 0..n_out-1
     groups: tuple[_Group, ...]  # rows not in a group have only their self-loop
+    self_runs: tuple[tuple[int, int], ...]  # those rows, as (first, end) ranges
 
 
 @dataclass(frozen=True)
@@ -192,7 +194,16 @@ class ComplianceEstimator:
                     dst=torch.tensor(dst), dst_span=span(dst), nbr=torch.tensor(nbr),
                     nbr_span=span(nbr) if len(nodes) == 1 else None, k=k,
                 ))
-            layers.append(_LayerPlan(n_in, n_out, tuple(groups)))
+            in_group = {row_of[n] for nodes in by_degree.values() for n in nodes}
+            runs: list[tuple[int, int]] = []
+            for r in range(n_out):
+                if r in in_group:
+                    continue
+                if runs and runs[-1][1] == r:
+                    runs[-1] = (runs[-1][0], r + 1)
+                else:
+                    runs.append((r, r + 1))
+            layers.append(_LayerPlan(n_in, n_out, tuple(groups), tuple(runs)))
         types = topo.node_type[rows]
         spans = []
         for t in np.unique(types):
@@ -202,11 +213,16 @@ class ComplianceEstimator:
         return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers))
 
     # ----------------------------------------------------------------- forward
-    def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
-        """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every row: (n0, P, H*C + 2H)."""
+    def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
+                          blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
+        """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every row: (n0, P, H*C + 2H).
+
+        `blocks`: `featurize_blocks` of these poses, if already computed.
+        """
         fl = self._layers[0]
         assert fl.type_weight is not None and fl.type_const is not None
-        blocks = featurize_blocks(plan.topology, poses)
+        if blocks is None:
+            blocks = featurize_blocks(plan.topology, poses)
         rows = plan.rows.numpy()
         node_type = plan.topology.node_type
         n_p = poses.shape[0]
@@ -233,11 +249,12 @@ class ComplianceEstimator:
         etype = torch.from_numpy(topo.edge_type).repeat(n_p)
         return self.model(x, src, dst, offsets, etype)
 
-    def _forward(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
+    def _forward(self, plan: ScenePlan, poses: NDArray[np.float64],
+                 blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
         """Raw robot output (P,) for poses (P, 3)."""
         if not self._layers:
             return self._forward_union(plan, poses)
-        zc = self._first_projection(plan, poses)
+        zc = self._first_projection(plan, poses, blocks)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1
         last = len(self._layers) - 1
@@ -253,7 +270,8 @@ class ComplianceEstimator:
             # is made contiguous for the next matmul
             h = z[: lp.n_out].contiguous()
             if li < last:
-                act(h)
+                for r0, r1 in lp.self_runs:
+                    act(h[r0:r1])
             for g in lp.groups:
                 d = len(g.dst)
                 if g.nbr_span is not None:  # one destination over a range of rows: no gather
@@ -292,11 +310,18 @@ class ComplianceEstimator:
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
         result = np.empty(n_p, dtype=np.float32)
+        # featurise several chunks at once (fewer NumPy calls), run the network per chunk
+        block = self.chunk * FEATURIZE_CHUNKS
         with torch.inference_mode():
-            for start in range(0, n_p, self.chunk):
-                sl = slice(start, min(start + self.chunk, n_p))
-                y = self._forward(plan, poses[sl])
-                result[sl] = y.clamp_(0.0, 1.0).numpy()
+            for b0 in range(0, n_p, block):
+                b1 = min(b0 + block, n_p)
+                feats = featurize_blocks(plan.topology, poses[b0:b1]) if self._layers else None
+                for start in range(b0, b1, self.chunk):
+                    sl = slice(start, min(start + self.chunk, b1))
+                    blocks = None if feats is None else {
+                        t: f[:, sl.start - b0 : sl.stop - b0] for t, f in feats.items()}
+                    y = self._forward(plan, poses[sl], blocks)
+                    result[sl] = y.clamp_(0.0, 1.0).numpy()
         return result
 
     def score(self, scene: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:
