@@ -232,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 continue
             msg, received = maps.popleft()
             # the score and the markers come on their own topics: give them a moment
-            settle = time.monotonic() + 1.0
+            settle = time.monotonic() + 3.0  # DDS discovery of the inputs can lag the map
             while (state["compliance"] is None or state["robot"] is None) \
                     and time.monotonic() < settle and args.latency is None:
                 rclpy.spin_once(node, timeout_sec=0.05)
