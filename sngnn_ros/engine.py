@@ -19,6 +19,9 @@ The result equals the general edge-list forward of `sngnn_ros.model.GAT`
 
 from __future__ import annotations
 
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,7 +110,8 @@ class ComplianceEstimator:
         threads: torch intra-op threads; None leaves torch's setting.
     """
 
-    def __init__(self, model: GAT, chunk: int = DEFAULT_CHUNK, threads: int | None = None):
+    def __init__(self, model: GAT, chunk: int = DEFAULT_CHUNK, threads: int | None = None,
+                 workers: int | None = None):
         if chunk < 1:
             raise ValueError("chunk must be >= 1")
         self.model = model.eval()
@@ -115,6 +119,11 @@ class ComplianceEstimator:
         self.chunk = chunk
         if threads is not None:
             torch.set_num_threads(threads)
+        self.workers = min(4, os.cpu_count() or 1) if workers is None else workers
+        if self.workers < 1:
+            raise ValueError("workers must be >= 1")
+        self._pool: ThreadPoolExecutor | None = None
+        self._pool_lock = threading.Lock()
         # the shared-topology fast path is specific to the GAT; other architectures
         # run through their own edge-list forward on a disjoint union of the P graphs
         self._layers = self._fold(model) if isinstance(model, GAT) else ()
@@ -305,23 +314,46 @@ class ComplianceEstimator:
                     h.index_copy_(0, g.dst, agg)
         return h[0, :, 0]
 
+    def _executor(self) -> ThreadPoolExecutor:
+        with self._pool_lock:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="sngnn-engine",
+                                                initializer=torch.set_num_threads,
+                                                initargs=(1,))
+            return self._pool
+
+    def _score_range(self, plan: ScenePlan, poses: NDArray[np.float64], result: NDArray,
+                     b0: int, b1: int) -> None:
+        """Score poses[b0:b1] into result[b0:b1], featurising them in one NumPy pass."""
+        with torch.inference_mode():
+            feats = featurize_blocks(plan.topology, poses[b0:b1]) if self._layers else None
+            for start in range(b0, b1, self.chunk):
+                sl = slice(start, min(start + self.chunk, b1))
+                blocks = None if feats is None else {
+                    t: f[:, sl.start - b0 : sl.stop - b0] for t, f in feats.items()}
+                y = self._forward(plan, poses[sl], blocks)
+                result[sl] = y.clamp_(0.0, 1.0).numpy()
+
     def score_plan(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
-        """Compliance (0..1) at each pose (P, 3) of a planned scene: (P,) float32."""
+        """Compliance (0..1) at each pose (P, 3) of a planned scene: (P,) float32.
+
+        With `workers` > 1, chunks run on a pool of threads with one torch thread
+        each (on 2 cores this beats torch's own two-thread ops: the tensors of a
+        chunk are too small for intra-op threading to pay off).
+        """
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
         result = np.empty(n_p, dtype=np.float32)
-        # featurise several chunks at once (fewer NumPy calls), run the network per chunk
-        block = self.chunk * FEATURIZE_CHUNKS
-        with torch.inference_mode():
+        if self.workers > 1 and n_p > self.chunk:
+            starts = range(0, n_p, self.chunk)
+            jobs = [self._executor().submit(self._score_range, plan, poses, result, s,
+                                            min(s + self.chunk, n_p)) for s in starts]
+            for job in jobs:
+                job.result()
+        else:
+            block = self.chunk * FEATURIZE_CHUNKS  # several chunks per NumPy call
             for b0 in range(0, n_p, block):
-                b1 = min(b0 + block, n_p)
-                feats = featurize_blocks(plan.topology, poses[b0:b1]) if self._layers else None
-                for start in range(b0, b1, self.chunk):
-                    sl = slice(start, min(start + self.chunk, b1))
-                    blocks = None if feats is None else {
-                        t: f[:, sl.start - b0 : sl.stop - b0] for t, f in feats.items()}
-                    y = self._forward(plan, poses[sl], blocks)
-                    result[sl] = y.clamp_(0.0, 1.0).numpy()
+                self._score_range(plan, poses, result, b0, min(b0 + block, n_p))
         return result
 
     def score(self, scene: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:
