@@ -216,3 +216,31 @@ def test_incompatible_checkpoint(tmp_path):
     torch.save(payload, p)
     with pytest.raises(CheckpointError, match="feature schema"):
         load_checkpoint(p)
+
+
+def test_worker_pool_matches_sequential_and_is_thread_safe(shipped, fixture_scenes):
+    import threading
+
+    sc = fixture_scenes[4].scene
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-4, 4, 1300), rng.uniform(-4, 4, 1300),
+                             rng.uniform(-math.pi, math.pi, 1300)])
+    seq = ComplianceEstimator(shipped.model, chunk=100, workers=1).score(sc, poses)
+    pooled = ComplianceEstimator(shipped.model, chunk=100, workers=2)
+    np.testing.assert_allclose(pooled.score(sc, poses), seq, atol=1e-6)
+    # two callers at once (the node's map timer and its service) share the pool
+    plan = pooled.plan(sc)
+    out: dict[int, np.ndarray] = {}
+
+    def call(k: int) -> None:
+        out[k] = pooled.score_plan(plan, poses[k::2])
+
+    threads = [threading.Thread(target=call, args=(k,)) for k in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    np.testing.assert_allclose(out[0], seq[0::2], atol=1e-6)
+    np.testing.assert_allclose(out[1], seq[1::2], atol=1e-6)
+    with pytest.raises(ValueError):
+        ComplianceEstimator(shipped.model, workers=0)
