@@ -8,7 +8,7 @@ sngnn_estimator:
     # --- read at start-up only -------------------------------------------
     model_path: ""            # '' = the shipped model (share/sngnn_ros/models/sngnn_gat.pt) or $SNGNN_MODEL
     frame_id: ""              # '' = adopt the frame of the first input; inputs are never transformed (no tf2)
-    threads: 0                # torch intra-op threads; 0 = torch's default
+    threads: 0                # threads scoring chunks of poses in parallel; 0 = one per core, at most 4
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit

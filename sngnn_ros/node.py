@@ -159,7 +159,7 @@ class SocialCostmapNode(Node):
         self.model_path = str(cfg.model_path or self._default_model())
         try:
             self.estimator = ComplianceEstimator.load(
-                self.model_path, chunk=cfg.chunk, threads=cfg.threads or None)
+                self.model_path, chunk=cfg.chunk, workers=cfg.threads or None)
         except (CheckpointError, OSError, RuntimeError, ValueError) as exc:
             raise StartupError(f"cannot load the model '{self.model_path}': {exc}") from exc
 

@@ -46,7 +46,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("frame_id", "", "frame every input must be in; '' = adopt the frame of the first "
               "input, then require all inputs to agree (no tf2: inputs are not transformed)",
               read_only=True),
-    ParamSpec("threads", 0, "torch intra-op threads; 0 = torch's default", (0, 256),
+    ParamSpec("threads", 0,
+              "threads scoring chunks of poses in parallel; 0 = one per core, at most 4", (0, 256),
               read_only=True),
     ParamSpec("rate_hz", 5.0, "maximum costmap rate [Hz]; a map is computed only when inputs "
               "changed", (0.1, 100.0)),
