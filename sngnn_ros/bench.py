@@ -166,10 +166,11 @@ def run_bench(
     pyg: bool = True,
     threads: int = 2,
     memory_poses: int = 40000,
+    workers: int | None = None,
     log=sys.stdout,
 ) -> dict[str, Any]:
     torch.set_num_threads(threads)
-    est = ComplianceEstimator.load(model_path)
+    est = ComplianceEstimator.load(model_path, workers=workers)
     if data is None:
         dev = Path.cwd().parent / "shared" / "socnav1" / "socnav_dev.json"
         data = str(dev) if dev.is_file() else str(default_scene_path())
@@ -184,7 +185,8 @@ def run_bench(
     peak = matmul_gflops()
     cfg = est.config
     print(f"model: GAT {cfg.layers} layers, {cfg.heads} heads x {cfg.hidden} units, "
-          f"{cfg.activation}; torch threads {torch.get_num_threads()}; "
+          f"{cfg.activation}; engine workers {est.workers}, torch threads "
+          f"{torch.get_num_threads()} (baselines); "
           f"matmul peak {peak:.1f} GFLOP/s", file=log)
     print(f"{'scene':<24}{'nodes':>6}{'poses':>7}{'ms':>10}{'us/pose':>10}{'x loop':>9}"
           f"{'x PyG':>8}{'GFLOP/s':>9}", file=log)
