@@ -226,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("scene", help="SocNav1 JSON-lines file")
     h.add_argument("-o", "--output", required=True, help="PNG to write")
     h.add_argument("--index", type=int, default=0, help="line of the file (0-based)")
-    h.add_argument("--model", help="checkpoint (default: the shipped model)")
+    h.add_argument("--model", help="checkpoint (default: the shipped model) or 'proxemics'")
     h.add_argument("--resolution", type=float, default=0.05, help="[m/cell]")
     h.add_argument("--yaw", type=float, default=0.0,
                    help="robot heading at every cell [rad] (REP 103, 0 = the scene's +x)")
