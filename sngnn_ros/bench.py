@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from .engine import ComplianceEstimator, ScenePlan
-from .graph import TYPE_COLUMNS, featurize
+from .engine import ComplianceEstimator, ScenePlan, union_edges, union_features
+from .graph import TYPE_COLUMNS
 from .resources import default_scene_path
 from .scene import LabelledScene, read_socnav1
 
@@ -81,17 +81,13 @@ def _pyg_runner(est: ComplianceEstimator, scene: LabelledScene, n_poses: int):
     act = torch.nn.functional.elu if model.config.activation == "elu" else torch.nn.functional.relu
     plan = est.plan(scene.scene)
     topo = plan.topology
-    n = topo.n_nodes
-    offsets = torch.arange(n_poses) * n
-    src = (torch.from_numpy(topo.src)[None] + offsets[:, None]).reshape(-1)
-    dst = (torch.from_numpy(topo.dst)[None] + offsets[:, None]).reshape(-1)
+    offsets, src, dst, _ = union_edges(topo, n_poses)
     edge_index = torch.stack([src, dst])
     rng = np.random.default_rng(0)
     poses = _poses_in_room(scene, n_poses, rng)
 
     def run() -> torch.Tensor:
-        x = torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_poses * n, -1)
-        h = model.normalise(x)
+        h = model.normalise(union_features(topo, poses))
         with torch.inference_mode():
             for i, conv in enumerate(convs):
                 h = conv(h, edge_index)

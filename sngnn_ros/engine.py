@@ -100,6 +100,24 @@ class _FoldedLayer:
     type_const: dict[int, Tensor] | None = None
 
 
+def union_edges(topo: Topology, n_graphs: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Edges of `n_graphs` copies of one topology as a disjoint union.
+
+    Returns (robot (B,), src (B*E,), dst (B*E,), edge_type (B*E,)); copy b's
+    nodes are b*N .. b*N+N-1, its robot node b*N.
+    """
+    robot = torch.arange(n_graphs) * topo.n_nodes
+    src = (torch.from_numpy(topo.src)[None] + robot[:, None]).reshape(-1)
+    dst = (torch.from_numpy(topo.dst)[None] + robot[:, None]).reshape(-1)
+    return robot, src, dst, torch.from_numpy(topo.edge_type).repeat(n_graphs)
+
+
+def union_features(topo: Topology, poses: NDArray[np.float64]) -> Tensor:
+    """Node features of the union of `union_edges`, one copy per pose: (P*N, F)."""
+    n_p = poses.shape[0]
+    return torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_p * topo.n_nodes, -1)
+
+
 class ComplianceEstimator:
     """Scores candidate robot poses of a scene with a trained GAT.
 
@@ -249,14 +267,8 @@ class ComplianceEstimator:
 
     def _forward_union(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
         """Any architecture: its edge-list forward over the disjoint union of P graphs."""
-        topo = plan.topology
-        n, n_p = topo.n_nodes, poses.shape[0]
-        x = torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_p * n, -1)
-        offsets = torch.arange(n_p) * n
-        src = (torch.from_numpy(topo.src)[None] + offsets[:, None]).reshape(-1)
-        dst = (torch.from_numpy(topo.dst)[None] + offsets[:, None]).reshape(-1)
-        etype = torch.from_numpy(topo.edge_type).repeat(n_p)
-        return self.model(x, src, dst, offsets, etype)
+        robot, src, dst, etype = union_edges(plan.topology, poses.shape[0])
+        return self.model(union_features(plan.topology, poses), src, dst, robot, etype)
 
     def _forward(self, plan: ScenePlan, poses: NDArray[np.float64],
                  blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
