@@ -7,6 +7,10 @@ Installed layout (colcon build, or ``pip install .`` into a venv):
   installed into a shared site-packages).
 * Data under ``share/sngnn_ros``: package.xml, ``models/`` (weights + model card,
   found at run time through the ament index), ``config/``, ``launch/``, ``scenes/``.
+* ``sngnn_ros._gat_kernel``: a small C extension (csrc/gat_kernel.c, CPython
+  API only) with the engine's fused attention step. It is optional: without a
+  C compiler the package installs without it and the engine runs that step as
+  PyTorch ops (about half the speed; ``sngnn bench`` says which is in use).
 * Executables: ``sngnn`` (CLI), ``estimator`` (the node), ``scene_player``.
   setup.cfg sends them to ``lib/sngnn_ros`` for ``ros2 run``; a wheel install
   (pip) puts them in the environment's ``bin/``.
@@ -14,7 +18,7 @@ Installed layout (colcon build, or ``pip install .`` into a venv):
 
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "sngnn_ros"
 
@@ -31,6 +35,14 @@ setup(
     + [f"{PACKAGE}.msg_adapters"]
     + [f"{PACKAGE}.msg_adapters.{p}" for p in find_packages("msg_adapters")],
     package_dir={f"{PACKAGE}.msg_adapters": "msg_adapters"},
+    ext_modules=[
+        Extension(
+            f"{PACKAGE}._gat_kernel",
+            [f"{PACKAGE}/csrc/gat_kernel.c"],
+            extra_compile_args=["-O3", "-std=c11"],
+            optional=True,  # no compiler: install without it (engine falls back to torch)
+        ),
+    ],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -13,8 +13,15 @@ node-major feature tensor (N, P, F) in chunks of poses:
 - the input standardisation is folded into the first layer's weights, and
   the attention projections a·Wx are folded into the same matmul as Wx.
 
+Each layer is one matmul (PyTorch's BLAS) followed by the attention,
+aggregation and activation of all its output rows. That second step runs in a
+small C extension, `sngnn_ros._gat_kernel` (built with the package, see
+csrc/gat_kernel.c), as one pass over the matmul's output; where the extension
+is not built the same step runs as PyTorch tensor ops (`backend="torch"`),
+about half as fast.
+
 The result equals the general edge-list forward of `sngnn_ros.model.GAT`
-(one graph per pass) to float tolerance; tests check this.
+(one graph per pass) to float tolerance; tests check this for both backends.
 """
 
 from __future__ import annotations
@@ -48,7 +55,14 @@ from .model import ACTIVATIONS, GAT, load_checkpoint
 from .resources import default_model_path
 from .scene import Scene, poses_array
 
+try:  # the fused C step; absent when the package was installed without a C compiler
+    from . import _gat_kernel
+except ImportError:  # pragma: no cover - depends on how the package was built
+    _gat_kernel = None
+
 DEFAULT_CHUNK = 512
+BACKENDS = ("auto", "c", "torch")
+_KERNEL_ACT = {None: 0, "elu": 1, "relu": 2}
 FEATURIZE_CHUNKS = 8  # chunks featurised together
 
 
@@ -69,6 +83,10 @@ class _LayerPlan:
     n_out: int  # and produces rows 0..n_out-1
     groups: tuple[_Group, ...]  # rows not in a group have only their self-loop
     self_runs: tuple[tuple[int, int], ...]  # those rows, as (first, end) ranges
+    # the same, for the C kernel: in-neighbour rows of every output row (CSR, int64)
+    indptr: Tensor  # (n_out + 1,)
+    indices: Tensor  # (indptr[-1],)
+    max_degree: int
 
 
 @dataclass(frozen=True)
@@ -126,12 +144,24 @@ class ComplianceEstimator:
         chunk: poses per inner pass; bounds memory (about
             chunk × nodes × width × 4 bytes per live tensor).
         threads: torch intra-op threads; None leaves torch's setting.
+        workers: threads that score chunks in parallel (default: one per core,
+            at most 4); 1 scores them in the caller's thread.
+        backend: how each GAT layer's attention and aggregation run: "c" (the
+            fused kernel `sngnn_ros._gat_kernel`), "torch" (tensor ops), or
+            "auto" (the kernel when it was built, else torch).
     """
 
     def __init__(self, model: GAT, chunk: int = DEFAULT_CHUNK, threads: int | None = None,
-                 workers: int | None = None):
+                 workers: int | None = None, backend: str = "auto"):
         if chunk < 1:
             raise ValueError("chunk must be >= 1")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, not {backend!r}")
+        if backend == "c" and _gat_kernel is None:
+            raise RuntimeError("backend 'c' asked for, but sngnn_ros._gat_kernel was not built "
+                               "(install the package with a C compiler present)")
+        self.backend = "torch" if backend == "torch" or _gat_kernel is None else "c"
+        self._local = threading.local()  # per-thread work buffers of the C path
         self.model = model.eval()
         self.config = model.config
         self.chunk = chunk
@@ -230,7 +260,14 @@ class ComplianceEstimator:
                     runs[-1] = (runs[-1][0], r + 1)
                 else:
                     runs.append((r, r + 1))
-            layers.append(_LayerPlan(n_in, n_out, tuple(groups), tuple(runs)))
+            nbr_rows = [sorted(row_of[s] for s in in_nbrs[n]) for n in rows[:n_out]]
+            indptr = np.cumsum([0] + [len(nb) for nb in nbr_rows])
+            layers.append(_LayerPlan(
+                n_in, n_out, tuple(groups), tuple(runs),
+                indptr=torch.from_numpy(indptr.astype(np.int64)),
+                indices=torch.tensor([r for nb in nbr_rows for r in nb], dtype=torch.int64),
+                max_degree=max(len(nb) for nb in nbr_rows),
+            ))
         types = topo.node_type[rows]
         spans = []
         for t in np.unique(types):
@@ -241,10 +278,12 @@ class ComplianceEstimator:
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
-                          blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
+                          blocks: dict[int, NDArray[np.float64]] | None = None,
+                          out: Tensor | None = None) -> Tensor:
         """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every row: (n0, P, H*C + 2H).
 
-        `blocks`: `featurize_blocks` of these poses, if already computed.
+        `blocks`: `featurize_blocks` of these poses, if already computed;
+        `out`: a contiguous buffer of that shape to write into.
         """
         fl = self._layers[0]
         assert fl.type_weight is not None and fl.type_const is not None
@@ -253,7 +292,7 @@ class ComplianceEstimator:
         rows = plan.rows.numpy()
         node_type = plan.topology.node_type
         n_p = poses.shape[0]
-        zc = torch.empty((len(rows), n_p, fl.weight.shape[1]))
+        zc = torch.empty((len(rows), n_p, fl.weight.shape[1])) if out is None else out
         for t, r0, r1 in plan.type_spans:
             const = fl.type_const[t]
             if t == ROBOT:
@@ -270,11 +309,50 @@ class ComplianceEstimator:
         robot, src, dst, etype = union_edges(plan.topology, poses.shape[0])
         return self.model(union_features(plan.topology, poses), src, dst, robot, etype)
 
+    def _buffers(self, n: int) -> tuple[Tensor, Tensor]:
+        """This thread's two flat float32 work buffers, at least n floats each.
+
+        Reused from chunk to chunk: fresh multi-megabyte tensors per layer cost
+        page faults that are a sizeable part of a chunk's time.
+        """
+        bufs = getattr(self._local, "bufs", None)
+        if bufs is None or bufs[0].numel() < n:
+            bufs = (torch.empty(n), torch.empty(n))
+            self._local.bufs = bufs
+        return bufs
+
+    def _forward_kernel(self, plan: ScenePlan, poses: NDArray[np.float64],
+                        blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
+        """`_forward` with each layer's attention step in the fused C kernel."""
+        n_p = poses.shape[0]
+        n0 = plan.layers[0].n_in
+        width = max(fl.weight.shape[1] for fl in self._layers)
+        zbuf, hbuf = self._buffers(n0 * n_p * width)
+        last = len(self._layers) - 1
+        act = _KERNEL_ACT[self.config.activation]
+        h = zbuf  # placeholder; layer 1 reads no previous output
+        for li, (fl, lp) in enumerate(zip(self._layers, plan.layers, strict=True)):
+            hc, stride = fl.heads * fl.units, fl.weight.shape[1]
+            zc = zbuf[: lp.n_in * n_p * stride].view(lp.n_in, n_p, stride)
+            if li == 0:
+                self._first_projection(plan, poses, blocks, out=zc)
+            else:
+                x = h[: lp.n_in].view(lp.n_in * n_p, -1)
+                torch.addmm(fl.bias, x, fl.weight, out=zc.view(lp.n_in * n_p, stride))
+            h = hbuf[: lp.n_out * n_p * hc].view(lp.n_out, n_p, hc)
+            _gat_kernel.gat_layer(
+                zc.data_ptr(), n_p, stride, fl.heads, fl.units, h.data_ptr(), lp.n_out,
+                lp.indptr.data_ptr(), lp.indices.data_ptr(), lp.max_degree, fl.alpha,
+                0 if li == last else act)
+        return h[0, :, 0].clone()  # the buffers are reused by this thread's next chunk
+
     def _forward(self, plan: ScenePlan, poses: NDArray[np.float64],
                  blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
         """Raw robot output (P,) for poses (P, 3)."""
         if not self._layers:
             return self._forward_union(plan, poses)
+        if self.backend == "c":
+            return self._forward_kernel(plan, poses, blocks)
         zc = self._first_projection(plan, poses, blocks)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1

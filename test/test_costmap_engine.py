@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from sngnn_ros import engine
 from sngnn_ros.costmap import (
     UNKNOWN,
     GridGeometry,
@@ -20,6 +21,12 @@ from sngnn_ros.model import GAT, CheckpointError, GATConfig, load_checkpoint, sa
 from sngnn_ros.scene import Entity, Scene, SceneError
 
 ROOM = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)]
+# the engine's two ways of running a layer's attention step (see engine.py)
+BACKENDS = [
+    "torch",
+    pytest.param("c", marks=pytest.mark.skipif(
+        engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built (no C compiler)")),
+]
 
 
 @pytest.fixture(scope="module")
@@ -80,10 +87,12 @@ def test_headings():
 
 
 # ------------------------------------------------------------- batched engine
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("act", ["elu", "relu"])
 @pytest.mark.parametrize("layers", [2, 3, 4])
-def test_engine_equals_per_pose_loop(fixture_scenes, act, layers):
-    est = ComplianceEstimator(random_gat(layers, layers=layers, activation=act), chunk=37)
+def test_engine_equals_per_pose_loop(fixture_scenes, act, layers, backend):
+    est = ComplianceEstimator(random_gat(layers, layers=layers, activation=act), chunk=37,
+                              backend=backend)
     rng = np.random.default_rng(layers)
     varied = 0
     for ls in fixture_scenes[::6]:
@@ -96,13 +105,21 @@ def test_engine_equals_per_pose_loop(fixture_scenes, act, layers):
     assert varied >= 3, "the random model must give unclamped, varying outputs"
 
 
-def test_engine_shipped_model_equals_loop(shipped, fixture_scenes):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_engine_shipped_model_equals_loop(shipped, fixture_scenes, backend):
+    est = ComplianceEstimator(shipped.model, backend=backend, chunk=45)
     rng = np.random.default_rng(0)
     for ls in fixture_scenes[::10]:
         poses = np.column_stack([rng.uniform(-5, 5, 60), rng.uniform(-5, 5, 60),
                                  rng.uniform(-math.pi, math.pi, 60)])
-        np.testing.assert_allclose(shipped.score(ls.scene, poses),
+        np.testing.assert_allclose(est.score(ls.scene, poses),
                                    shipped.score_reference(ls.scene, poses), atol=1e-5)
+
+
+def test_backend_auto_uses_the_kernel_when_built(shipped):
+    assert shipped.backend == ("c" if engine._gat_kernel is not None else "torch")
+    with pytest.raises(ValueError, match="backend"):
+        ComplianceEstimator(shipped.model, backend="gpu")
 
 
 def test_engine_at_origin_matches_batched_evaluation(shipped, fixture_scenes):
@@ -112,11 +129,12 @@ def test_engine_at_origin_matches_batched_evaluation(shipped, fixture_scenes):
     np.testing.assert_allclose(per_scene, predict_scenes(shipped, fixture_scenes), atol=1e-5)
 
 
-def test_engine_chunking_and_empty(shipped, fixture_scenes):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_engine_chunking_and_empty(shipped, fixture_scenes, backend):
     sc = fixture_scenes[0].scene
     poses = np.column_stack([np.linspace(-3, 3, 501), np.zeros(501), np.zeros(501)])
-    a = ComplianceEstimator(shipped.model, chunk=7).score(sc, poses)
-    b = ComplianceEstimator(shipped.model, chunk=10000).score(sc, poses)
+    a = ComplianceEstimator(shipped.model, chunk=7, backend=backend).score(sc, poses)
+    b = ComplianceEstimator(shipped.model, chunk=10000, backend=backend).score(sc, poses)
     np.testing.assert_allclose(a, b, atol=1e-6)
     assert shipped.score(sc, np.zeros((0, 3))).shape == (0,)
     with pytest.raises(SceneError):

@@ -15,6 +15,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import sysconfig
 import textwrap
 import threading
 import time
@@ -155,7 +156,8 @@ def test_installed_package_layout(tmp_path: Path) -> None:
         """
         import importlib.util, json
         out = {}
-        for name in ("sngnn_ros", "sngnn_ros.msg_adapters", "msg_adapters", "models"):
+        for name in ("sngnn_ros", "sngnn_ros.msg_adapters", "msg_adapters", "models",
+                     "sngnn_ros._gat_kernel"):
             spec = importlib.util.find_spec(name)
             out[name] = spec.origin if spec else None
         print(json.dumps(out))
@@ -181,6 +183,14 @@ def test_installed_package_layout(tmp_path: Path) -> None:
     ), origins
     assert origins["msg_adapters"] is None, "a top-level msg_adapters module is installed"
     assert origins["models"] is None, "a top-level models module is installed"
+    if _have_c_compiler():
+        assert origins["sngnn_ros._gat_kernel"], "the engine's C kernel was not built"
+
+
+def _have_c_compiler() -> bool:
+    """The compiler setuptools builds extensions with is on PATH (then the kernel must build)."""
+    cc = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    return shutil.which(cc) is not None
 
 
 def test_installed_share_files() -> None:
@@ -303,6 +313,8 @@ def test_colcon_build_installs_ros2_run_layout(colcon_ws: Path) -> None:
         assert exe.is_file() and os.access(exe, os.X_OK), f"{exe} missing"
     assert (install / "share" / "sngnn_ros" / "models").is_dir()
     assert (install / "share" / "sngnn_ros" / "package.xml").is_file()
+    if _have_c_compiler():  # colcon builds the engine's C extension too
+        assert list(install.glob("lib/python*/site-packages/sngnn_ros/_gat_kernel*.so"))
     proc = subprocess.run(
         _sourced(colcon_ws, "install/sngnn_ros/lib/sngnn_ros/sngnn --help"),
         cwd=colcon_ws,
