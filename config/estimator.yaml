@@ -27,4 +27,4 @@ sngnn_estimator:
     interaction_ho_distance: 1.2   # [m] a person this close to an object, facing it
     interaction_facing_deg: 45.0   # [deg] half-angle of the facing cone
     # --- inference ----------------------------------------------------------
-    chunk: 512                # candidate poses per inference pass (bounds memory)
+    chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)

@@ -60,7 +60,11 @@ try:  # the fused C step; absent when the package was installed without a C comp
 except ImportError:  # pragma: no cover - depends on how the package was built
     _gat_kernel = None
 
-DEFAULT_CHUNK = 512
+DEFAULT_CHUNK = 1024  # most poses per pass
+# poses x first-layer rows per pass: keeps a pass's buffers (~3.5 MB) near the cache,
+# so a 16-node scene runs 800 poses at a time and a 45-node one about 280
+CHUNK_ROWS = 12_800
+MIN_CHUNK = 32
 BACKENDS = ("auto", "c", "torch")
 _KERNEL_ACT = {None: 0, "elu": 1, "relu": 2}
 FEATURIZE_CHUNKS = 8  # chunks featurised together
@@ -141,8 +145,9 @@ class ComplianceEstimator:
 
     Args:
         model: a trained `GAT` (see `load`).
-        chunk: poses per inner pass; bounds memory (about
-            chunk × nodes × width × 4 bytes per live tensor).
+        chunk: the most poses per inner pass; bounds memory (about
+            chunk × nodes × width × 4 bytes per live tensor). Scenes with many
+            nodes use fewer (`chunk_size`).
         threads: torch intra-op threads; None leaves torch's setting.
         workers: threads that score chunks in parallel (default: one per core,
             at most 4); 1 scores them in the caller's thread.
@@ -412,13 +417,23 @@ class ComplianceEstimator:
                                                 initargs=(1,))
             return self._pool
 
+    def chunk_size(self, plan: ScenePlan, n_poses: int) -> int:
+        """Poses per pass for this scene: at most `chunk`, fewer for scenes with many
+        nodes (CHUNK_ROWS), and evened out so every worker gets as many passes."""
+        rows = plan.layers[0].n_in if plan.layers else plan.topology.n_nodes
+        size = max(1, min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows)))
+        n_chunks = -(-n_poses // size)
+        if self.workers > 1 and n_chunks > 1:
+            n_chunks = -(-n_chunks // self.workers) * self.workers
+        return max(1, -(-n_poses // max(1, n_chunks)))
+
     def _score_range(self, plan: ScenePlan, poses: NDArray[np.float64], result: NDArray,
-                     b0: int, b1: int) -> None:
+                     b0: int, b1: int, chunk: int) -> None:
         """Score poses[b0:b1] into result[b0:b1], featurising them in one NumPy pass."""
         with torch.inference_mode():
             feats = featurize_blocks(plan.topology, poses[b0:b1]) if self._layers else None
-            for start in range(b0, b1, self.chunk):
-                sl = slice(start, min(start + self.chunk, b1))
+            for start in range(b0, b1, chunk):
+                sl = slice(start, min(start + chunk, b1))
                 blocks = None if feats is None else {
                     t: f[:, sl.start - b0 : sl.stop - b0] for t, f in feats.items()}
                 y = self._forward(plan, poses[sl], blocks)
@@ -434,16 +449,17 @@ class ComplianceEstimator:
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
         result = np.empty(n_p, dtype=np.float32)
-        if self.workers > 1 and n_p > self.chunk:
-            starts = range(0, n_p, self.chunk)
+        chunk = self.chunk_size(plan, n_p)
+        if self.workers > 1 and n_p > chunk:
+            starts = range(0, n_p, chunk)
             jobs = [self._executor().submit(self._score_range, plan, poses, result, s,
-                                            min(s + self.chunk, n_p)) for s in starts]
+                                            min(s + chunk, n_p), chunk) for s in starts]
             for job in jobs:
                 job.result()
         else:
-            block = self.chunk * FEATURIZE_CHUNKS  # several chunks per NumPy call
+            block = chunk * FEATURIZE_CHUNKS  # several chunks per NumPy call
             for b0 in range(0, n_p, block):
-                self._score_range(plan, poses, result, b0, min(b0 + block, n_p))
+                self._score_range(plan, poses, result, b0, min(b0 + block, n_p), chunk)
         return result
 
     def score(self, scene: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:

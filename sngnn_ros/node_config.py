@@ -75,7 +75,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "faces it interacts with it", (0.0, 20.0)),
     ParamSpec("interaction_facing_deg", 45.0, "half-angle [deg] of the cone around a person's "
               "yaw in which the other party must be", (0.0, 180.0)),
-    ParamSpec("chunk", 512, "candidate poses per inference pass (bounds memory)", (1, 1_000_000)),
+    ParamSpec("chunk", 1024, "most candidate poses per inference pass (bounds memory; scenes "
+              "with many nodes use fewer)", (1, 1_000_000)),
 )
 
 _SPECS = {s.name: s for s in PARAMETERS}
@@ -103,7 +104,7 @@ class EstimatorConfig:
     interaction_hh_distance: float = 1.6
     interaction_ho_distance: float = 1.2
     interaction_facing_deg: float = 45.0
-    chunk: int = 512
+    chunk: int = 1024
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> EstimatorConfig:

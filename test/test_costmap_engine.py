@@ -262,3 +262,21 @@ def test_worker_pool_matches_sequential_and_is_thread_safe(shipped, fixture_scen
     np.testing.assert_allclose(out[1], seq[1::2], atol=1e-6)
     with pytest.raises(ValueError):
         ComplianceEstimator(shipped.model, workers=0)
+
+
+def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
+    """Passes hold at most `chunk` poses and ~CHUNK_ROWS pose-rows; workers get equal shares."""
+    sizes = sorted(fixture_scenes, key=lambda ls: len(ls.scene.room) + len(ls.scene.humans))
+    small, big = (shipped.plan(ls.scene) for ls in (sizes[0], sizes[-1]))
+    for plan in (small, big):
+        rows = plan.layers[0].n_in
+        for n_poses in (1, 100, 6400, 10_001):
+            for workers in (1, 2, 3):
+                est = ComplianceEstimator(shipped.model, chunk=1024, workers=workers)
+                size = est.chunk_size(plan, n_poses)
+                n_chunks = -(-n_poses // size)
+                assert 1 <= size <= min(1024, max(n_poses, 1))
+                assert size * rows <= max(engine.CHUNK_ROWS, engine.MIN_CHUNK * rows)
+                if workers > 1 and n_chunks > 1:
+                    assert n_chunks % workers == 0, (n_poses, workers, size)
+    assert ComplianceEstimator(shipped.model, chunk=7).chunk_size(small, 6400) <= 7
