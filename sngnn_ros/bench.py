@@ -1,7 +1,9 @@
 """`sngnn bench`: costmap-engine speed against baselines measured in the same run.
 
 For a typical and the largest scene of a SocNav1 file and each pose count P,
-it times (median of `repeats`):
+it times (median of `repeats`; the engine and its baselines take turns, one
+run each per round, so that this machine's drifting speed affects them alike
+and the ratios stay meaningful):
 
 - the engine: featurisation + batched forward of P poses (`ComplianceEstimator.score`);
 - a per-pose loop: one graph per forward pass (`score_reference`), timed on a
@@ -30,6 +32,28 @@ from .engine import ComplianceEstimator, ScenePlan, union_edges, union_features
 from .graph import TYPE_COLUMNS
 from .resources import default_scene_path
 from .scene import LabelledScene, read_socnav1
+
+
+def backend_name(est: ComplianceEstimator) -> str:
+    """'c kernel (avx512f)' or 'torch ops': what runs each layer's attention step."""
+    if est.backend == "c":
+        from .engine import _gat_kernel
+
+        return f"c kernel ({_gat_kernel.isa()})"
+    return "torch ops"
+
+
+def _interleaved_medians(fns: dict[str, Any], repeats: int) -> dict[str, float]:
+    """Median seconds of each function, run in turns (one warm-up round first)."""
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t)
+    return {k: statistics.median(v) for k, v in times.items()}
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -163,10 +187,11 @@ def run_bench(
     threads: int = 2,
     memory_poses: int = 40000,
     workers: int | None = None,
+    backend: str = "auto",
     log=sys.stdout,
 ) -> dict[str, Any]:
     torch.set_num_threads(threads)
-    est = ComplianceEstimator.load(model_path, workers=workers)
+    est = ComplianceEstimator.load(model_path, workers=workers, backend=backend)
     if data is None:
         dev = Path.cwd().parent / "shared" / "socnav1" / "socnav_dev.json"
         data = str(dev) if dev.is_file() else str(default_scene_path())
@@ -181,7 +206,7 @@ def run_bench(
     peak = matmul_gflops()
     cfg = est.config
     print(f"model: GAT {cfg.layers} layers, {cfg.heads} heads x {cfg.hidden} units, "
-          f"{cfg.activation}; engine workers {est.workers}, torch threads "
+          f"{cfg.activation}; engine {backend_name(est)}, workers {est.workers}, torch threads "
           f"{torch.get_num_threads()} (baselines); "
           f"matmul peak {peak:.1f} GFLOP/s", file=log)
     print(f"{'scene':<24}{'nodes':>6}{'poses':>7}{'ms':>10}{'us/pose':>10}{'x loop':>9}"
@@ -191,21 +216,25 @@ def run_bench(
     for name, ls in pick_scenes(scenes):
         plan = est.plan(ls.scene)
         flops = plan_flops(est, plan)
-        # the per-pose loop is linear in P: time it once per scene on a subset
-        ref_poses = _poses_in_room(ls, 200, rng)
-        loop_per_pose = _median_time(lambda p=ref_poses, s=ls.scene: est.score_reference(s, p),
-                                     max(1, repeats // 2)) / len(ref_poses)
+        # the per-pose loop is linear in P: timed on a subset of poses and scaled
+        ref_poses = _poses_in_room(ls, 100, rng)
         for n in poses:
             pts = _poses_in_room(ls, n, rng)
-            t = _median_time(lambda p=pts, s=ls.scene: est.score(s, p), repeats)
+            fns = {
+                "engine": lambda p=pts, s=ls.scene: est.score(s, p),
+                "loop": lambda p=ref_poses, s=ls.scene: est.score_reference(s, p),
+            }
+            if pyg:
+                fns["pyg"] = _pyg_runner(est, ls, n)[0]
+            med = _interleaved_medians(fns, repeats)
+            t = med["engine"]
+            loop_per_pose = med["loop"] / len(ref_poses)
             row: dict[str, Any] = {
                 "scene": name, "nodes": plan.topology.n_nodes, "poses": n, "ms": t * 1e3,
                 "us_per_pose": t * 1e6 / n, "speedup_vs_loop": loop_per_pose * n / t,
-                "speedup_vs_pyg": float("nan"), "gflops": flops * n / t / 1e9,
+                "speedup_vs_pyg": med["pyg"] / t if pyg else float("nan"),
+                "gflops": flops * n / t / 1e9,
             }
-            if pyg:
-                run, pyg_poses = _pyg_runner(est, ls, n)
-                row["speedup_vs_pyg"] = _median_time(run, repeats) / t
             results.append(row)
             print(f"{name[:23]:<24}{row['nodes']:>6}{n:>7}{row['ms']:>10.2f}"
                   f"{row['us_per_pose']:>10.2f}{row['speedup_vs_loop']:>9.1f}"
@@ -217,4 +246,5 @@ def run_bench(
     print(f"peak memory scoring {mem['poses']} poses of the largest scene in a fresh process: "
           f"{mem['peak_rss_mb']:.0f} MiB (of which {mem['rss_before_mb']:.0f} MiB before "
           f"scoring)", file=log)
-    return {"matmul_gflops": peak, "results": results, "memory": mem}
+    return {"matmul_gflops": peak, "results": results, "memory": mem,
+            "engine_backend": backend_name(est)}

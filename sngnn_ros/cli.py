@@ -122,7 +122,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     result = run_bench(model_path=args.model, data=args.data, poses=args.poses,
                        repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads,
-                       memory_poses=args.memory_poses, workers=args.workers)
+                       memory_poses=args.memory_poses, workers=args.workers,
+                       backend=args.backend)
     if args.json:
         print(json.dumps(result))
     return 0
@@ -217,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-pyg", action="store_true", help="skip the PyTorch Geometric baseline")
     b.add_argument("--workers", type=int, help="engine worker threads (default: one per core, "
                    "at most 4; 1 = torch's own threading)")
+    b.add_argument("--backend", choices=["auto", "c", "torch"], default="auto",
+                   help="engine's attention step: the C kernel, torch ops, or auto (the "
+                   "kernel when built)")
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
