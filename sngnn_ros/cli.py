@@ -54,10 +54,27 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
-    tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
-                     lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
-                     mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
-                     threads=args.threads)
+    if args.teacher:
+        from .model import CheckpointError, load_checkpoint
+
+        try:
+            teacher, _ = load_checkpoint(args.teacher)
+        except CheckpointError as exc:
+            print(f"sngnn train: --teacher: {exc}", file=sys.stderr)
+            return 2
+        if teacher.config.transform != mc.transform:
+            print(f"sngnn train: --teacher was trained on transform {teacher.config.transform}, "
+                  f"this model uses transform {mc.transform}", file=sys.stderr)
+            return 2
+    try:
+        tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
+                         lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
+                         mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
+                         threads=args.threads, teacher=args.teacher,
+                         teacher_weight=args.teacher_weight)
+    except ValueError as exc:
+        print(f"sngnn train: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
                             else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
     info = train_files(train_path, dev_path, out, mc, tc)
@@ -174,6 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-mirror", action="store_true", help="skip the mirror augmentation")
     t.add_argument("--threads", type=int, default=2,
                    help="torch threads (results are reproducible for a given thread count)")
+    t.add_argument("--teacher", help="distil from this checkpoint: train on its scores of the "
+                   "training graphs instead of the human labels (see the model card)")
+    t.add_argument("--teacher-weight", type=float, default=1.0,
+                   help="with --teacher: target = w x teacher + (1 - w) x label (default 1)")
     t.set_defaults(func=cmd_train)
 
     s = sub.add_parser("search", help="random hyper-parameter search over the paper's "

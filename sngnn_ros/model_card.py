@@ -33,6 +33,17 @@ def write_model_card(
                    else f"{n_train} scenes, no mirror augmentation")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
+    teacher = info.get("teacher")
+    rebuild = "Rebuilding it needs the teacher file named by `--teacher`. " if teacher else ""
+    distilled = "" if not teacher else f"""
+Distilled: the training targets were not the human labels but
+{tc['teacher_weight']:g} × the scores of the teacher `{Path(teacher['path']).name}` (sha256
+`{teacher['sha256'][:16]}…`, dev MSE {teacher['dev_mse']:.5f}) on the same training graphs
+{'' if tc['teacher_weight'] == 1 else f"+ {1 - tc['teacher_weight']:g} × the human labels "}(the
+teacher's own MSE against the labels there: {teacher['train_mse_vs_labels']:.5f}). The teacher
+was trained on the human labels by the same command without `--teacher` (its own
+card lies beside it); the test split was used by neither.
+"""
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
 A graph neural network (`{arch}`) that scores how socially acceptable it is
@@ -52,7 +63,7 @@ derived from it.
 - development: `{dev_path.name}`, {info['dev_graphs']} scenes, used for early
   stopping and model selection only;
 - the test split was not used.
-
+{distilled}
 Model selection: the size, activation and seed were chosen by their dev MSE
 among a few short runs; early stopping keeps the epoch with the best dev MSE.
 Nothing else is fitted to the dev split.
@@ -63,7 +74,7 @@ Nothing else is fitted to the dev split.
 {command}
 ```
 
-{info['epochs_run']} epochs run in {info['minutes']:.1f} min on
+{rebuild}{info['epochs_run']} epochs run in {info['minutes']:.1f} min on
 {platform.machine()} with {tc['threads']} torch thread(s) (torch {torch.__version__});
 best epoch {info['best_epoch']}. Training is deterministic for a given thread
 count: the command above rebuilds the same weights.

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from .data import GraphSet
-from .model import GAT, GATConfig, build_model, save_checkpoint
+from .model import GAT, GATConfig, build_model, file_sha256, load_checkpoint, save_checkpoint
 from .scene import LabelledScene, mirror, read_socnav1
 
 
@@ -33,6 +33,12 @@ class TrainConfig:
     threads: int = 2  # torch intra-op threads
     ema: float = 0.998  # decay of the exponential moving average of the weights (0 = off);
     # the averaged weights are what is evaluated on dev and kept
+    teacher: str | None = None  # checkpoint to distil from: its predictions become the targets
+    teacher_weight: float = 1.0  # target = w * teacher + (1 - w) * human label
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.teacher_weight <= 1.0:
+            raise ValueError("teacher_weight must be in 0..1")
 
 
 def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
@@ -68,6 +74,17 @@ def train(
     dev = GraphSet(dev_scenes, model_config.transform)
     print(f"train: {len(tr)} graphs (mirror={cfg.mirror}), dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
+    teacher_info = None
+    if cfg.teacher:  # distillation: fit the teacher's scores of the same (mirrored) graphs
+        teacher, _ = load_checkpoint(cfg.teacher)
+        soft = torch.from_numpy(predict(teacher, tr))
+        teacher_info = {"path": str(cfg.teacher), "sha256": file_sha256(Path(cfg.teacher)),
+                        "dev_mse": mse(teacher, dev),
+                        "train_mse_vs_labels": float(torch.mean((soft - tr.y) ** 2))}
+        tr.y = cfg.teacher_weight * soft + (1.0 - cfg.teacher_weight) * tr.y
+        print(f"distilling from {cfg.teacher} (dev MSE {teacher_info['dev_mse']:.5f}), "
+              f"target = {cfg.teacher_weight} x teacher + {1 - cfg.teacher_weight:g} x label",
+              file=log, flush=True)
 
     model = build_model(model_config)
     mean, std = tr.feature_stats()
@@ -127,6 +144,7 @@ def train(
         "history": history,
         "model_config": dataclasses.asdict(model_config),
         "train_config": dataclasses.asdict(cfg),
+        "teacher": teacher_info,
     }
     return model, info
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -52,6 +53,68 @@ def test_training_is_reproducible(tiny_run):
     b, _ = load_checkpoint(tiny_run[1])
     for (ka, va), (kb, vb) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
         assert ka == kb and torch.equal(va, vb), ka
+
+
+def constant_teacher(path: Path, value: float) -> Path:
+    """A GAT checkpoint that scores every graph `value` (output layer: no weights, bias only)."""
+    from sngnn_ros.model import GAT, GATConfig, save_checkpoint
+
+    model = GAT(GATConfig(hidden=4, layers=2))
+    with torch.no_grad():
+        model.layers[-1].weight.zero_()
+        model.layers[-1].bias.fill_(value)
+    save_checkpoint(model, path, {"test": "constant teacher"})
+    return path
+
+
+def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fixture_scenes):
+    """--teacher: the training targets are the teacher's scores (here a constant far from the
+    labels), optionally mixed with the labels; dev selection still uses the human labels."""
+    import io
+
+    from sngnn_ros.model import GATConfig
+    from sngnn_ros.train import TrainConfig, train
+
+    teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
+    labels = np.array([ls.score for ls in fixture_scenes])
+    final_train_mse = {}
+    for name, kw in (("labels", {}), ("teacher", {"teacher": str(teacher)}),
+                     ("half", {"teacher": str(teacher), "teacher_weight": 0.5})):
+        cfg = TrainConfig(epochs=15, batch_size=16, lr=5e-3, threads=1, ema=0.0, seed=3,
+                          patience=100, **kw)
+        _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
+                        log=io.StringIO())
+        final_train_mse[name] = info["history"][-1]["train_mse"]
+        if kw:
+            assert info["teacher"]["path"] == str(teacher)
+            assert info["teacher"]["train_mse_vs_labels"] == pytest.approx(
+                np.mean((labels - 0.15) ** 2), rel=1e-4)
+    # a constant target is learnt almost exactly; the labels (and half of them) are not
+    assert final_train_mse["teacher"] < 0.1 * final_train_mse["half"]
+    assert final_train_mse["half"] < 0.5 * final_train_mse["labels"]
+
+    out = tmp_path / "student.pt"
+    assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+                 str(out), "--epochs", "1", "--hidden", "8", "--layers", "3", "--teacher",
+                 str(teacher)]) == 0
+    card = out.with_suffix(".md").read_text()
+    assert "Distilled" in card and "`teacher.pt`" in card and "--teacher" in card
+    _, meta = load_checkpoint(out)
+    assert meta["teacher"]["path"] == str(teacher)
+
+
+def test_bad_teacher_is_refused(tmp_path, fixture_path, capsys):
+    corrupt = tmp_path / "t.pt"
+    corrupt.write_bytes(b"not a checkpoint")
+    args = ["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+            str(tmp_path / "m.pt"), "--epochs", "1"]
+    assert main([*args, "--teacher", str(corrupt)]) == 2
+    assert "--teacher" in capsys.readouterr().err
+    teacher = constant_teacher(tmp_path / "c.pt", 0.5)
+    assert main([*args, "--teacher", str(teacher), "--transform", "2"]) == 2
+    assert "transform" in capsys.readouterr().err
+    assert main([*args, "--teacher", str(teacher), "--teacher-weight", "1.5"]) == 2
+    assert not (tmp_path / "m.pt").exists()
 
 
 def test_evaluate_json(tiny_run, fixture_path, capsys):
