@@ -76,8 +76,11 @@ def train(
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
     if cfg.teacher:  # distillation: fit the teacher's scores of the same (mirrored) graphs
-        teacher, _ = load_checkpoint(cfg.teacher)
-        soft = torch.from_numpy(predict(teacher, tr))
+        # built outside the seeded stream: the student's initialisation and shuffling are
+        # the same with or without a teacher
+        with torch.random.fork_rng(devices=[]):
+            teacher, _ = load_checkpoint(cfg.teacher)
+            soft = torch.from_numpy(predict(teacher, tr))
         teacher_info = {"path": str(cfg.teacher), "sha256": file_sha256(Path(cfg.teacher)),
                         "dev_mse": mse(teacher, dev),
                         "train_mse_vs_labels": float(torch.mean((soft - tr.y) ** 2))}

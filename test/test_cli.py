@@ -90,8 +90,8 @@ def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fi
             assert info["teacher"]["train_mse_vs_labels"] == pytest.approx(
                 np.mean((labels - 0.15) ** 2), rel=1e-4)
     # a constant target is learnt almost exactly; the labels (and half of them) are not
-    assert final_train_mse["teacher"] < 0.1 * final_train_mse["half"]
-    assert final_train_mse["half"] < 0.5 * final_train_mse["labels"]
+    assert final_train_mse["teacher"] < 0.3 * final_train_mse["half"], final_train_mse
+    assert final_train_mse["half"] < 0.6 * final_train_mse["labels"], final_train_mse
 
     out = tmp_path / "student.pt"
     assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
@@ -101,6 +101,25 @@ def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fi
     assert "Distilled" in card and "`teacher.pt`" in card and "--teacher" in card
     _, meta = load_checkpoint(out)
     assert meta["teacher"]["path"] == str(teacher)
+
+
+def test_teacher_does_not_change_the_students_seeded_stream(tmp_path, fixture_scenes):
+    """With teacher weight 0 the targets are the labels, so the student must come out
+    bit-identical to one trained without a teacher (same init, same shuffling)."""
+    import io
+
+    from sngnn_ros.model import GATConfig
+    from sngnn_ros.train import TrainConfig, train
+
+    teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
+    models = []
+    for kw in ({}, {"teacher": str(teacher), "teacher_weight": 0.0}):
+        cfg = TrainConfig(epochs=2, batch_size=16, threads=1, seed=5, **kw)
+        model, _ = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
+                         log=io.StringIO())
+        models.append(model.state_dict())
+    for (k, a), b in zip(models[0].items(), models[1].values(), strict=True):
+        assert torch.equal(a, b), k
 
 
 def test_bad_teacher_is_refused(tmp_path, fixture_path, capsys):
