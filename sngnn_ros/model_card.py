@@ -35,14 +35,16 @@ def write_model_card(
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     teacher = info.get("teacher")
     rebuild = "Rebuilding it needs the teacher file named by `--teacher`. " if teacher else ""
+    mix = "" if not teacher or tc["teacher_weight"] == 1 else \
+        f" plus {1 - tc['teacher_weight']:g} × the human labels"
     distilled = "" if not teacher else f"""
 Distilled: the training targets were not the human labels but
-{tc['teacher_weight']:g} × the scores of the teacher `{Path(teacher['path']).name}` (sha256
-`{teacher['sha256'][:16]}…`, dev MSE {teacher['dev_mse']:.5f}) on the same training graphs
-{'' if tc['teacher_weight'] == 1 else f"+ {1 - tc['teacher_weight']:g} × the human labels "}(the
-teacher's own MSE against the labels there: {teacher['train_mse_vs_labels']:.5f}). The teacher
-was trained on the human labels by the same command without `--teacher` (its own
-card lies beside it); the test split was used by neither.
+{tc['teacher_weight']:g} × the scores of the teacher `{Path(teacher['path']).name}`{mix} on the same
+training graphs (teacher: sha256 `{teacher['sha256'][:16]}…`, dev MSE
+{teacher['dev_mse']:.5f}, MSE against the training labels {teacher['train_mse_vs_labels']:.5f}).
+This lets a narrower network, cheaper per costmap, keep the teacher's
+accuracy. The teacher was trained on the human labels by the same command
+without `--teacher`; its own card lies beside it. Neither used the test split.
 """
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
