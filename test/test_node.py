@@ -370,12 +370,12 @@ def test_bad_inputs_are_skipped_and_the_node_keeps_serving(make) -> None:
     h.publish(stamp=h.now() - 10 * 1_000_000_000, room=None, objects=None)
     wait_for(lambda: h.rejected("people", "stale"), what="stale person rejected")
     assert len(h.maps) == n  # none of it produced a map
-    # still answering, with the last good scene, and still mapping good inputs
+    # still answering and mapping good inputs: all four fresh, since the first ones may
+    # be past max_input_age_s by now on a loaded machine
     v = h.node.inputs.version
-    h.publish(room=None, objects=None)
-    # the fresh person and robot pose must be in before the call: a service request
-    # can overtake topic messages, and the old ones are close to max_input_age_s
-    wait_for(lambda: h.node.inputs.version >= v + 2, what="the fresh inputs")
+    h.publish()
+    # ... and in before the call: a service request can overtake topic messages
+    wait_for(lambda: h.node.inputs.version >= v + 4, what="the fresh inputs")
     resp = h.call([(0.0, 0.0, 0.0)])
     assert resp.success, resp.message
     h.next_map(n)

@@ -47,45 +47,41 @@ static inline float round_nearest(float x)
     return (x + magic) - magic;
 }
 
-/* exp(x) for x <= 0 (larger x is not passed); 0 below -87. */
-static inline float exp_nonpos(float x)
+/* For x <= 0 (larger x is not passed): exp(r) - 1 with x = n ln2 + r, |r| <= ln2/2,
+ * and *scale = 2^n, so that exp(x) = 2^n (exp(r) - 1) + 2^n. Below -87 it is
+ * clamped (exp(-87) ~ 1.6e-38: nothing a float sum notices). */
+static inline float expm1_reduced(float x, float *scale)
 {
     x = x < -87.0f ? -87.0f : x;
     float n = round_nearest(x * 1.44269504088896341f);
-    float r = x - n * 0.693359375f;
+    float r = x - n * 0.693359375f; /* ln2 in two parts (Cephes expf) */
     r = r + n * 2.12194440e-4f;
-    /* exp(r) on |r| <= ln2/2: degree-6 minimax (Cephes expf) */
+    /* exp(r) - 1 = r + r^2 p(r): degree-5 minimax p (Cephes expf) */
     float p = 1.9875691500e-4f;
     p = p * r + 1.3981999507e-3f;
     p = p * r + 8.3334519073e-3f;
     p = p * r + 4.1665795894e-2f;
     p = p * r + 1.6666665459e-1f;
     p = p * r + 5.0000001201e-1f;
-    p = p * r * r + r + 1.0f;
     int32_t e = ((int32_t)n + 127) << 23;
+    memcpy(scale, &e, sizeof *scale);
+    return p * r * r + r;
+}
+
+/* exp(x) for x <= 0 (the softmax weights). */
+static inline float exp_nonpos(float x)
+{
     float scale;
-    memcpy(&scale, &e, sizeof scale);
-    return p * scale;
+    float em1 = expm1_reduced(x, &scale);
+    return scale * em1 + scale;
 }
 
 /* exp(x) - 1 for x <= 0, accurate near 0 (the negative branch of ELU). */
 static inline float expm1_nonpos(float x)
 {
-    x = x < -87.0f ? -87.0f : x;
-    float n = round_nearest(x * 1.44269504088896341f);
-    float r = x - n * 0.693359375f;
-    r = r + n * 2.12194440e-4f;
-    float p = 1.9875691500e-4f;
-    p = p * r + 1.3981999507e-3f;
-    p = p * r + 8.3334519073e-3f;
-    p = p * r + 4.1665795894e-2f;
-    p = p * r + 1.6666665459e-1f;
-    p = p * r + 5.0000001201e-1f;
-    float em1_r = p * r * r + r; /* exp(r) - 1 */
-    int32_t e = ((int32_t)n + 127) << 23;
-    float scale; /* 2^n */
-    memcpy(&scale, &e, sizeof scale);
-    return scale * em1_r + (scale - 1.0f); /* 2^n (exp(r) - 1) + 2^n - 1 */
+    float scale;
+    float em1 = expm1_reduced(x, &scale);
+    return scale * em1 + (scale - 1.0f);
 }
 
 static inline void activate(float *restrict v, int64_t n, int act)
