@@ -23,8 +23,8 @@ sngnn_estimator:
     outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
     # --- interactions -------------------------------------------------------
     infer_interactions: true  # infer from geometry when no `interactions` message is in use
-    interaction_hh_distance: 1.6   # [m] two people closer than this, facing each other
-    interaction_ho_distance: 1.2   # [m] a person this close to an object, facing it
-    interaction_facing_deg: 45.0   # [deg] half-angle of the facing cone
+    interaction_hh_distance: 3.0   # [m] two people closer than this, facing each other
+    interaction_ho_distance: 2.0   # [m] a person this close to an object, facing it
+    interaction_facing_deg: 30.0   # [deg] half-angle of the facing cone
     # --- inference ----------------------------------------------------------
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shlex
 import sys
@@ -159,6 +160,44 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_interactions(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .evaluate import evaluate_scenes
+    from .interactions import link_agreement, with_inferred_interactions
+    from .scene import read_socnav1
+
+    rule = {"hh_distance": args.hh_distance, "ho_distance": args.ho_distance,
+            "facing_angle": math.radians(args.facing_deg)}
+    try:
+        scenes = read_socnav1(args.data)
+        result = link_agreement([ls.scene for ls in scenes], **rule)
+        result |= {"data": str(args.data), "hh_distance": args.hh_distance,
+                   "ho_distance": args.ho_distance, "facing_deg": args.facing_deg}
+        if args.model != "none":
+            model = _model_arg(args.model)
+            inferred = [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene, **rule))
+                        for ls in scenes]
+            result["model"] = evaluate_scenes(model, scenes)["model"]
+            result["mse_given_links"] = evaluate_scenes(model, scenes)["mse"]
+            result["mse_inferred_links"] = evaluate_scenes(model, inferred)["mse"]
+            result["mse_no_links"] = evaluate_scenes(model, [
+                dataclasses.replace(ls, scene=dataclasses.replace(ls.scene, interactions=()))
+                for ls in scenes])["mse"]
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"sngnn interactions: {exc}", file=sys.stderr)
+        return 2
+    print(f"rule {args.hh_distance:g} m / {args.ho_distance:g} m / {args.facing_deg:g} deg on "
+          f"{args.data}: precision {result['precision']:.3f}, recall {result['recall']:.3f} "
+          f"({result['inferred']} inferred, {result['links']} given links)")
+    if "model" in result:
+        print(f"{result['model']} MSE with the given links {result['mse_given_links']:.5f}, "
+              f"inferred {result['mse_inferred_links']:.5f}, none {result['mse_no_links']:.5f}")
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sngnn", description=__doc__)
     p.add_argument("--version", action="version", version=f"sngnn_ros {__version__}")
@@ -258,6 +297,22 @@ def build_parser() -> argparse.ArgumentParser:
     h.add_argument("--headings", type=int, default=0,
                    help="if > 0, take the worst case over this many headings instead of --yaw")
     h.set_defaults(func=cmd_heatmap)
+
+    i = sub.add_parser("interactions", help="how well the geometric interaction rule (the "
+                       "node's, when no interactions are published) recovers SocNav1's links")
+    i.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
+    from .interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+
+    i.add_argument("--hh-distance", type=float, default=HH_DISTANCE,
+                   help=f"[m] (node default {HH_DISTANCE:g})")
+    i.add_argument("--ho-distance", type=float, default=HO_DISTANCE,
+                   help=f"[m] (node default {HO_DISTANCE:g})")
+    i.add_argument("--facing-deg", type=float, default=FACING_DEG,
+                   help=f"[deg] (node default {FACING_DEG:g})")
+    i.add_argument("--model", default=None, help="checkpoint scored with given, inferred and no "
+                   "links (default: the shipped model; 'none' to skip)")
+    i.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    i.set_defaults(func=cmd_interactions)
     return p
 
 

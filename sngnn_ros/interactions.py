@@ -17,21 +17,29 @@ as SocNav1 does; a human-object interaction once, human -> object. A human
 may be in several interactions (a group of three, or talking while next to a
 table).
 
-How well the defaults (1.6 m, 1.2 m, 45 deg) recover the hand-made links of
-SocNav1's development split: precision 0.74, recall 0.50 (pairs, either
-direction). SocNav1's generator places a partner straight ahead (facing error
-~0) at up to ~3.5 m; wider distances raise recall at the cost of precision
-(2.0 m / 1.5 m / 30 deg: 0.81 / 0.64; 3.0 m / 2.0 m / 45 deg: 0.64 / 0.86).
+The defaults (3.0 m, 2.0 m, 30 deg) were chosen on SocNav1's training split
+by how well the shipped model scores its scenes with inferred instead of the
+hand-made links (`sngnn interactions --data FILE` measures that and the
+rule's precision and recall; the figures are in docs/node.md). SocNav1 puts
+conversation partners up to ~3.5 m apart and facing each other almost
+exactly; a 20 deg cone did slightly better on it, 30 deg is kept for trackers
+whose headings are noisier than generated ones.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
 
-from .scene import Entity, Interaction
+from .scene import Entity, Interaction, Scene
 
-__all__ = ["faces", "infer_interactions"]
+__all__ = ["HH_DISTANCE", "HO_DISTANCE", "FACING_DEG", "faces", "infer_interactions",
+           "link_agreement", "with_inferred_interactions"]
+
+HH_DISTANCE = 3.0  # [m] default: two people closer than this, facing each other, interact
+HO_DISTANCE = 2.0  # [m] default: a person this close to an object, facing it, uses it
+FACING_DEG = 30.0  # [deg] default half-angle of the facing cone
 
 
 def _wrap(angle: float) -> float:
@@ -51,9 +59,9 @@ def faces(viewer: Entity, target: Entity, facing_angle: float) -> bool:
 def infer_interactions(
     humans: Sequence[Entity],
     objects: Sequence[Entity] = (),
-    hh_distance: float = 1.6,
-    ho_distance: float = 1.2,
-    facing_angle: float = math.radians(45.0),
+    hh_distance: float = HH_DISTANCE,
+    ho_distance: float = HO_DISTANCE,
+    facing_angle: float = math.radians(FACING_DEG),
 ) -> tuple[Interaction, ...]:
     """Interactions implied by the geometry of `humans` and `objects` (see module doc).
 
@@ -95,3 +103,30 @@ def infer_interactions(
             if math.hypot(o.x - h.x, o.y - h.y) < ho_distance and faces(h, o, facing_angle):
                 out.append(Interaction(h.id, o.id))
     return tuple(out)
+
+
+def with_inferred_interactions(scene: Scene, **rule: float) -> Scene:
+    """`scene` with its interactions replaced by `infer_interactions(**rule)` of its entities."""
+    return replace(scene, interactions=infer_interactions(scene.humans, scene.objects, **rule))
+
+
+def link_agreement(scenes: Iterable[Scene], **rule: float) -> dict[str, float]:
+    """Precision and recall of `infer_interactions(**rule)` against the scenes' own links.
+
+    Links are compared as unordered pairs of entity ids (a conversation listed
+    in both directions counts once) within each scene.
+    """
+    hits = inferred = given = 0
+    for sc in scenes:
+        truth = {frozenset((it.a, it.b)) for it in sc.interactions}
+        found = {frozenset((it.a, it.b))
+                 for it in infer_interactions(sc.humans, sc.objects, **rule)}
+        hits += len(truth & found)
+        inferred += len(found)
+        given += len(truth)
+    return {
+        "precision": hits / inferred if inferred else math.nan,
+        "recall": hits / given if given else math.nan,
+        "links": given,
+        "inferred": inferred,
+    }

@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+from .interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+
 __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
 GRID_MODES = ("robot", "fixed")
@@ -69,12 +71,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
               "interactions message is in use"),
-    ParamSpec("interaction_hh_distance", 1.6, "two people closer than this [m] who face each "
-              "other interact", (0.0, 20.0)),
-    ParamSpec("interaction_ho_distance", 1.2, "a person closer than this [m] to an object who "
-              "faces it interacts with it", (0.0, 20.0)),
-    ParamSpec("interaction_facing_deg", 45.0, "half-angle [deg] of the cone around a person's "
-              "yaw in which the other party must be", (0.0, 180.0)),
+    ParamSpec("interaction_hh_distance", HH_DISTANCE, "two people closer than this [m] who "
+              "face each other interact", (0.0, 20.0)),
+    ParamSpec("interaction_ho_distance", HO_DISTANCE, "a person closer than this [m] to an "
+              "object who faces it interacts with it", (0.0, 20.0)),
+    ParamSpec("interaction_facing_deg", FACING_DEG, "half-angle [deg] of the cone around a "
+              "person's yaw in which the other party must be", (0.0, 180.0)),
     ParamSpec("chunk", 1024, "most candidate poses per inference pass (bounds memory; scenes "
               "with many nodes use fewer)", (1, 1_000_000)),
 )
@@ -101,9 +103,9 @@ class EstimatorConfig:
     n_headings: int = 8
     outside_room_cost: int = -1
     infer_interactions: bool = True
-    interaction_hh_distance: float = 1.6
-    interaction_ho_distance: float = 1.2
-    interaction_facing_deg: float = 45.0
+    interaction_hh_distance: float = HH_DISTANCE
+    interaction_ho_distance: float = HO_DISTANCE
+    interaction_facing_deg: float = FACING_DEG
     chunk: int = 1024
 
     @classmethod

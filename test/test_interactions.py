@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import math
 
 import pytest
 
-from sngnn_ros.interactions import faces, infer_interactions
+from sngnn_ros.interactions import (
+    FACING_DEG,
+    HH_DISTANCE,
+    HO_DISTANCE,
+    faces,
+    infer_interactions,
+    link_agreement,
+    with_inferred_interactions,
+)
 from sngnn_ros.scene import Entity, Interaction, Scene
 
 
@@ -21,21 +32,23 @@ def test_face_to_face_and_close_interact_both_ways() -> None:
 
 
 def test_too_far_apart_do_not_interact() -> None:
-    assert infer_interactions(list(pair(1.7))) == ()
-    assert infer_interactions(list(pair(1.7)), hh_distance=2.0) != ()
+    assert infer_interactions(list(pair(HH_DISTANCE + 0.1))) == ()
+    assert infer_interactions(list(pair(HH_DISTANCE + 0.1)), hh_distance=HH_DISTANCE + 0.5) != ()
+    assert infer_interactions(list(pair(1.7)), hh_distance=1.6) == ()
 
 
 @pytest.mark.parametrize("yaw_a, yaw_b", [
     (math.pi, math.pi),  # a turns its back on b
     (0.0, 0.0),  # b turns its back on a
-    (math.radians(60), math.pi),  # a looks 60 deg away: outside the 45 deg cone
+    (math.radians(FACING_DEG + 15), math.pi),  # a looks past the cone's edge
 ])
 def test_each_must_face_the_other(yaw_a: float, yaw_b: float) -> None:
     assert infer_interactions(list(pair(1.0, yaw_a, yaw_b))) == ()
 
 
 def test_facing_cone_edges_and_wrap_around() -> None:
-    a, b = pair(1.0, math.radians(44), math.pi - math.radians(44))
+    inside = math.radians(FACING_DEG - 1)
+    a, b = pair(1.0, inside, math.pi - inside)
     assert len(infer_interactions([a, b])) == 2
     # yaw given as -pi + eps instead of pi - eps: same direction
     a, b = pair(1.0, 0.0, -math.pi + 0.1)
@@ -47,7 +60,7 @@ def test_human_object_needs_distance_and_the_human_facing_it() -> None:
     h = Entity(1, 0.0, 0.0, math.pi / 2)  # faces +y
     tv = Entity(5, 0.0, 1.0, 0.0)  # object orientation is irrelevant
     assert infer_interactions([h], [tv]) == (Interaction(1, 5),)
-    assert infer_interactions([h], [Entity(5, 0.0, 1.3, 0.0)]) == ()  # > 1.2 m
+    assert infer_interactions([h], [Entity(5, 0.0, HO_DISTANCE + 0.1, 0.0)]) == ()  # too far
     assert infer_interactions([h], [Entity(5, 0.0, -1.0, 0.0)]) == ()  # behind
     assert infer_interactions([h], [tv], ho_distance=0.0) == ()  # disabled
 
@@ -84,3 +97,50 @@ def test_bad_thresholds_raise(kwargs: dict) -> None:
 
 def test_faces_same_spot() -> None:
     assert faces(Entity(1, 0, 0, 0), Entity(2, 0, 0, 1), 0.1)
+
+
+def test_link_agreement_counts_pairs_once() -> None:
+    room = [(-5, -5), (5, -5), (5, 5), (-5, 5)]
+    a, b = pair(1.0)
+    c = Entity(3, 0.0, 3.0, 0.0)  # alone, facing away
+    tv = Entity(7, -1.0, 0.0, 0.0)  # behind person 1: not inferred
+    # given: the conversation in both directions and person 1 using the TV
+    given = (Interaction(1, 2), Interaction(2, 1), Interaction(1, 7))
+    sc = Scene((a, b, c), (tv,), given, room).validate()
+    res = link_agreement([sc, sc])
+    assert res == {"precision": 1.0, "recall": 0.5, "links": 4, "inferred": 2}
+    assert with_inferred_interactions(sc).interactions == (Interaction(1, 2), Interaction(2, 1))
+    assert math.isnan(link_agreement([Scene((c,), (), (), room)])["precision"])
+
+
+def test_cli_interactions_on_the_fixture(fixture_path, capsys) -> None:
+    from sngnn_ros.cli import main
+
+    assert main(["interactions", "--data", str(fixture_path), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert 0 <= res["precision"] <= 1 and 0 <= res["recall"] <= 1 and res["links"] > 0
+    assert res["hh_distance"] == HH_DISTANCE and res["facing_deg"] == FACING_DEG
+    assert res["mse_given_links"] < res["mse_no_links"]
+    assert main(["interactions", "--data", str(fixture_path), "--model", "none", "--json",
+                 "--hh-distance", "0", "--ho-distance", "0"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["inferred"] == 0 and "mse_inferred_links" not in res
+
+
+@pytest.mark.dataset
+def test_documented_rule_figures_are_measured(socnav_dir) -> None:
+    """docs/node.md's row for the default rule is what `sngnn interactions` gives on dev."""
+    from pathlib import Path
+
+    from sngnn_ros.cli import main
+
+    docs = Path(__file__).resolve().parent.parent / "docs" / "node.md"
+    if not docs.is_file():
+        pytest.skip("docs/node.md not beside the tests")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["interactions", "--data", str(socnav_dir / "socnav_dev.json"), "--json"]) == 0
+    res = json.loads(out.getvalue().strip().splitlines()[-1])
+    row = (f"| **{HH_DISTANCE:.1f} m / {HO_DISTANCE:.1f} m / {FACING_DEG:.0f}° (default)** | "
+           f"{res['precision']:.3f} | {res['recall']:.3f} | **{res['mse_inferred_links']:.5f}** |")
+    assert row in docs.read_text(), row
