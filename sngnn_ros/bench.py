@@ -56,20 +56,10 @@ def _interleaved_medians(fns: dict[str, Any], repeats: int) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in times.items()}
 
 
-def _median_time(fn, repeats: int) -> float:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def matmul_gflops(n: int = 2048, repeats: int = 5) -> float:
     a = torch.randn(n, n)
     b = torch.randn(n, n)
-    t = _median_time(lambda: a @ b, repeats)
+    t = _interleaved_medians({"matmul": lambda: a @ b}, repeats)["matmul"]
     return 2 * n**3 / t / 1e9
 
 

@@ -38,7 +38,7 @@ def _model_arg(value: str | None):
 def cmd_train(args: argparse.Namespace) -> int:
     from .archs import make_config, paper_transform
     from .model_card import write_model_card
-    from .train import TrainConfig, train_files
+    from .train import TrainConfig, load_teacher, train_files
 
     data = _default_data_dir()
     train_path = Path(args.train or data / "socnav_training.json")
@@ -55,17 +55,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
-    if args.teacher:
-        from .model import CheckpointError, load_checkpoint
+    if args.teacher:  # fail before the splits are featurised (train() checks it again)
+        from .model import CheckpointError
 
         try:
-            teacher, _ = load_checkpoint(args.teacher)
-        except CheckpointError as exc:
+            load_teacher(args.teacher, mc.transform)
+        except (CheckpointError, ValueError) as exc:
             print(f"sngnn train: --teacher: {exc}", file=sys.stderr)
-            return 2
-        if teacher.config.transform != mc.transform:
-            print(f"sngnn train: --teacher was trained on transform {teacher.config.transform}, "
-                  f"this model uses transform {mc.transform}", file=sys.stderr)
             return 2
     try:
         tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
@@ -178,8 +174,9 @@ def cmd_interactions(args: argparse.Namespace) -> int:
             model = _model_arg(args.model)
             inferred = [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene, **rule))
                         for ls in scenes]
-            result["model"] = evaluate_scenes(model, scenes)["model"]
-            result["mse_given_links"] = evaluate_scenes(model, scenes)["mse"]
+            given = evaluate_scenes(model, scenes)
+            result["model"] = given["model"]
+            result["mse_given_links"] = given["mse"]
             result["mse_inferred_links"] = evaluate_scenes(model, inferred)["mse"]
             result["mse_no_links"] = evaluate_scenes(model, [
                 dataclasses.replace(ls, scene=dataclasses.replace(ls.scene, interactions=()))

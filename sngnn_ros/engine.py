@@ -66,7 +66,7 @@ DEFAULT_CHUNK = 1024  # most poses per pass
 CHUNK_ROWS = 12_800
 MIN_CHUNK = 32
 BACKENDS = ("auto", "c", "torch")
-_KERNEL_ACT = {None: 0, "elu": 1, "relu": 2}
+_KERNEL_ACT = {"elu": 1, "relu": 2}  # the kernel's codes; 0 = no activation
 FEATURIZE_CHUNKS = 8  # chunks featurised together
 
 
@@ -421,7 +421,7 @@ class ComplianceEstimator:
         """Poses per pass for this scene: at most `chunk`, fewer for scenes with many
         nodes (CHUNK_ROWS), and evened out so every worker gets as many passes."""
         rows = plan.layers[0].n_in if plan.layers else plan.topology.n_nodes
-        size = max(1, min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows)))
+        size = min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows))  # chunk >= 1
         n_chunks = -(-n_poses // size)
         if self.workers > 1 and n_chunks > 1:
             n_chunks = -(-n_chunks // self.workers) * self.workers

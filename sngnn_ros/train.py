@@ -41,6 +41,21 @@ class TrainConfig:
             raise ValueError("teacher_weight must be in 0..1")
 
 
+def load_teacher(path: str | Path, transform: int) -> GAT:
+    """The checkpoint to distil from, checked to read graphs of `transform`.
+
+    Built outside the seeded RNG stream, so that a student's initialisation and
+    shuffling are the same with or without a teacher. Raises `CheckpointError`
+    for an unreadable file and `ValueError` for a transform mismatch.
+    """
+    with torch.random.fork_rng(devices=[]):
+        teacher, _ = load_checkpoint(path)
+    if teacher.config.transform != transform:
+        raise ValueError(f"{path} was trained on transform {teacher.config.transform}, "
+                         f"this model uses transform {transform}")
+    return teacher
+
+
 def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
     """Compliance predictions clamped to 0..1, one per graph."""
     model.eval()
@@ -76,11 +91,8 @@ def train(
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
     if cfg.teacher:  # distillation: fit the teacher's scores of the same (mirrored) graphs
-        # built outside the seeded stream: the student's initialisation and shuffling are
-        # the same with or without a teacher
-        with torch.random.fork_rng(devices=[]):
-            teacher, _ = load_checkpoint(cfg.teacher)
-            soft = torch.from_numpy(predict(teacher, tr))
+        teacher = load_teacher(cfg.teacher, model_config.transform)
+        soft = torch.from_numpy(predict(teacher, tr))
         teacher_info = {"path": str(cfg.teacher), "sha256": file_sha256(Path(cfg.teacher)),
                         "dev_mse": mse(teacher, dev),
                         "train_mse_vs_labels": float(torch.mean((soft - tr.y) ** 2))}
