@@ -67,8 +67,8 @@ setup(
     entry_points={
         "console_scripts": [
             "sngnn = sngnn_ros.cli:main",
-            "estimator = sngnn_ros.node:main",
-            "scene_player = sngnn_ros.player:main",
+            "estimator = sngnn_ros.ros.node:main",
+            "scene_player = sngnn_ros.ros.player:main",
         ],
     },
 )

@@ -28,3 +28,6 @@ sngnn_estimator:
     interaction_facing_deg: 30.0   # [deg] half-angle of the facing cone
     # --- inference ----------------------------------------------------------
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)
+    autostart: true           # configure + activate at start-up; false: wait for a lifecycle manager
+    inference_process: true   # run the network in a worker process of its own (false: in this process)
+    max_service_poses: 100000 # most poses in one get_compliance request (more: refused at once)

@@ -1,6 +1,6 @@
 """The estimator node's parameters, as ROS-free data: names, defaults, ranges, validation.
 
-`sngnn_ros.node` turns `PARAMETERS` into declared ROS parameters (each with a
+`sngnn_ros.ros.node` turns `PARAMETERS` into declared ROS parameters (each with a
 ParameterDescriptor built from its `ParamSpec`), validates every change with
 `validate`, and reads the values into the frozen `EstimatorConfig` handed to
 the rest of the code. `config/estimator.yaml` lists the same defaults (a test
@@ -79,6 +79,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "person's yaw in which the other party must be", (0.0, 180.0)),
     ParamSpec("chunk", 1024, "most candidate poses per inference pass (bounds memory; scenes "
               "with many nodes use fewer)", (1, 1_000_000)),
+    ParamSpec("autostart", True, "configure and activate at start-up (false: wait for a "
+              "lifecycle manager, e.g. nav2_lifecycle_manager)", read_only=True),
+    ParamSpec("inference_process", True, "run the network in a worker process of its own, so "
+              "message handling never delays it (false: in the node's process)", read_only=True),
+    ParamSpec("max_service_poses", 100_000, "most poses in one get_compliance request; a larger "
+              "one is refused at once", (1, 10_000_000)),
 )
 
 _SPECS = {s.name: s for s in PARAMETERS}
@@ -107,6 +113,9 @@ class EstimatorConfig:
     interaction_ho_distance: float = HO_DISTANCE
     interaction_facing_deg: float = FACING_DEG
     chunk: int = 1024
+    autostart: bool = True
+    inference_process: bool = True
+    max_service_poses: int = 100_000
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> EstimatorConfig:

@@ -81,7 +81,7 @@ def test_installed_estimator_and_scene_player_make_a_map(env, procs, tmp_path) -
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float32
 
-    from sngnn_ros.node import COMPLIANCE_QOS, MAP_QOS
+    from sngnn_ros.ros.node import COMPLIANCE_QOS, MAP_QOS
 
     est = Proc([str(EXES["estimator"]), "--ros-args", *SMALL], env, tmp_path)
     player = Proc([str(EXES["scene_player"]), "--rate", "4", "--offset", "10.0", "-5.0", "0.5"],
@@ -124,7 +124,8 @@ def test_installed_estimator_and_scene_player_make_a_map(env, procs, tmp_path) -
 def test_demo_once_prints_a_map(env, tmp_path) -> None:
     e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 50) % 102))
     proc = subprocess.run(
-        [sys.executable, "-P", "-m", "sngnn_ros.demo", "--once", "--timeout", "60", "--rate", "4",
+        [sys.executable, "-P", "-m", "sngnn_ros.ros.demo", "--once", "--timeout", "60",
+         "--rate", "4",
          *[a for kv in ("grid_width_m:=4.0", "grid_height_m:=4.0", "resolution:=0.2")
            for a in ("-p", kv)]],
         env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
@@ -161,7 +162,7 @@ def test_bad_parameter_is_fatal_at_start_up(env, tmp_path) -> None:
 def test_demo_fails_clearly_when_the_estimator_cannot_start(env, tmp_path) -> None:
     e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 25) % 102))
     proc = subprocess.run(
-        [sys.executable, "-P", "-m", "sngnn_ros.demo", "--once", "--timeout", "60",
+        [sys.executable, "-P", "-m", "sngnn_ros.ros.demo", "--once", "--timeout", "60",
          "-p", f"model_path:={tmp_path / 'nope.pt'}"],
         env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1

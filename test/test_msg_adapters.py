@@ -264,7 +264,7 @@ def test_service_request_and_response() -> None:
 
 
 def test_player_turns_socnav1_links_into_index_pairs() -> None:
-    from sngnn_ros.player import interaction_refs
+    from sngnn_ros.ros.player import interaction_refs
     from sngnn_ros.scene import Interaction, Scene
 
     humans = tuple(Entity(i, float(i), 0.0, 0.0) for i in (1, 3, 4, 5))

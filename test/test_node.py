@@ -42,8 +42,8 @@ from std_msgs.msg import Float32, Int32MultiArray  # noqa: E402
 from sngnn_ros.costmap import HeadingPolicy, compute_costmap  # noqa: E402
 from sngnn_ros.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.interactions import infer_interactions  # noqa: E402
-from sngnn_ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.pipeline import InteractionRef  # noqa: E402
+from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.scene import Entity, Interaction, Scene  # noqa: E402
 
 srv = pytest.importorskip("sngnn_interfaces.srv")

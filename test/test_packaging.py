@@ -29,8 +29,8 @@ PREFIX = Path(sys.prefix)
 # console script -> module whose main() it runs
 EXECUTABLES = {
     "sngnn": "sngnn_ros.cli",
-    "estimator": "sngnn_ros.node",
-    "scene_player": "sngnn_ros.player",
+    "estimator": "sngnn_ros.ros.node",
+    "scene_player": "sngnn_ros.ros.player",
 }
 # Folders that make up the ament_python package (copied into a colcon workspace).
 PACKAGE_ITEMS = (

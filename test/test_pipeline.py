@@ -250,7 +250,7 @@ def test_latency_stats() -> None:
 
 def test_render_ascii_orientation_markers_and_unknown() -> None:
     from sngnn_ros.costmap import GridGeometry
-    from sngnn_ros.demo import ROBOT_CHARS, SHADES, UNKNOWN_CHAR, render_ascii
+    from sngnn_ros.ros.demo import ROBOT_CHARS, SHADES, UNKNOWN_CHAR, render_ascii
 
     grid = GridGeometry(0.0, 0.0, 1.0, width=4, height=4)
     cost = np.zeros((4, 4), np.int8)

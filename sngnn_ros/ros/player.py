@@ -51,9 +51,9 @@ from sngnn_ros.msg_adapters import (
     xyyaw_to_pose_stamped,
 )
 
-from .pipeline import InteractionRef
-from .resources import ResourceError, default_scene_path
-from .scene import LabelledScene, Scene, SceneError, read_socnav1
+from ..pipeline import InteractionRef
+from ..resources import ResourceError, default_scene_path
+from ..scene import LabelledScene, Scene, SceneError, read_socnav1
 
 NODE_NAME = "scene_player"
 

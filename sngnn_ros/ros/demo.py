@@ -1,6 +1,6 @@
 """The demo: estimator + scene player as real processes, the costmap drawn in the terminal.
 
-    python -m sngnn_ros.demo [--once] [--timeout S] [--latency N] [FILE] [--index N]
+    python -m sngnn_ros.ros.demo [--once] [--timeout S] [--latency N] [FILE] [--index N]
 
 Starts the installed ``estimator`` and ``scene_player`` executables (found
 next to this Python interpreter, e.g. ``.venv/bin``) on an isolated ROS
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from .costmap import GridGeometry
+from ..costmap import GridGeometry
 
 SHADES = " .:-=+*#%@"  # cost 0 .. 100
 UNKNOWN_CHAR = "?"
@@ -123,7 +123,7 @@ class _Child:
 
 
 def _parse(argv: Sequence[str] | None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(prog="python -m sngnn_ros.demo",
+    ap = argparse.ArgumentParser(prog="python -m sngnn_ros.ros.demo",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("scene_file", nargs="?", help="SocNav1 JSON-lines file (default: bundled)")
     ap.add_argument("--index", type=int, default=0, help="scene (line) of the file")

@@ -1,0 +1,488 @@
+"""`sngnn soak`: the estimator under sustained input load, measured from outside.
+
+Three processes, so that none of the load generator's work is charged to the
+node and none of the node's to the measurement:
+
+- the **estimator** under test: the installed `estimator` executable started
+  with the given parameters (or an already running one, ``--attach``);
+- a **publisher** (its own process): the room and two objects latched
+  (RELIABLE + TRANSIENT_LOCAL), then ``--people`` people walking in a 12 m
+  room on ``people`` and the robot's pose on ``robot_pose``, each at its rate,
+  stamped with the time of publication; optionally one oversized ``people``
+  message (``--burst N``) halfway through;
+- this **observer**: receives `social_costmap`, calls `get_compliance` with
+  one pose at ``--service-hz`` and reads the CPU time and RSS of the
+  estimator and its inference process from /proc.
+
+Reported over the measured window (after ``--warmup``): maps per second,
+input-to-costmap latency (observer clock at receipt minus the map's
+``header.stamp``, which is the stamp of the newest input it was made from)
+p50/p95/p99/max, service round-trip p50/p95, the estimator's CPU (% of one
+core) and its RSS at the start and end of the window. ``--idle`` publishes
+nothing (the cost of an idle node). With ``--burst``: the time from the first
+normal message after the oversized one to the first map made from it.
+
+All processes use one ROS domain: a random one in 0..101 unless --attach
+(then the environment's), with discovery limited to localhost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import random
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+ROOM_HALF = 6.0  # the room is a 12 m x 12 m square centred on the origin [m]
+BURST_AT = 0.5  # the burst is sent this far into the measured window
+
+
+@dataclass
+class SoakResult:
+    """What one soak run measured (times in ms, CPU in % of one core, memory in MiB)."""
+
+    config: dict[str, Any]
+    window_s: float
+    maps: int
+    maps_per_s: float
+    latency_ms: dict[str, float] = field(default_factory=dict)  # p50, p95, p99, max
+    service_calls: int = 0
+    service_failed: int = 0
+    service_ms: dict[str, float] = field(default_factory=dict)  # p50, p95, max
+    cpu_percent: float = math.nan
+    rss_start_mib: float = math.nan
+    rss_end_mib: float = math.nan
+    published: dict[str, int] = field(default_factory=dict)
+    burst_recovery_ms: float | None = None
+
+
+# ------------------------------------------------------------------ /proc
+def _tree(pid: int) -> list[int]:
+    """`pid` and its descendants (the estimator and its inference process)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                with open(f"/proc/{p}/task/{task}/children") as f:
+                    todo.extend(int(c) for c in f.read().split())
+        except OSError:
+            continue
+    return out
+
+
+def _cpu_seconds(pid: int) -> float:
+    """CPU time [s] used so far by `pid` and its descendants."""
+    total = 0.0
+    for p in _tree(pid):
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
+
+
+def _rss_mib(pid: int) -> float:
+    """Resident memory [MiB] of `pid` and its descendants."""
+    total = 0.0
+    for p in _tree(pid):
+        try:
+            with open(f"/proc/{p}/status") as f:
+                for line in f:
+                    if line.startswith("VmRSS:"):
+                        total += int(line.split()[1]) / 1024.0
+        except OSError:
+            continue
+    return total
+
+
+def _percentiles(values: Sequence[float], qs: Sequence[int]) -> dict[str, float]:
+    if not values:
+        return {f"p{q}": math.nan for q in qs} | {"max": math.nan}
+    a = np.asarray(values, dtype=np.float64)
+    out = {f"p{q}": float(np.percentile(a, q)) for q in qs}
+    out["max"] = float(a.max())
+    return out
+
+
+# ------------------------------------------------------------- publisher
+@dataclass(frozen=True)
+class PublisherPlan:
+    people: int
+    people_hz: float
+    robot_hz: float
+    frame: str
+    seconds: float  # publish for this long, then exit
+    burst_people: int = 0
+    burst_after_s: float = 0.0  # from the publisher's start
+    seed: int = 0
+
+
+def _walkers(n: int, seed: int) -> np.ndarray:
+    """(n, 5): x, y, heading, speed [m/s], turn rate [rad/s] of n walkers."""
+    rng = np.random.default_rng(seed)
+    w = np.empty((n, 5))
+    w[:, 0:2] = rng.uniform(-ROOM_HALF + 1, ROOM_HALF - 1, (n, 2))
+    w[:, 2] = rng.uniform(-math.pi, math.pi, n)
+    w[:, 3] = rng.uniform(0.3, 1.2, n)
+    w[:, 4] = rng.uniform(-0.5, 0.5, n)
+    return w
+
+
+def _step(w: np.ndarray, dt: float) -> None:
+    w[:, 2] += w[:, 4] * dt
+    w[:, 0] += w[:, 3] * np.cos(w[:, 2]) * dt
+    w[:, 1] += w[:, 3] * np.sin(w[:, 2]) * dt
+    lim = ROOM_HALF - 0.5
+    for axis, flip in ((0, math.pi), (1, 0.0)):
+        out = np.abs(w[:, axis]) > lim
+        w[out, axis] = np.clip(w[out, axis], -lim, lim)
+        w[out, 2] = flip - w[out, 2]  # bounce off the wall
+
+
+def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: Any) -> None:
+    """The load generator (runs in its own process; see the module docstring)."""
+    import rclpy
+    from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from sngnn_ros.msg_adapters import make_header, room_to_polygon, xyyaw_to_pose_stamped
+    from sngnn_ros.msg_adapters.geometry import yaw_to_quaternion
+
+    rclpy.init()
+    node = rclpy.create_node("sngnn_soak_publisher")
+    latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    stream = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+    room_pub = node.create_publisher(PolygonStamped, "room", latched)
+    objects_pub = node.create_publisher(PoseArray, "objects", latched)
+    people_pub = node.create_publisher(PoseArray, "people", stream)
+    robot_pub = node.create_publisher(PoseStamped, "robot_pose", stream)
+    clock = node.get_clock()
+
+    h = ROOM_HALF
+    room = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    # static map data: stamp 0 ("never ages", docs/node.md), as a latched map would be
+    room_pub.publish(room_to_polygon(room, plan.frame, 0))
+    objects = PoseArray(header=make_header(plan.frame, 0))
+    for x, y, yaw in ((-4.0, 4.0, 0.0), (4.0, -4.0, math.pi)):
+        objects.poses.append(_pose(x, y, yaw, yaw_to_quaternion))
+    objects_pub.publish(objects)
+
+    walkers = _walkers(plan.people, plan.seed)
+    burst = _walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
+    t0 = time.monotonic()
+    started.set()
+    periods = {"people": 1.0 / plan.people_hz if plan.people_hz > 0 else math.inf,
+               "robot": 1.0 / plan.robot_hz if plan.robot_hz > 0 else math.inf}
+    due = {k: t0 for k in periods}
+    last_step = t0
+    try:
+        while True:
+            now = time.monotonic()
+            if now - t0 > plan.seconds:
+                break
+            if due["people"] <= now:
+                _step(walkers, now - last_step)
+                last_step = now
+                msg = PoseArray(header=make_header(plan.frame, clock.now().nanoseconds))
+                msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in walkers[:, :3]]
+                if burst is not None and now - t0 >= plan.burst_after_s:
+                    big = PoseArray(header=msg.header)
+                    big.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in burst[:, :3]]
+                    people_pub.publish(big)
+                    burst = None
+                    time.sleep(0.005)  # let the oversized one arrive first
+                    msg.header = make_header(plan.frame, clock.now().nanoseconds)
+                    burst_stamp.value = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                people_pub.publish(msg)
+                counts[0] += 1
+                due["people"] += periods["people"]
+            if due["robot"] <= now:
+                a = 0.2 * (now - t0)  # a slow circle of 1 m radius
+                pose = xyyaw_to_pose_stamped(math.cos(a), math.sin(a), a + math.pi / 2,
+                                             plan.frame, clock.now().nanoseconds)
+                robot_pub.publish(pose)
+                counts[1] += 1
+                due["robot"] += periods["robot"]
+            for k in due:  # never try to catch up a backlog: keep the rate, skip the slots
+                if due[k] < now - periods[k]:
+                    due[k] = now
+            nxt = min(due.values())
+            if math.isfinite(nxt):
+                time.sleep(max(0.0, nxt - time.monotonic()))
+            else:
+                time.sleep(0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _pose(x: float, y: float, yaw: float, yaw_to_quaternion: Any) -> Any:
+    from geometry_msgs.msg import Point, Pose
+
+    return Pose(position=Point(x=float(x), y=float(y), z=0.0),
+                orientation=yaw_to_quaternion(float(yaw)))
+
+
+# -------------------------------------------------------------- observer
+class _Observer:
+    """Subscribes to the costmap and calls the service; runs its own executor thread."""
+
+    def __init__(self, service_hz: float) -> None:
+        import rclpy
+        from nav_msgs.msg import OccupancyGrid
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        from sngnn_interfaces.srv import GetCompliance
+
+        self._rclpy = rclpy
+        self.node = rclpy.create_node("sngnn_soak_observer")
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.maps: list[tuple[float, int, int]] = []  # (monotonic s, stamp ns, wall ns) per map
+        self.latencies: list[tuple[float, float]] = []  # (monotonic s, latency ms)
+        self._lock = threading.Lock()
+        self.node.create_subscription(OccupancyGrid, "social_costmap", self._on_map, qos)
+        self.client = self.node.create_client(GetCompliance, "get_compliance")
+        self._request_type = GetCompliance.Request
+        self.service: list[tuple[float, float, bool]] = []  # (sent monotonic, ms, success)
+        self.service_hz = service_hz
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown races
+            pass
+
+    def _on_map(self, msg: Any) -> None:
+        now_ns = time.time_ns()
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        t = time.monotonic()
+        with self._lock:
+            self.maps.append((t, stamp, now_ns))
+            self.latencies.append((t, (now_ns - stamp) * 1e-6))
+
+    def call_service(self, frame: str) -> None:
+        """Send one single-pose request; its round trip is recorded when it completes."""
+        from geometry_msgs.msg import PoseStamped
+
+        req = self._request_type()
+        p = PoseStamped()
+        p.header.frame_id = frame
+        p.pose.position.x, p.pose.position.y = 1.0, 0.5
+        p.pose.orientation.w = 1.0
+        req.poses = [p]
+        sent = time.monotonic()
+        fut = self.client.call_async(req)
+
+        def done(f: Any) -> None:
+            ms = (time.monotonic() - sent) * 1e3
+            ok = f.result() is not None and bool(f.result().success)
+            with self._lock:
+                self.service.append((sent, ms, ok))
+
+        fut.add_done_callback(done)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+# ------------------------------------------------------------------- run
+def _find_estimator() -> str:
+    from .demo import find_executable
+
+    exe = find_executable("estimator")
+    if exe is None:
+        raise SystemExit("soak: the 'estimator' executable is not installed (run tools/bootstrap)")
+    return str(exe)
+
+
+def run_soak(args: argparse.Namespace) -> SoakResult:
+    """Start (or attach to) the estimator, load it, measure; see the module docstring."""
+    import subprocess
+
+    import rclpy
+
+    env = dict(os.environ)
+    if args.attach is None:
+        env["ROS_DOMAIN_ID"] = str(random.Random().randrange(102))
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    proc = None
+    if args.attach is None:
+        cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn"]
+        for p in args.param:
+            cmd += ["-p", p]
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL if not args.verbose else None,
+                                start_new_session=True)
+        pid = proc.pid
+    else:
+        pid = args.attach
+    rclpy.init()
+    observer = _Observer(args.service_hz)
+    ctx = mp.get_context("spawn")
+    counts = ctx.Array("l", 2)
+    started = ctx.Event()
+    burst_stamp = ctx.Value("q", 0)
+    pub = None
+    try:
+        if not observer.client.wait_for_service(timeout_sec=args.start_timeout):
+            raise SystemExit("soak: the estimator's get_compliance service did not appear within "
+                             f"{args.start_timeout:g} s")
+        total = args.warmup + args.duration
+        if not args.idle:
+            plan = PublisherPlan(people=args.people, people_hz=args.rate,
+                                 robot_hz=args.robot_rate if args.robot_rate is not None
+                                 else args.rate, frame=args.frame, seconds=total + 1.0,
+                                 burst_people=args.burst,
+                                 burst_after_s=args.warmup + BURST_AT * args.duration)
+            pub = ctx.Process(target=publisher_main, args=(plan, counts, started, burst_stamp),
+                              daemon=True)
+            pub.start()
+            started.wait(timeout=30)
+        t_start = time.monotonic()
+        warm_end = t_start + args.warmup
+        end = t_start + total
+        next_call = warm_end
+        cpu0 = rss0 = None
+        while (now := time.monotonic()) < end:
+            if cpu0 is None and now >= warm_end:
+                cpu0, rss0, t_cpu0 = _cpu_seconds(pid), _rss_mib(pid), now
+            if args.service_hz > 0 and now >= next_call:
+                observer.call_service(args.frame)
+                next_call += 1.0 / args.service_hz
+            time.sleep(min(0.01, max(0.0, end - now)))
+        if cpu0 is None:
+            cpu0, rss0, t_cpu0 = _cpu_seconds(pid), _rss_mib(pid), time.monotonic()
+        cpu1, rss1, t_cpu1 = _cpu_seconds(pid), _rss_mib(pid), time.monotonic()
+        time.sleep(0.3)  # let the last service answers come back
+        with observer._lock:
+            maps = [m for m in observer.maps if warm_end <= m[0] <= end]
+            lat = [ms for t, ms in observer.latencies if warm_end <= t <= end]
+            svc = [(ms, ok) for sent, ms, ok in observer.service if warm_end <= sent <= end]
+        recovery = None
+        if args.burst and burst_stamp.value:
+            # the first map made from the normal message stamped right after the burst (or later)
+            after = [wall for _, stamp, wall in observer.maps if stamp >= burst_stamp.value]
+            recovery = (after[0] - burst_stamp.value) * 1e-6 if after else math.inf
+        window = args.duration
+        return SoakResult(
+            config={k: v for k, v in vars(args).items() if k not in ("json", "verbose")},
+            window_s=window,
+            maps=len(maps),
+            maps_per_s=len(maps) / window,
+            latency_ms=_percentiles(lat, (50, 95, 99)),
+            service_calls=len(svc),
+            service_failed=sum(1 for _, ok in svc if not ok),
+            service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
+            cpu_percent=100.0 * (cpu1 - cpu0) / max(1e-9, t_cpu1 - t_cpu0),
+            rss_start_mib=rss0,
+            rss_end_mib=rss1,
+            published={"people": int(counts[0]), "robot_pose": int(counts[1])},
+            burst_recovery_ms=recovery,
+        )
+    finally:
+        if pub is not None:
+            pub.join(timeout=5)
+            if pub.is_alive():
+                pub.terminate()
+        observer.close()
+        rclpy.try_shutdown()
+        if proc is not None:
+            import signal
+
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--rate", type=float, default=100.0,
+                    help="people messages per second (default 100)")
+    ap.add_argument("--robot-rate", type=float, default=None,
+                    help="robot_pose messages per second (default: --rate)")
+    ap.add_argument("--people", type=int, default=8, help="people in the scene (default 8)")
+    ap.add_argument("--duration", type=float, default=30.0,
+                    help="measured window [s] (default 30)")
+    ap.add_argument("--warmup", type=float, default=5.0,
+                    help="load before the window starts [s] (default 5)")
+    ap.add_argument("--service-hz", type=float, default=0.0,
+                    help="get_compliance calls (1 pose) per second (default 0: none)")
+    ap.add_argument("--idle", action="store_true", help="publish nothing: an idle node's cost")
+    ap.add_argument("--burst", type=int, default=0, metavar="N",
+                    help="send one people message with N people halfway through the window "
+                         "and report how long the next normal map took")
+    ap.add_argument("--frame", default="map", help="frame of every input (default map)")
+    ap.add_argument("--param", "-p", action="append", default=[], metavar="NAME:=VALUE",
+                    help="estimator parameter, e.g. -p rate_hz:=10 (repeatable)")
+    ap.add_argument("--estimator", default=None, help="estimator executable (default: installed)")
+    ap.add_argument("--attach", type=int, default=None, metavar="PID",
+                    help="measure a running estimator with this pid (same ROS domain) instead")
+    ap.add_argument("--start-timeout", type=float, default=60.0,
+                    help="wait this long for the estimator's service [s]")
+    ap.add_argument("--verbose", action="store_true", help="show the estimator's log")
+    ap.add_argument("--json", action="store_true", help="print the result as one JSON object")
+
+
+def format_result(r: SoakResult) -> str:
+    c = r.config
+    lines = [
+        f"soak: {c['people']} people at {c['rate']:g} Hz, robot_pose at "
+        f"{c['robot_rate'] if c['robot_rate'] is not None else c['rate']:g} Hz"
+        + (" (idle: no inputs)" if c["idle"] else "")
+        + (f", service {c['service_hz']:g} Hz" if c["service_hz"] else "")
+        + (f", estimator params {' '.join(c['param'])}" if c["param"] else "")
+        + f"; {r.window_s:g} s after {c['warmup']:g} s warm-up",
+        f"  maps/s        {r.maps_per_s:.2f} ({r.maps} maps)",
+        "  latency ms    " + "  ".join(f"{k} {v:.0f}" for k, v in r.latency_ms.items()),
+    ]
+    if r.service_calls:
+        svc = "  ".join(f"{k} {v:.1f}" for k, v in r.service_ms.items())
+        lines.append(f"  service ms    {svc}  ({r.service_calls} calls, "
+                     f"{r.service_failed} failed)")
+    lines.append(f"  estimator     CPU {r.cpu_percent:.1f} % of a core, RSS "
+                 f"{r.rss_start_mib:.1f} -> {r.rss_end_mib:.1f} MiB")
+    if r.burst_recovery_ms is not None:
+        lines.append(f"  burst         next normal map {r.burst_recovery_ms:.0f} ms after it")
+    lines.append(f"  published     {r.published}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="sngnn soak", description=__doc__.split("\n\n")[0])
+    add_arguments(ap)
+    args = ap.parse_args(argv)
+    result = run_soak(args)
+    print(json.dumps(asdict(result)) if args.json else format_result(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,348 @@
+"""Where the network runs: in a worker process of its own (the default), or in this one.
+
+The estimator node handles hundreds of messages a second in Python. In one
+interpreter that work and the inference threads take turns holding the GIL,
+and inference, which gives the GIL up and takes it back hundreds of times per
+map (every matmul, every kernel pass), waits behind the message callbacks
+each time: a 40 ms map took over a second at 100 Hz input (issue #10).
+`ProcessScorer` therefore runs the model in a child process, so message
+handling can never starve it; `LocalScorer` runs it in the caller's process
+(tests, tools, and ``inference_process: false``). Both have the same API:
+
+- ``costmap(job, should_stop)`` makes the costmap of a `MapJob`, plus the
+  score at the robot's pose. ``should_stop()`` is polled while it runs; once
+  it returns True the map is abandoned between two slices of poses and
+  `Cancelled` is raised (how the node drops a map its inputs have overtaken).
+- ``score(key, scene, poses)`` scores arbitrary poses (the service). It runs
+  beside ``costmap`` (own thread, own pipe), so it never waits for a map.
+
+Plans (`ComplianceEstimator.plan`) are cached per scene ``key``: a map and the
+service calls made on the same inputs plan the scene once per thread.
+
+The worker process is started with the ``spawn`` method (never fork a process
+that has started DDS threads), ignores SIGINT (the parent shuts it down) and
+exits when its parent's end of the pipes closes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
+from .engine import ComplianceEstimator, ScenePlan
+from .scene import Scene
+
+__all__ = [
+    "Cancelled",
+    "LocalScorer",
+    "MapJob",
+    "MapResult",
+    "ProcessScorer",
+    "Scorer",
+    "ScorerError",
+    "make_scorer",
+]
+
+SLICE_POSES = 4096  # a map is scored in slices of this many poses; cancellation point
+POLL_S = 0.005  # how often a waiting ProcessScorer call looks at should_stop [s]
+
+
+class ScorerError(RuntimeError):
+    """The model could not be loaded, or the worker process died; the message says why."""
+
+
+class Cancelled(Exception):  # noqa: N818 - a control-flow signal, not an error
+    """A map was abandoned because ``should_stop()`` returned True."""
+
+
+@dataclass(frozen=True)
+class MapJob:
+    """Everything one costmap needs (picklable: it crosses to the worker process).
+
+    Attributes:
+        key: identifies the scene (the same key means the same scene: plans are reused).
+        robot: the robot's pose (x [m], y [m], yaw [rad]) to score as well, or None.
+    """
+
+    key: Hashable
+    scene: Scene
+    grid: GridGeometry
+    headings: HeadingPolicy
+    outside: int
+    robot: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class MapResult:
+    """A finished map: the costmap, the score at the robot pose, the compute time."""
+
+    costmap: Costmap
+    robot_score: float | None
+    compute_s: float  # wall time the scorer spent on it [s]
+
+
+class Scorer(Protocol):
+    def costmap(self, job: MapJob, should_stop: Callable[[], bool] | None = None) -> MapResult: ...
+
+    def score(self, key: Hashable, scene: Scene,
+              poses: NDArray[np.float64]) -> NDArray[np.float32]: ...
+
+    def set_chunk(self, chunk: int) -> None: ...
+
+    def describe(self) -> dict[str, Any]: ...
+
+    def close(self) -> None: ...
+
+
+class _SlicedEstimator:
+    """`ComplianceEstimator` that scores in slices and stops when asked (duck-typed for
+    `compute_costmap`, which only calls ``plan`` and ``score_plan``)."""
+
+    def __init__(self, estimator: ComplianceEstimator, should_stop: Callable[[], bool]) -> None:
+        self._est = estimator
+        self._should_stop = should_stop
+
+    def plan(self, scene: Scene) -> ScenePlan:
+        return self._est.plan(scene)
+
+    def score_plan(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
+        poses = np.asarray(poses, dtype=np.float64)
+        out = np.empty(len(poses), dtype=np.float32)
+        for i in range(0, len(poses), SLICE_POSES):
+            if self._should_stop():
+                raise Cancelled()
+            out[i:i + SLICE_POSES] = self._est.score_plan(plan, poses[i:i + SLICE_POSES])
+        return out
+
+
+class _PlanCache:
+    """The plan of the last scene seen, per thread."""
+
+    def __init__(self, estimator: ComplianceEstimator) -> None:
+        self._est = estimator
+        self._local = threading.local()
+
+    def get(self, key: Hashable, scene: Scene) -> ScenePlan:
+        cached = getattr(self._local, "entry", None)
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        plan = self._est.plan(scene)
+        self._local.entry = (key, plan)
+        return plan
+
+
+def _make_map(est: ComplianceEstimator, plans: _PlanCache, job: MapJob,
+              should_stop: Callable[[], bool] | None) -> MapResult:
+    t0 = time.perf_counter()
+    plan = plans.get(job.key, job.scene)
+    scorer: Any = est if should_stop is None else _SlicedEstimator(est, should_stop)
+    cm = compute_costmap(scorer, job.scene, job.grid, job.headings, outside=job.outside,
+                         plan=plan)
+    robot_score = None
+    if job.robot is not None:
+        robot_score = float(est.score_plan(plan, np.asarray([job.robot]))[0])
+    return MapResult(cm, robot_score, time.perf_counter() - t0)
+
+
+def _describe(est: ComplianceEstimator, model_path: str) -> dict[str, Any]:
+    return {"model": model_path, "backend": est.backend, "workers": est.workers,
+            "pid": os.getpid()}
+
+
+class LocalScorer:
+    """The model in this process (the caller's threads run it)."""
+
+    def __init__(self, model_path: str, chunk: int, workers: int | None) -> None:
+        try:
+            self._est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
+        except Exception as exc:  # noqa: BLE001 - any load failure is a clear start-up error
+            raise ScorerError(f"cannot load the model '{model_path}': {exc}") from exc
+        self._plans = _PlanCache(self._est)
+        self._info = _describe(self._est, model_path) | {"process": "in-process"}
+
+    def costmap(self, job: MapJob, should_stop: Callable[[], bool] | None = None) -> MapResult:
+        return _make_map(self._est, self._plans, job, should_stop)
+
+    def score(self, key: Hashable, scene: Scene,
+              poses: NDArray[np.float64]) -> NDArray[np.float32]:
+        return self._est.score_plan(self._plans.get(key, scene), poses)
+
+    def set_chunk(self, chunk: int) -> None:
+        self._est.chunk = chunk
+
+    def describe(self) -> dict[str, Any]:
+        return dict(self._info)
+
+    def close(self) -> None:
+        pass
+
+
+# ------------------------------------------------------------- the worker process
+def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any,
+                 score_conn: Any, cancel: Any) -> None:
+    """Entry point of the worker process: load, say ready, serve both pipes until EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
+    except Exception as exc:  # noqa: BLE001 - reported to the parent, which fails to start
+        map_conn.send(("error", f"cannot load the model '{model_path}': "
+                                f"{type(exc).__name__}: {exc}"))
+        return
+    plans = _PlanCache(est)
+    map_conn.send(("ready", _describe(est, model_path) | {"process": "worker process"}))
+    t = threading.Thread(target=_serve_scores, args=(est, plans, score_conn), daemon=True)
+    t.start()
+    while True:
+        try:
+            msg = map_conn.recv()
+        except (EOFError, OSError):
+            return  # the parent went away
+        if msg[0] == "chunk":
+            est.chunk = msg[1]
+            continue
+        _, job_id, job = msg
+        try:
+            result = _make_map(est, plans, job, lambda jid=job_id: cancel.value == jid)
+            map_conn.send(("ok", job_id, result))
+        except Cancelled:
+            map_conn.send(("cancelled", job_id, None))
+        except Exception as exc:  # noqa: BLE001 - the parent re-raises it
+            map_conn.send(("raised", job_id, _portable(exc)))
+
+
+def _serve_scores(est: ComplianceEstimator, plans: _PlanCache, conn: Any) -> None:
+    while True:
+        try:
+            key, scene, poses = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            conn.send(("ok", est.score_plan(plans.get(key, scene), poses)))
+        except Exception as exc:  # noqa: BLE001 - the parent re-raises it
+            conn.send(("raised", _portable(exc)))
+
+
+def _portable(exc: Exception) -> Exception:
+    """`exc` if it survives pickling, else a RuntimeError with its text."""
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:  # noqa: BLE001
+        return RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+class ProcessScorer:
+    """The model in a worker process of its own (see the module docstring).
+
+    Raises:
+        ScorerError: the worker did not start or could not load the model.
+    """
+
+    def __init__(self, model_path: str, chunk: int, workers: int | None,
+                 start_timeout_s: float = 120.0) -> None:
+        ctx = mp.get_context("spawn")
+        self._map, map_child = ctx.Pipe()
+        self._score, score_child = ctx.Pipe()
+        self._cancel = ctx.Value("q", -1, lock=False)
+        self._proc = ctx.Process(target=_worker_main, name="sngnn-inference", daemon=True,
+                                 args=(model_path, chunk, workers, map_child, score_child,
+                                       self._cancel))
+        self._proc.start()
+        map_child.close()
+        score_child.close()
+        self._map_lock = threading.Lock()
+        self._score_lock = threading.Lock()
+        self._next_id = 0
+        deadline = time.monotonic() + start_timeout_s
+        while not self._map.poll(0.05):
+            if not self._proc.is_alive():
+                raise ScorerError(f"the inference process exited with code "
+                                  f"{self._proc.exitcode} before loading the model")
+            if time.monotonic() > deadline:
+                self.close()
+                raise ScorerError(f"the inference process did not load the model within "
+                                  f"{start_timeout_s:g} s")
+        kind, payload = self._map.recv()
+        if kind != "ready":
+            self.close()
+            raise ScorerError(payload)
+        self._info = dict(payload)
+
+    def _recv(self, conn: Any, poll: Callable[[], None] | None = None) -> Any:
+        while not conn.poll(POLL_S):
+            if not self._proc.is_alive():
+                raise ScorerError(f"the inference process died (exit code {self._proc.exitcode})")
+            if poll is not None:
+                poll()
+        try:
+            return conn.recv()
+        except (EOFError, OSError) as exc:
+            raise ScorerError(f"the inference process went away: {exc}") from exc
+
+    def costmap(self, job: MapJob, should_stop: Callable[[], bool] | None = None) -> MapResult:
+        with self._map_lock:
+            self._next_id += 1
+            job_id = self._next_id
+            self._map.send(("map", job_id, job))
+
+            def poll() -> None:
+                if should_stop is not None and self._cancel.value != job_id and should_stop():
+                    self._cancel.value = job_id
+
+            while True:
+                kind, rid, payload = self._recv(self._map, poll)
+                if rid == job_id:
+                    break
+        if kind == "cancelled":
+            raise Cancelled()
+        if kind == "raised":
+            raise payload
+        return payload
+
+    def score(self, key: Hashable, scene: Scene,
+              poses: NDArray[np.float64]) -> NDArray[np.float32]:
+        with self._score_lock:
+            self._score.send((key, scene, np.asarray(poses, dtype=np.float64)))
+            kind, payload = self._recv(self._score)
+        if kind == "raised":
+            raise payload
+        return payload
+
+    def set_chunk(self, chunk: int) -> None:
+        with self._map_lock:
+            self._map.send(("chunk", chunk))
+
+    def describe(self) -> dict[str, Any]:
+        return dict(self._info) | {"alive": self._proc.is_alive()}
+
+    @property
+    def alive(self) -> bool:
+        return self._proc.is_alive()
+
+    def close(self) -> None:
+        for conn in (self._map, self._score):
+            conn.close()
+        self._proc.join(timeout=5)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=5)
+
+
+def make_scorer(model_path: str, chunk: int, workers: int | None,
+                in_process: bool = False) -> Scorer:
+    """The node's scorer: a worker process unless `in_process`."""
+    if in_process:
+        return LocalScorer(model_path, chunk, workers)
+    return ProcessScorer(model_path, chunk, workers)
