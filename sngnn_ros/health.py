@@ -7,7 +7,8 @@ publishes on ``/diagnostics`` about once a second:
 
 - ``costmap``: ERROR when no map can be made (inputs missing, stale or
   unusable, or the inference process is gone), WARN when the map rate is
-  below 90 % of what the inputs allow (``min(rate_hz, input change rate)``),
+  below 90 % of what the inputs allow (their changes, at most one per
+  ``1 / rate_hz``; a map made from changes that came together counts once),
   else OK; inactive (lifecycle) is OK, and says so;
 - ``inputs``: WARN when a used input is older than ``max_input_age_s``;
 - ``model``: ERROR when the inference process died.
@@ -73,13 +74,22 @@ class MapStats:
         with self._lock:
             self._changes.append(now)
 
-    def summary(self, now: float) -> dict[str, float]:
-        """Rates [Hz] over the last RATE_WINDOW_S, and compute / latency percentiles [ms]."""
+    def summary(self, now: float, period_s: float = 0.0) -> dict[str, float]:
+        """Rates [Hz] over the last RATE_WINDOW_S, and compute / latency percentiles [ms].
+
+        ``achievable_rate_hz`` is the map rate the inputs allowed: input changes
+        counted at most once per `period_s` (changes that arrive together, or
+        within one map period, make one map).
+        """
         with self._lock:
             maps = list(self._maps)
-            changes = sum(1 for t in self._changes if now - t <= RATE_WINDOW_S)
+            changes = [t for t in self._changes if now - t <= RATE_WINDOW_S]
             n = self.maps
         recent = [m for m in maps if now - m[0] <= RATE_WINDOW_S]
+        slots, last = 0, -math.inf
+        for t in changes:
+            if t >= last + period_s:
+                slots, last = slots + 1, t
 
         def pct(values: list[float], q: float) -> float:
             return float(np.percentile(values, q)) * 1e3 if values else math.nan
@@ -89,7 +99,8 @@ class MapStats:
         return {
             "maps": float(n),
             "map_rate_hz": len(recent) / RATE_WINDOW_S,
-            "input_rate_hz": changes / RATE_WINDOW_S,
+            "input_rate_hz": len(changes) / RATE_WINDOW_S,
+            "achievable_rate_hz": slots / RATE_WINDOW_S,
             "compute_p50_ms": pct(comp, 50), "compute_p95_ms": pct(comp, 95),
             "latency_p50_ms": pct(lat, 50), "latency_p95_ms": pct(lat, 95),
             "latency_p99_ms": pct(lat, 99),
@@ -112,7 +123,7 @@ def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
         model: what the scorer reports (model path, backend, process, alive, ...).
         used_inputs: the inputs a map needs with this configuration.
     """
-    s = stats.summary(now)
+    s = stats.summary(now, 1.0 / config.rate_hz)
     values = {k: _fmt(v) for k, v in s.items()} | {
         "state": state, "rate_hz (target)": f"{config.rate_hz:g}",
         "maps abandoned (inputs overtook them)": str(stats.abandoned),
@@ -125,10 +136,11 @@ def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
         _, kind, message = stats.problem
         costmap = Status("costmap", ERROR, f"no map possible ({kind}): {message}", values)
     else:
-        achievable = min(config.rate_hz, s["input_rate_hz"])
+        achievable = s["achievable_rate_hz"]
         if stats.maps == 0:
             costmap = Status("costmap", WARN, "no map yet", values)
-        elif achievable > 0 and s["map_rate_hz"] < RATE_TOLERANCE * achievable:
+        # one map of slack: the newest change's map may still be in the making
+        elif s["map_rate_hz"] + 1.0 / RATE_WINDOW_S < RATE_TOLERANCE * achievable:
             costmap = Status("costmap", WARN, f"map rate {s['map_rate_hz']:.1f} Hz is below "
                              f"{RATE_TOLERANCE:.0%} of {achievable:.1f} Hz", values)
         else:

@@ -265,6 +265,7 @@ class ProcessScorer:
         self._map_lock = threading.Lock()
         self._score_lock = threading.Lock()
         self._next_id = 0
+        self._dead = False
         deadline = time.monotonic() + start_timeout_s
         while not self._map.poll(0.05):
             if not self._proc.is_alive():
@@ -281,15 +282,20 @@ class ProcessScorer:
         self._info = dict(payload)
 
     def _recv(self, conn: Any, poll: Callable[[], None] | None = None) -> Any:
-        while not conn.poll(POLL_S):
-            if not self._proc.is_alive():
-                raise ScorerError(f"the inference process died (exit code {self._proc.exitcode})")
-            if poll is not None:
-                poll()
         try:
+            while not conn.poll(POLL_S):
+                if not self._proc.is_alive():
+                    raise ScorerError(f"the inference process died (exit code "
+                                      f"{self._proc.exitcode})")
+                if poll is not None:
+                    poll()
             return conn.recv()
         except (EOFError, OSError) as exc:
-            raise ScorerError(f"the inference process went away: {exc}") from exc
+            self._dead = True
+            raise ScorerError(f"the inference process went away: {exc!r}") from exc
+        except ScorerError:
+            self._dead = True
+            raise
 
     def costmap(self, job: MapJob, should_stop: Callable[[], bool] | None = None) -> MapResult:
         with self._map_lock:
@@ -325,11 +331,11 @@ class ProcessScorer:
             self._map.send(("chunk", chunk))
 
     def describe(self) -> dict[str, Any]:
-        return dict(self._info) | {"alive": self._proc.is_alive()}
+        return dict(self._info) | {"alive": self.alive}
 
     @property
     def alive(self) -> bool:
-        return self._proc.is_alive()
+        return not self._dead and self._proc.is_alive()
 
     def close(self) -> None:
         for conn in (self._map, self._score):

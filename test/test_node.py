@@ -477,3 +477,124 @@ def test_missing_or_corrupt_model_is_a_startup_error(ros: Ros, tmp_path) -> None
         with pytest.raises(StartupError, match=str(path)):
             SocialCostmapNode(context=ros.context, namespace="/bad",
                               parameter_overrides=[Parameter("model_path", value=str(path))])
+
+
+# ------------------------------------------------------------------ lifecycle, diagnostics
+
+
+def _lifecycle_clients(client: Any, ns: str) -> tuple[Callable[[int], bool], Callable[[], str]]:
+    from lifecycle_msgs.srv import ChangeState, GetState
+
+    change = client.create_client(ChangeState, f"{ns}/sngnn_estimator/change_state")
+    get = client.create_client(GetState, f"{ns}/sngnn_estimator/get_state")
+    assert change.wait_for_service(timeout_sec=WAIT) and get.wait_for_service(timeout_sec=WAIT)
+
+    def transition(tid: int) -> bool:
+        req = ChangeState.Request()
+        req.transition.id = tid
+        fut = change.call_async(req)
+        wait_for(fut.done, what=f"transition {tid}")
+        return bool(fut.result().success)
+
+    def state() -> str:
+        fut = get.call_async(GetState.Request())
+        wait_for(fut.done, what="get_state")
+        return str(fut.result().current_state.label)
+
+    return transition, state
+
+
+def test_lifecycle_transitions_over_dds(ros: Ros, spinner: Spinner) -> None:
+    """What nav2_lifecycle_manager does: configure, activate, deactivate, cleanup, again."""
+    from lifecycle_msgs.msg import Transition
+
+    ros.count += 1
+    ns = f"/lc{os.getpid()}_{ros.count}"
+    node = spinner.add(SocialCostmapNode(
+        context=ros.context, namespace=ns,
+        parameter_overrides=SMALL + [Parameter("autostart", value=False)]))
+    client = spinner.add(rclpy.create_node("sngnn_lc_client", namespace=ns, context=ros.context))
+    transition, state = _lifecycle_clients(client, ns)
+    assert state() == "unconfigured"
+    assert node.maps_published == 0
+
+    assert transition(Transition.TRANSITION_CONFIGURE) and state() == "inactive"
+    h = Harness(ros, ns, node, client)  # the service and subscriptions exist once configured
+    h.publish()
+    resp = h.call([(0.0, 0.0, 0.0)])
+    assert not resp.success and "inactive" in resp.message
+    time.sleep(1.0)
+    assert h.maps == [] and node.maps_published == 0, "an inactive node published a map"
+
+    assert transition(Transition.TRANSITION_ACTIVATE) and state() == "active"
+    h.next_map()  # the inputs received while inactive are mapped at once
+    assert h.call([(0.0, 0.0, 0.0)]).success
+
+    assert transition(Transition.TRANSITION_DEACTIVATE) and state() == "inactive"
+    n = len(h.maps)
+    h.publish(robot=(0.3, 0.0, 0.0))
+    time.sleep(1.0)
+    assert len(h.maps) == n, "a deactivated node published a map"
+
+    assert transition(Transition.TRANSITION_CLEANUP) and state() == "unconfigured"
+    assert transition(Transition.TRANSITION_CONFIGURE)
+    assert transition(Transition.TRANSITION_ACTIVATE) and state() == "active"
+    h.publish(robot=(0.2, 0.0, 0.0))
+    h.next_map(n)
+
+
+def _statuses(msgs: list[Any], prefix: str) -> dict[str, Any]:
+    """The newest DiagnosticStatus of each concern whose name starts with `prefix`."""
+    out: dict[str, Any] = {}
+    for m in list(msgs):
+        for s in m.status:
+            if s.name.startswith(prefix):
+                out[s.name[len(prefix):]] = s
+    return out
+
+
+def test_diagnostics_report_the_map_the_inputs_and_the_model(make) -> None:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    h = make()
+    msgs: list[Any] = []
+    h.client.create_subscription(DiagnosticArray, "/diagnostics", msgs.append, 10)
+    prefix = f"{h.ns.lstrip('/')}/sngnn_estimator: "
+
+    def status(name: str, level: bytes, text: str = "") -> Any:
+        s = _statuses(msgs, prefix).get(name)
+        return s if s is not None and s.level == level and text in s.message else None
+
+    # nothing received yet: no map is possible, and the inputs say what is missing
+    wait_for(lambda: status("costmap", DiagnosticStatus.ERROR, "missing"),
+             what="costmap ERROR before any input")
+    inputs = wait_for(lambda: status("inputs", DiagnosticStatus.WARN, "never received"),
+                      what="inputs WARN before any input")
+    assert "people" in inputs.message and "room" in inputs.message
+    model = wait_for(lambda: status("model", DiagnosticStatus.OK), what="model OK")
+    values = {kv.key: kv.value for kv in model.values}
+    assert values["model"].endswith(".pt") and values["process"] == "worker process"
+
+    h.publish()
+    h.next_map()
+    ok = wait_for(lambda: status("costmap", DiagnosticStatus.OK), what="costmap OK after a map")
+    values = {kv.key: kv.value for kv in ok.values}
+    assert float(values["maps"]) >= 1 and values["state"] == "active"
+    assert float(values["latency_p50_ms"]) > 0
+    wait_for(lambda: status("inputs", DiagnosticStatus.OK), what="inputs OK")
+
+    h.publish(frame="elsewhere")  # rejected: counted by reason
+    wait_for(lambda: (s := status("inputs", DiagnosticStatus.OK)) and any(
+        kv.key == "rejected people (frame)" and int(kv.value) >= 1 for kv in s.values),
+        what="the rejected message in the inputs status")
+
+
+def test_service_refuses_more_poses_than_the_cap_at_once(make) -> None:
+    h = make([Parameter("max_service_poses", value=5)])
+    h.publish()
+    h.next_map()
+    assert h.call([(0.0, 0.0, 0.0)] * 5).success
+    t0 = time.monotonic()
+    resp = h.call([(0.0, 0.0, 0.0)] * 6)
+    assert not resp.success and "max_service_poses (5)" in resp.message
+    assert time.monotonic() - t0 < WAIT

@@ -1,0 +1,68 @@
+"""`sngnn_ros.health`: the levels /diagnostics reports, from made-up histories."""
+
+from __future__ import annotations
+
+from sngnn_ros.health import ERROR, OK, WARN, MapStats, assess
+from sngnn_ros.node_config import EstimatorConfig
+
+CFG = EstimatorConfig(rate_hz=10.0, max_input_age_s=2.0)
+USED = ("people", "objects", "room", "robot_pose")
+FRESH = {"people": 0.01, "objects": None, "room": 5.0, "robot_pose": 0.02, "interactions": None}
+MODEL = {"model": "m.pt", "alive": True}
+
+
+def levels(stats: MapStats, now: float, state: str = "active", ages=FRESH, model=MODEL):
+    return {s.name: s for s in assess(now, state, CFG, stats, ages, {}, model, USED)}
+
+
+def feed(stats: MapStats, input_hz: float, map_hz: float, seconds: float = 5.0) -> float:
+    t = 100.0
+    n_in, n_map = int(input_hz * seconds), int(map_hz * seconds)
+    for k in range(n_in):
+        stats.input_changed(t + k / input_hz)
+    for k in range(n_map):
+        stats.map_done(t + k / map_hz, 0.04, 0.05)
+    return t + seconds
+
+
+def test_full_rate_is_ok_and_a_slow_rate_warns() -> None:
+    s = MapStats()
+    now = feed(s, input_hz=100, map_hz=10)
+    assert levels(s, now)["costmap"].level == OK
+    s = MapStats()
+    now = feed(s, input_hz=100, map_hz=5)
+    st = levels(s, now)["costmap"]
+    assert st.level == WARN and "below" in st.message
+
+
+def test_slow_inputs_make_a_slow_rate_ok() -> None:
+    s = MapStats()
+    now = feed(s, input_hz=2, map_hz=2)
+    assert levels(s, now)["costmap"].level == OK
+    s = MapStats()  # four topics published together: one map, not four
+    for k in range(10):
+        for j in range(4):
+            s.input_changed(100.0 + k * 0.5 + j * 0.001)
+        s.map_done(100.0 + k * 0.5 + 0.05, 0.04, 0.05)
+    assert levels(s, 105.0)["costmap"].level == OK
+
+
+def test_no_map_possible_is_an_error_and_a_map_clears_it() -> None:
+    s = MapStats()
+    s.map_failed(1.0, "missing", "waiting for people, room")
+    st = levels(s, 2.0)["costmap"]
+    assert st.level == ERROR and "waiting for people" in st.message
+    s.map_done(3.0, 0.04, 0.05)
+    assert levels(s, 3.1)["costmap"].level == OK
+
+
+def test_inactive_is_ok_stale_inputs_warn_and_a_dead_worker_is_an_error() -> None:
+    s = MapStats()
+    assert levels(s, 1.0, state="inactive")["costmap"].level == OK
+    stale = dict(FRESH, people=3.5)
+    st = levels(s, 1.0, ages=stale)["inputs"]
+    assert st.level == WARN and "people" in st.message
+    room_old = dict(FRESH, room=1e4)  # map data never goes stale
+    assert levels(s, 1.0, ages=room_old)["inputs"].level == OK
+    dead = levels(s, 1.0, model={"model": "m.pt", "alive": False})
+    assert dead["model"].level == ERROR and dead["costmap"].level == ERROR

@@ -1,0 +1,119 @@
+"""The scorers the node runs the network with: in-process and worker-process, same answers.
+
+The worker process is the node's default; these tests start real ones (spawn)
+with the shipped model and check them against `compute_costmap` in this
+process: equal maps and scores, cancellation, errors that cross the process
+boundary with their type, a bad model file, and a worker that dies.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sngnn_ros.costmap import GridGeometry, HeadingPolicy, compute_costmap
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.scene import Entity, Interaction, Scene
+from sngnn_ros.scorer import (
+    Cancelled,
+    LocalScorer,
+    MapJob,
+    ProcessScorer,
+    ScorerError,
+)
+
+ROOM = np.array([(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)])
+SCENE = Scene((Entity(1, 1.0, 0.5, math.pi), Entity(2, 2.0, 0.5, 0.0)),
+              (Entity(3, -2.0, -2.0, 0.0),), (Interaction(1, 2),), ROOM).validate()
+GRID = GridGeometry(-3.0, -3.0, 0.2, 30, 30)
+
+
+@pytest.fixture(scope="module")
+def model(shipped_model_path: Path) -> str:
+    return str(shipped_model_path)
+
+
+@pytest.fixture(scope="module")
+def worker(model: str):
+    s = ProcessScorer(model, chunk=1024, workers=2)
+    yield s
+    s.close()
+
+
+@pytest.fixture(scope="module")
+def oracle(model: str) -> ComplianceEstimator:
+    return ComplianceEstimator.load(model)
+
+
+def job(key: object = 1, grid: GridGeometry = GRID, headings: HeadingPolicy | None = None,
+        outside: int = -1) -> MapJob:
+    return MapJob(key, SCENE, grid, headings or HeadingPolicy.fixed(0.3), outside,
+                  robot=(0.0, 0.0, 0.3))
+
+
+@pytest.mark.parametrize("kind", ["process", "local"])
+def test_maps_and_scores_equal_the_core(kind: str, worker, model, oracle) -> None:
+    scorer = worker if kind == "process" else LocalScorer(model, 1024, 2)
+    for headings in (HeadingPolicy.fixed(0.3), HeadingPolicy.around(4, "min")):
+        res = scorer.costmap(job(headings=headings))
+        ref = compute_costmap(oracle, SCENE, GRID, headings)
+        np.testing.assert_array_equal(res.costmap.cost, ref.cost)
+        np.testing.assert_allclose(res.costmap.compliance, ref.compliance, atol=1e-6)
+        assert res.compute_s > 0
+    expected = oracle.score(SCENE, np.array([(0.0, 0.0, 0.3)]))[0]
+    assert res.robot_score == pytest.approx(float(expected), abs=1e-6)
+    poses = np.array([(0.5, 0.5, 0.0), (1.5, 0.5, 1.0), (-1.0, 2.0, -2.0)])
+    np.testing.assert_allclose(scorer.score(7, SCENE, poses), oracle.score(SCENE, poses),
+                               atol=1e-6)
+    assert scorer.describe()["backend"] == oracle.backend
+
+
+def test_a_cancelled_map_raises_and_the_worker_carries_on(worker) -> None:
+    big = GridGeometry(-4.0, -4.0, 0.02, 400, 400)  # 160,000 poses: many slices
+    calls = []
+
+    def stop() -> bool:
+        calls.append(time.monotonic())
+        return len(calls) > 3
+
+    t0 = time.monotonic()
+    with pytest.raises(Cancelled):
+        worker.costmap(job(key="big", grid=big), stop)
+    assert time.monotonic() - t0 < 20
+    res = worker.costmap(job(key="small"))  # the worker still answers
+    assert res.costmap.cost.shape == (30, 30)
+
+
+def test_errors_in_the_worker_keep_their_type(worker) -> None:
+    with pytest.raises(ValueError, match="outside cost"):
+        worker.costmap(job(outside=500))
+    assert worker.costmap(job()).costmap.cost.shape == (30, 30)
+
+
+@pytest.mark.parametrize("content", [None, b"not a checkpoint"])
+def test_a_missing_or_corrupt_model_is_a_clear_error(tmp_path, content) -> None:
+    path = tmp_path / "model.pt"
+    if content is not None:
+        path.write_bytes(content)
+    for kind in (ProcessScorer, LocalScorer):
+        with pytest.raises(ScorerError, match="model.pt"):
+            kind(str(path), 1024, 1)
+
+
+def test_a_dead_worker_is_reported_not_waited_for(model) -> None:
+    s = ProcessScorer(model, 1024, 1)
+    try:
+        pid = s.describe()["pid"]
+        assert pid != os.getpid()
+        os.kill(pid, signal.SIGKILL)
+        with pytest.raises(ScorerError, match="died|went away"):
+            s.costmap(job())
+        assert s.describe()["alive"] is False
+    finally:
+        s.close()
