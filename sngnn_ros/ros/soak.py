@@ -29,6 +29,7 @@ All processes use one ROS domain: a random one in 0..101 unless --attach
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import math
 import multiprocessing as mp
@@ -479,8 +480,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="sngnn soak", description=__doc__.split("\n\n")[0])
     add_arguments(ap)
     args = ap.parse_args(argv)
+    # a benchmark must end: past this, print where every thread is and exit
+    faulthandler.dump_traceback_later(args.start_timeout + args.warmup + args.duration + 60,
+                                      exit=True)
     result = run_soak(args)
-    print(json.dumps(asdict(result)) if args.json else format_result(result))
+    print(json.dumps(asdict(result)) if args.json else format_result(result), flush=True)
+    faulthandler.cancel_dump_traceback_later()
     return 0
 
 
