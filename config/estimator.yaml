@@ -9,6 +9,8 @@ sngnn_estimator:
     model_path: ""            # '' = the shipped model (share/sngnn_ros/models/sngnn_gat.pt) or $SNGNN_MODEL
     frame_id: ""              # '' = adopt the frame of the first input; inputs are never transformed (no tf2)
     threads: 0                # threads scoring chunks of poses in parallel; 0 = one per core, at most 4
+    autostart: true           # configure + activate at start-up; false: wait for a lifecycle manager
+    inference_process: true   # run the network in a worker process of its own (false: in this process)
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit
@@ -28,6 +30,9 @@ sngnn_estimator:
     interaction_facing_deg: 30.0   # [deg] half-angle of the facing cone
     # --- inference ----------------------------------------------------------
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)
-    autostart: true           # configure + activate at start-up; false: wait for a lifecycle manager
-    inference_process: true   # run the network in a worker process of its own (false: in this process)
+    # --- limits (docs/node.md, "Limits") -------------------------------------
+    relevance_radius_m: 0.0   # leave out people/objects farther than this from the grid [m]; 0 = keep all
+    max_people: 100           # most people per scene (the nearest to the grid centre kept); 0 = no limit
+    max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
+    max_room_vertices: 100    # a room with more corners is refused; 0 = no limit
     max_service_poses: 100000 # most poses in one get_compliance request (more: refused at once)

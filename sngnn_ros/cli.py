@@ -195,6 +195,38 @@ def cmd_interactions(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bounds(args: argparse.Namespace) -> int:
+    from .bounds import radius_effect
+    from .scene import read_socnav1
+
+    try:
+        scenes = [ls.scene for ls in read_socnav1(args.data)]
+        rows = radius_effect(scenes, _model_arg(args.model), args.radii)
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"sngnn bounds: {exc}", file=sys.stderr)
+        return 2
+    print(f"8 m x 8 m robot-centred map at 0.1 m, {len(scenes)} scenes of {args.data}")
+    print("| radius [m] | scenes losing entities | max abs change of compliance at the robot "
+          "| max share of changed cells | scenes with changed cells |")
+    print("| --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['radius_m']:g} | {r['scenes_losing_entities']} | "
+              f"{r['max_abs_delta_compliance_at_robot']:.5f} | "
+              f"{100 * r['max_share_changed_cells']:.2f} % | {r['scenes_with_changed_cells']} |")
+    if args.json:
+        print(json.dumps(rows))
+    return 0
+
+
+def cmd_soak(args: argparse.Namespace) -> int:
+    try:
+        from .ros.soak import main as soak_main
+    except ImportError as exc:
+        print(f"sngnn soak needs rclpy and the sngnn_interfaces package: {exc}", file=sys.stderr)
+        return 2
+    return soak_main(args.rest)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sngnn", description=__doc__)
     p.add_argument("--version", action="version", version=f"sngnn_ros {__version__}")
@@ -310,12 +342,29 @@ def build_parser() -> argparse.ArgumentParser:
                    "links (default: the shipped model; 'none' to skip)")
     i.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     i.set_defaults(func=cmd_interactions)
+
+    bd = sub.add_parser("bounds", help="what dropping people and objects beyond a radius of the "
+                        "grid changes in published maps (how relevance_radius_m was chosen)")
+    bd.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
+    bd.add_argument("--radii", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0, 6.0, 8.0],
+                    help="radii to try [m]")
+    bd.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
+    bd.add_argument("--json", action="store_true", help="print a JSON list on the last line")
+    bd.set_defaults(func=cmd_bounds)
+
+    sk = sub.add_parser("soak", help="the installed estimator node under sustained input "
+                        "load: map rate, latency, service time, CPU, memory (needs rclpy)",
+                        add_help=False)
+    sk.set_defaults(func=cmd_soak)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    if argv[:1] == ["soak"]:  # everything after it is the soak command's own
+        args = argparse.Namespace(func=cmd_soak, rest=argv[1:])
+    else:
+        args = build_parser().parse_args(argv)
     args.argv = argv
     t0 = time.monotonic()
     rc = args.func(args)

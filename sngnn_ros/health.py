@@ -54,6 +54,7 @@ class MapStats:
         self.abandoned = 0
         self.problem: tuple[float, str, str] | None = None  # (time, kind, message) of the last
         self.last_map_at: float | None = None
+        self.dropped_total: dict[str, int] = {}
 
     def map_done(self, now: float, compute_s: float, latency_s: float) -> None:
         with self._lock:
@@ -61,6 +62,12 @@ class MapStats:
             self.maps += 1
             self.last_map_at = now
             self.problem = None
+
+    def dropped(self, counts: Mapping[str, int]) -> None:
+        """Entities left out of a scene by the caps (`sngnn_ros.bounds`)."""
+        with self._lock:
+            for k, n in counts.items():
+                self.dropped_total[k] = self.dropped_total.get(k, 0) + n
 
     def map_abandoned(self) -> None:
         with self._lock:
@@ -127,7 +134,7 @@ def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
     values = {k: _fmt(v) for k, v in s.items()} | {
         "state": state, "rate_hz (target)": f"{config.rate_hz:g}",
         "maps abandoned (inputs overtook them)": str(stats.abandoned),
-    }
+    } | {f"left out ({k})": str(n) for k, n in sorted(stats.dropped_total.items())}
     if state != "active":
         costmap = Status("costmap", OK, f"{state}: no maps (lifecycle)", values)
     elif model.get("alive") is False:

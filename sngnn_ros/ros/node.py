@@ -53,6 +53,7 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 
+from ..bounds import Bounds, Region, bound_snapshot
 from ..health import MapStats, assess
 from ..node_config import EstimatorConfig
 from ..pipeline import (
@@ -95,7 +96,7 @@ class _Prepared:
 
     snapshot: Snapshot
     scene: Scene
-    key: tuple[int, int]  # (inputs version, config generation): the scorer's plan cache key
+    key: tuple[int, int, Region]  # (inputs version, config generation, region): the plan key
 
 
 class SocialCostmapNode(LifecycleNode):
@@ -275,17 +276,26 @@ class SocialCostmapNode(LifecycleNode):
             scheduler.notify()
 
     # ---------------------------------------------------------------- the map
-    def _prepare(self, need_robot: bool) -> _Prepared:
-        """Snapshot the inputs and build the scene (reused while the inputs are the same)."""
+    def _prepare(self, snap: Snapshot, region: Region) -> _Prepared:
+        """The scene of `snap` for scoring `region` (reused while inputs and region are the same).
+
+        People and objects that cannot matter for `region`, or are over the caps,
+        are left out first (`sngnn_ros.bounds`), so the work per map is bounded.
+        """
         cfg = self.config
-        snap = self.inputs.snapshot(self.get_clock().now().nanoseconds, cfg.max_input_age_s,
-                                    need_robot)
         with self._lock:
             cached, generation = self._prepared, self._generation
-        key = (snap.version, generation)
+        key = (snap.version, generation, region)
         if cached is not None and cached.key == key:
             return _Prepared(snap, cached.scene, key)
-        scene, warnings = build_scene(snap, cfg)
+        bounded, dropped = bound_snapshot(snap, region, Bounds(
+            cfg.relevance_radius_m, cfg.max_people, cfg.max_objects, cfg.max_room_vertices))
+        if dropped["people_over_cap"] or dropped["objects_over_cap"]:
+            self.stats.dropped(dropped)
+            self._log("bounds/cap", f"scene over its caps: left out {dropped['people_over_cap']} "
+                      f"people (max_people {cfg.max_people}) and {dropped['objects_over_cap']} "
+                      f"objects (max_objects {cfg.max_objects}), keeping the nearest")
+        scene, warnings = build_scene(bounded, cfg)
         for w in warnings:
             self._log("interactions/range", w)
         prepared = _Prepared(snap, scene, key)
@@ -293,6 +303,11 @@ class SocialCostmapNode(LifecycleNode):
             if generation == self._generation:
                 self._prepared = prepared
         return prepared
+
+    def _snapshot(self, need_robot: bool) -> Snapshot:
+        cfg = self.config
+        return self.inputs.snapshot(self.get_clock().now().nanoseconds, cfg.max_input_age_s,
+                                    need_robot)
 
     def _cycle(self, should_stop: Any) -> bool:
         """Make and publish one map (the scheduler's thread); False when abandoned."""
@@ -302,10 +317,13 @@ class SocialCostmapNode(LifecycleNode):
             return True
         self._last_version = self.inputs.version
         try:
-            prep = self._prepare(cfg.needs_robot)
-            snap = prep.snapshot
-            job = MapJob(prep.key, prep.scene, grid_for(cfg, snap.robot),
-                         headings_for(cfg, snap.robot), cfg.outside_room_cost, snap.robot)
+            snap = self._snapshot(cfg.needs_robot)
+            grid = grid_for(cfg, snap.robot)
+            prep = self._prepare(snap, Region(grid.origin_x, grid.origin_y,
+                                              grid.origin_x + grid.width * grid.resolution,
+                                              grid.origin_y + grid.height * grid.resolution))
+            job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
+                         cfg.outside_room_cost, snap.robot)
             result = scorer.costmap(job, should_stop)
         except Cancelled:
             self.stats.map_abandoned()
@@ -371,7 +389,7 @@ class SocialCostmapNode(LifecycleNode):
         if len(poses) == 0:
             return fill_response(response, True, "no poses")
         try:
-            prep = self._prepare(need_robot=False)
+            prep = self._prepare(self._snapshot(need_robot=False), Region.around(poses[:, :2]))
         except InputError as exc:
             return fill_response(response, False, f"no scene yet: {exc}")
         except SceneError as exc:

@@ -1,0 +1,77 @@
+"""`sngnn_ros.bounds`: what is left out of a scene before it is planned, and its measured effect."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sngnn_ros.bounds import Bounds, Region, bound_snapshot, radius_effect
+from sngnn_ros.engine import ComplianceEstimator
+from sngnn_ros.pipeline import InputError, InteractionRef, Snapshot
+from sngnn_ros.scene import Entity
+
+ROOM = np.array([(-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)])
+GRID = Region(-4.0, -4.0, 4.0, 4.0)
+
+
+def snap(people, objects=(), inter=None, room=ROOM) -> Snapshot:
+    return Snapshot(1, "map", tuple(people), tuple(objects), room, (0.0, 0.0, 0.0), inter, 0, 0)
+
+
+def person(x: float, y: float) -> Entity:
+    return Entity(0, x, y, 0.0)
+
+
+def test_region_distance() -> None:
+    d = GRID.distance(np.array([(0.0, 0.0), (5.0, 0.0), (-7.0, 8.0), (4.0, -4.0)]))
+    np.testing.assert_allclose(d, [0.0, 1.0, 5.0, 0.0])
+    r = Region.around(np.array([(1.0, 2.0), (-1.0, 5.0)]))
+    assert (r.x0, r.y0, r.x1, r.y1) == (-1.0, 2.0, 1.0, 5.0) and r.centre == (0.0, 3.5)
+
+
+def test_far_entities_are_left_out_and_interactions_follow() -> None:
+    people = [person(1, 0), person(20, 0), person(2, 1), person(4.5, 0)]
+    objects = [Entity(0, -30.0, 0.0, 0.0), Entity(0, 0.0, 3.0, 0.0)]
+    inter = (InteractionRef(0, 2, False), InteractionRef(1, 2, False), InteractionRef(2, 1, True),
+             InteractionRef(2, 0, True))
+    out, dropped = bound_snapshot(snap(people, objects, inter), GRID, Bounds(1.0, 0, 0, 0))
+    assert [e.x for e in out.people] == [1, 2, 4.5]
+    assert [e.x for e in out.objects] == [0.0]
+    # people[2] is now people[1]; objects[1] is now objects[0]; links to dropped ones are gone
+    assert out.interactions == (InteractionRef(0, 1, False), InteractionRef(1, 0, True))
+    assert dropped == {"people_far": 1, "people_over_cap": 0, "objects_far": 1,
+                       "objects_over_cap": 0}
+
+
+def test_caps_keep_the_nearest_in_their_order() -> None:
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-4, 4, (500, 2))
+    people = [person(x, y) for x, y in xy]
+    out, dropped = bound_snapshot(snap(people), GRID, Bounds(0.0, 20, 0, 0))
+    assert len(out.people) == 20 and dropped["people_over_cap"] == 480
+    d = np.hypot(xy[:, 0], xy[:, 1])
+    kept = sorted(np.argsort(d)[:20])
+    assert [(e.x, e.y) for e in out.people] == [tuple(xy[i]) for i in kept]
+
+
+def test_nothing_to_drop_returns_the_same_snapshot_and_big_rooms_are_refused() -> None:
+    s = snap([person(1, 1)])
+    out, dropped = bound_snapshot(s, GRID, Bounds(3.0, 100, 50, 100))
+    assert out is s and not any(dropped.values())
+    t = np.linspace(0, 2 * math.pi, 200, endpoint=False)
+    round_room = np.column_stack([10 * np.cos(t), 10 * np.sin(t)])
+    with pytest.raises(InputError, match="200 corners.*max_room_vertices"):
+        bound_snapshot(snap([person(1, 1)], room=round_room), GRID, Bounds(0.0, 0, 0, 100))
+
+
+def test_radius_effect_is_measured_not_assumed(fixture_scenes) -> None:
+    est = ComplianceEstimator.load()
+    scenes = [ls.scene for ls in fixture_scenes[:20]]
+    far, near = radius_effect(scenes, est, [1000.0, 0.01], size_m=4.0, resolution=0.25)
+    assert far["scenes_losing_entities"] == 0 and far["max_share_changed_cells"] == 0
+    assert near["scenes_losing_entities"] > 0
+    # dropping everything beyond 1 cm of a 4 m grid changes some published cells
+    assert near["scenes_with_changed_cells"] > 0 and near["max_abs_delta_compliance_at_robot"] > 0
+    assert 0 < near["max_share_changed_cells"] <= 1
