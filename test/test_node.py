@@ -598,3 +598,23 @@ def test_service_refuses_more_poses_than_the_cap_at_once(make) -> None:
     resp = h.call([(0.0, 0.0, 0.0)] * 6)
     assert not resp.success and "max_service_poses (5)" in resp.message
     assert time.monotonic() - t0 < WAIT
+
+
+def test_a_huge_people_message_does_not_hold_up_the_next_normal_one(make) -> None:
+    """20,000 people (a tracker glitch), then a normal message: its map comes promptly."""
+    h = make([Parameter("max_people", value=50)])
+    h.publish()
+    h.next_map()
+    rng = np.random.default_rng(1)
+    crowd = tuple(Entity(0, float(x), float(y), 0.0) for x, y in rng.uniform(-2.9, 2.9, (20000, 2)))
+    h.publish(people=crowd, room=None, objects=None, robot=None)
+    stamp = h.now()
+    h.publish(people=(PERSON,), room=None, objects=None, robot=None, stamp=stamp)
+    t0 = time.monotonic()
+    from sngnn_ros.msg_adapters import stamp_to_ns
+
+    h.next_map(0, where=lambda m: stamp_to_ns(m.header.stamp) >= stamp)
+    assert time.monotonic() - t0 < WAIT
+    assert len(h.node.inputs.snapshot(0).people) == 1
+    if h.node.stats.dropped_total:  # the crowd was mapped too: capped to the 50 nearest
+        assert h.node.stats.dropped_total["people_over_cap"] >= 20000 - 50
