@@ -618,3 +618,19 @@ def test_a_huge_people_message_does_not_hold_up_the_next_normal_one(make) -> Non
     assert len(h.node.inputs.snapshot(0).people) == 1
     if h.node.stats.dropped_total:  # the crowd was mapped too: capped to the 50 nearest
         assert h.node.stats.dropped_total["people_over_cap"] >= 20000 - 50
+
+
+def test_a_dead_inference_process_is_reported_and_replaced(make) -> None:
+    import signal
+
+    h = make()
+    h.publish()
+    h.next_map()
+    pid = h.node._scorer.describe()["pid"]
+    assert pid != os.getpid()
+    os.kill(pid, signal.SIGKILL)
+    n = len(h.maps)
+    h.publish(robot=(0.2, 0.0, 0.0))
+    h.next_map(n)  # made by a new inference process
+    assert h.node._scorer.describe()["pid"] != pid
+    assert h.call([(0.0, 0.0, 0.0)]).success

@@ -84,6 +84,7 @@ __all__ = ["COMPLIANCE_QOS", "INPUT_QOS", "LATCHED_INPUT_QOS", "MAP_QOS", "NODE_
 NODE_NAME = "sngnn_estimator"
 STATS_PERIOD_S = 10.0  # period of the timing summary in the log [s]
 DIAGNOSTICS_PERIOD_S = 1.0
+RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
 
 
 class StartupError(RuntimeError):
@@ -124,6 +125,7 @@ class SocialCostmapNode(LifecycleNode):
         self._last_version = -1  # inputs version the latest map started from
         self._stats_at, self._stats_count = time.monotonic(), 0
         self._configure_error = ""
+        self._restart_at = -float("inf")
         self._scorer: Scorer | None = None
         self._scheduler: MapScheduler | None = None
         self._subs: InputSubscriptions | None = None
@@ -309,10 +311,32 @@ class SocialCostmapNode(LifecycleNode):
         return self.inputs.snapshot(self.get_clock().now().nanoseconds, cfg.max_input_age_s,
                                     need_robot)
 
+    def _live_scorer(self) -> Scorer | None:
+        """The scorer; a dead inference process is restarted (at most every RESTART_PERIOD_S)."""
+        scorer = self._scorer
+        if scorer is None or scorer.describe().get("alive", True):
+            return scorer
+        now = time.monotonic()
+        with self._lock:
+            if now - self._restart_at < RESTART_PERIOD_S:
+                return scorer
+            self._restart_at = now
+        self.get_logger().error("the inference process died; starting a new one")
+        cfg = self.config
+        try:
+            new = make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
+                              in_process=not cfg.inference_process)
+        except ScorerError as exc:
+            self.get_logger().error(f"cannot restart the inference process: {exc}")
+            return scorer
+        old, self._scorer = scorer, new
+        old.close()
+        return new
+
     def _cycle(self, should_stop: Any) -> bool:
         """Make and publish one map (the scheduler's thread); False when abandoned."""
         cfg = self.config
-        scorer = self._scorer
+        scorer = self._live_scorer()
         if scorer is None:
             return True
         self._last_version = self.inputs.version
@@ -400,7 +424,7 @@ class SocialCostmapNode(LifecycleNode):
                 return fill_response(response, False,
                                      f"poses[{k}] is in frame '{frame}' but the scene is in "
                                      f"frame '{scene_frame}' (no tf2: poses are not transformed)")
-        scorer = self._scorer
+        scorer = self._live_scorer()
         if scorer is None:
             return fill_response(response, False, "the estimator is not configured")
         try:
