@@ -626,11 +626,11 @@ def test_a_dead_inference_process_is_reported_and_replaced(make) -> None:
     h = make()
     h.publish()
     h.next_map()
-    pid = h.node._scorer.describe()["pid"]
+    pid = h.node._estimation.describe()["pid"]
     assert pid != os.getpid()
     os.kill(pid, signal.SIGKILL)
     n = len(h.maps)
     h.publish(robot=(0.2, 0.0, 0.0))
     h.next_map(n)  # made by a new inference process
-    assert h.node._scorer.describe()["pid"] != pid
+    assert h.node._estimation.describe()["pid"] != pid
     assert h.call([(0.0, 0.0, 0.0)]).success

@@ -9,8 +9,9 @@ A managed (lifecycle) node, as Nav2 expects, that composes small parts:
 - `sngnn_ros.scheduler.MapScheduler`: a thread that makes a map whenever the
   inputs changed, at most ``rate_hz`` times a second, and drops maps that
   newer inputs overtook;
-- `sngnn_ros.scorer`: the network, in a worker process of its own by default,
-  so that message handling can never starve inference;
+- `sngnn_ros.estimation.Estimation`: bounded scenes from the latest inputs,
+  and the network (`sngnn_ros.scorer`), in a worker process of its own by
+  default, so that message handling can never starve inference;
 - `sngnn_ros.health`: the statuses published on ``/diagnostics`` at 1 Hz.
 
 Lifecycle: ``configure`` loads the model (starts the worker process) and
@@ -24,10 +25,8 @@ failure behaviour: docs/node.md.
 
 from __future__ import annotations
 
-import threading
 import time
 from collections import Counter
-from dataclasses import dataclass
 from typing import Any
 
 import rclpy
@@ -53,7 +52,7 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 
-from ..bounds import Bounds, Region, bound_snapshot
+from ..estimation import Estimation
 from ..health import MapStats, assess
 from ..node_config import EstimatorConfig
 from ..pipeline import (
@@ -64,15 +63,11 @@ from ..pipeline import (
     ROOM,
     InputError,
     SceneInputs,
-    Snapshot,
-    build_scene,
-    grid_for,
-    headings_for,
 )
 from ..resources import ResourceError, default_model_path
-from ..scene import Scene, SceneError
+from ..scene import SceneError
 from ..scheduler import MapScheduler
-from ..scorer import Cancelled, MapJob, Scorer, ScorerError, make_scorer
+from ..scorer import Cancelled, ScorerError
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
 from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS
@@ -84,20 +79,10 @@ __all__ = ["COMPLIANCE_QOS", "INPUT_QOS", "LATCHED_INPUT_QOS", "MAP_QOS", "NODE_
 NODE_NAME = "sngnn_estimator"
 STATS_PERIOD_S = 10.0  # period of the timing summary in the log [s]
 DIAGNOSTICS_PERIOD_S = 1.0
-RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
 
 
 class StartupError(RuntimeError):
     """The node cannot start (bad model file or configuration); the message says why."""
-
-
-@dataclass(frozen=True)
-class _Prepared:
-    """A scene ready to score: the snapshot it came from and the scene."""
-
-    snapshot: Snapshot
-    scene: Scene
-    key: tuple[int, int, Region]  # (inputs version, config generation, region): the plan key
 
 
 class SocialCostmapNode(LifecycleNode):
@@ -119,14 +104,10 @@ class SocialCostmapNode(LifecycleNode):
         self.inputs = SceneInputs(cfg.frame_id)
         self.stats = MapStats()
         self._state = "unconfigured"
-        self._lock = threading.Lock()  # guards _prepared and _generation
-        self._prepared: _Prepared | None = None
-        self._generation = 0  # bumped by every parameter change
         self._last_version = -1  # inputs version the latest map started from
         self._stats_at, self._stats_count = time.monotonic(), 0
         self._configure_error = ""
-        self._restart_at = -float("inf")
-        self._scorer: Scorer | None = None
+        self._estimation: Estimation | None = None
         self._scheduler: MapScheduler | None = None
         self._subs: InputSubscriptions | None = None
         self._publishers_made: list[Any] = []  # made by configure
@@ -166,8 +147,9 @@ class SocialCostmapNode(LifecycleNode):
         except (ResourceError, OSError) as exc:  # OSError: ament index without AMENT_PREFIX_PATH
             return self._fail_configure(f"no model file: {exc}")
         try:
-            self._scorer = make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
-                                       in_process=not cfg.inference_process)
+            self._estimation = Estimation(
+                self.model_path, self.inputs, self.stats, lambda: self.config,
+                lambda: self.get_clock().now().nanoseconds, self._log, self.get_logger().error)
         except ScorerError as exc:
             return self._fail_configure(str(exc))
         map_pub = self.create_lifecycle_publisher(OccupancyGrid, "social_costmap", MAP_QOS)
@@ -182,7 +164,7 @@ class SocialCostmapNode(LifecycleNode):
         self._scheduler = MapScheduler(self._cycle, lambda: self.inputs.version,
                                        1.0 / cfg.rate_hz)
         w, h = cfg.grid_cells
-        info = self._scorer.describe()
+        info = self._estimation.describe()
         self.get_logger().info(
             f"{NODE_NAME} configured: model '{self.model_path}' ({info.get('backend')} kernel, "
             f"{info.get('process')}), grid {cfg.grid_mode} {w * cfg.resolution:g} x "
@@ -242,11 +224,9 @@ class SocialCostmapNode(LifecycleNode):
         if self._service is not None:
             self.destroy_service(self._service)
             self._service = None
-        if self._scorer is not None:
-            self._scorer.close()
-            self._scorer = None
-        with self._lock:
-            self._prepared = None
+        if self._estimation is not None:
+            self._estimation.close()
+            self._estimation = None
         self._state = "unconfigured"
 
     def destroy_node(self) -> None:
@@ -278,77 +258,14 @@ class SocialCostmapNode(LifecycleNode):
             scheduler.notify()
 
     # ---------------------------------------------------------------- the map
-    def _prepare(self, snap: Snapshot, region: Region) -> _Prepared:
-        """The scene of `snap` for scoring `region` (reused while inputs and region are the same).
-
-        People and objects that cannot matter for `region`, or are over the caps,
-        are left out first (`sngnn_ros.bounds`), so the work per map is bounded.
-        """
-        cfg = self.config
-        with self._lock:
-            cached, generation = self._prepared, self._generation
-        key = (snap.version, generation, region)
-        if cached is not None and cached.key == key:
-            return _Prepared(snap, cached.scene, key)
-        bounded, dropped = bound_snapshot(snap, region, Bounds(
-            cfg.relevance_radius_m, cfg.max_people, cfg.max_objects, cfg.max_room_vertices))
-        if dropped["people_over_cap"] or dropped["objects_over_cap"]:
-            self.stats.dropped(dropped)
-            self._log("bounds/cap", f"scene over its caps: left out {dropped['people_over_cap']} "
-                      f"people (max_people {cfg.max_people}) and {dropped['objects_over_cap']} "
-                      f"objects (max_objects {cfg.max_objects}), keeping the nearest")
-        scene, warnings = build_scene(bounded, cfg)
-        for w in warnings:
-            self._log("interactions/range", w)
-        prepared = _Prepared(snap, scene, key)
-        with self._lock:
-            if generation == self._generation:
-                self._prepared = prepared
-        return prepared
-
-    def _snapshot(self, need_robot: bool) -> Snapshot:
-        cfg = self.config
-        return self.inputs.snapshot(self.get_clock().now().nanoseconds, cfg.max_input_age_s,
-                                    need_robot)
-
-    def _live_scorer(self) -> Scorer | None:
-        """The scorer; a dead inference process is restarted (at most every RESTART_PERIOD_S)."""
-        scorer = self._scorer
-        if scorer is None or scorer.describe().get("alive", True):
-            return scorer
-        now = time.monotonic()
-        with self._lock:
-            if now - self._restart_at < RESTART_PERIOD_S:
-                return scorer
-            self._restart_at = now
-        self.get_logger().error("the inference process died; starting a new one")
-        cfg = self.config
-        try:
-            new = make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
-                              in_process=not cfg.inference_process)
-        except ScorerError as exc:
-            self.get_logger().error(f"cannot restart the inference process: {exc}")
-            return scorer
-        old, self._scorer = scorer, new
-        old.close()
-        return new
-
     def _cycle(self, should_stop: Any) -> bool:
         """Make and publish one map (the scheduler's thread); False when abandoned."""
-        cfg = self.config
-        scorer = self._live_scorer()
-        if scorer is None:
+        est = self._estimation
+        if est is None:
             return True
         self._last_version = self.inputs.version
         try:
-            snap = self._snapshot(cfg.needs_robot)
-            grid = grid_for(cfg, snap.robot)
-            prep = self._prepare(snap, Region(grid.origin_x, grid.origin_y,
-                                              grid.origin_x + grid.width * grid.resolution,
-                                              grid.origin_y + grid.height * grid.resolution))
-            job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
-                         cfg.outside_room_cost, snap.robot)
-            result = scorer.costmap(job, should_stop)
+            made = est.make_map(should_stop)
         except Cancelled:
             self.stats.map_abandoned()
             return False
@@ -370,6 +287,7 @@ class SocialCostmapNode(LifecycleNode):
             return True
         if self._state != "active":
             return True  # deactivated while it was computed
+        snap, result = made.snapshot, made.result
         self._map_pub.publish(costmap_to_occupancy_grid(result.costmap, snap.frame_id,
                                                         snap.data_stamp_ns))
         if result.robot_score is not None:
@@ -378,9 +296,9 @@ class SocialCostmapNode(LifecycleNode):
         latency_s = (time.monotonic_ns() - snap.latest_arrival_ns) * 1e-9
         self.stats.map_done(now, result.compute_s, latency_s)
         self.get_logger().debug(
-            f"costmap {job.grid.width}x{job.grid.height} in {1e3 * result.compute_s:.1f} ms, "
-            f"input-to-costmap latency {1e3 * latency_s:.1f} ms ({len(prep.scene.humans)} "
-            f"people, {len(prep.scene.objects)} objects)")
+            f"costmap {made.grid.width}x{made.grid.height} in {1e3 * result.compute_s:.1f} ms, "
+            f"input-to-costmap latency {1e3 * latency_s:.1f} ms ({len(made.scene.humans)} "
+            f"people, {len(made.scene.objects)} objects)")
         self._log_stats(now)
         return True
 
@@ -412,23 +330,16 @@ class SocialCostmapNode(LifecycleNode):
             return fill_response(response, False, f"bad request: {exc}")
         if len(poses) == 0:
             return fill_response(response, True, "no poses")
-        try:
-            prep = self._prepare(self._snapshot(need_robot=False), Region.around(poses[:, :2]))
-        except InputError as exc:
-            return fill_response(response, False, f"no scene yet: {exc}")
-        except SceneError as exc:
-            return fill_response(response, False, f"the current scene is unusable: {exc}")
-        scene_frame = prep.snapshot.frame_id
-        for k, frame in enumerate(frames):
-            if frame != scene_frame:
-                return fill_response(response, False,
-                                     f"poses[{k}] is in frame '{frame}' but the scene is in "
-                                     f"frame '{scene_frame}' (no tf2: poses are not transformed)")
-        scorer = self._live_scorer()
-        if scorer is None:
+        est = self._estimation
+        if est is None:
             return fill_response(response, False, "the estimator is not configured")
         try:
-            scores = scorer.score(prep.key, prep.scene, poses)
+            scores = est.score(poses, frames)
+        except InputError as exc:
+            why = "no scene yet: " if exc.kind in ("missing", "stale") else ""
+            return fill_response(response, False, f"{why}{exc}")
+        except SceneError as exc:
+            return fill_response(response, False, f"the current scene is unusable: {exc}")
         except Exception as exc:  # noqa: BLE001 - answer, do not crash the service thread
             return fill_response(response, False, f"scoring failed: {type(exc).__name__}: {exc}")
         return fill_response(response, True, "", scores)
@@ -436,11 +347,8 @@ class SocialCostmapNode(LifecycleNode):
     # ------------------------------------------------------------- parameters
     def _on_parameters(self, old: EstimatorConfig, new: EstimatorConfig,
                        names: set[str]) -> None:
-        with self._lock:
-            self._prepared = None
-            self._generation += 1
-        if self._scorer is not None and new.chunk != old.chunk:
-            self._scorer.set_chunk(new.chunk)
+        if self._estimation is not None:
+            self._estimation.reconfigured(chunk_changed=new.chunk != old.chunk)
         if self._scheduler is not None:
             self._scheduler.set_period(1.0 / new.rate_hz)
         self.inputs.touch()  # recompute with the new settings
@@ -462,7 +370,7 @@ class SocialCostmapNode(LifecycleNode):
         kinds = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
         ages = {k: (now - arrivals[k]) if k in arrivals else None for k in kinds}
         used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
-        model = self._scorer.describe() if self._scorer is not None else {}
+        model = self._estimation.describe() if self._estimation is not None else {}
         statuses = assess(now, self._state, cfg, self.stats, ages, rejected, model, used)
         self._diag_pub.publish(statuses_to_diagnostic_array(
             statuses, self.get_fully_qualified_name().lstrip("/"),

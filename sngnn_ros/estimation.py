@@ -1,0 +1,196 @@
+"""The estimator's work between its inputs and its outputs, without ROS.
+
+`Estimation` owns the scorer (the network, in a worker process by default,
+`sngnn_ros.scorer`) and turns the latest inputs (`SceneInputs`) into what the
+node publishes or answers:
+
+- `make_map(should_stop)`: snapshot the inputs, bound the scene to the grid
+  (`sngnn_ros.bounds`), build it, and have the scorer make the costmap and
+  the score at the robot pose; `Cancelled` when ``should_stop`` turned True;
+- `score(poses, frames)`: the same scene, bounded to the poses, scored at them.
+
+Scenes are built once per (inputs version, configuration, region) and the
+scorer plans each once per thread. A dead inference process is replaced
+(at most every `RESTART_PERIOD_S`). Every failure is an exception with the
+reason; the node decides what to log and publish.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .bounds import Bounds, Region, bound_snapshot
+from .costmap import GridGeometry
+from .health import MapStats
+from .node_config import EstimatorConfig
+from .pipeline import InputError, SceneInputs, Snapshot, build_scene, grid_for, headings_for
+from .scene import Scene
+from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
+
+__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S"]
+
+RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A scene ready to score and the key it was built for."""
+
+    scene: Scene
+    key: tuple[int, int, Region]  # (inputs version, config generation, region)
+
+
+@dataclass(frozen=True)
+class MadeMap:
+    """A finished map with the snapshot and the scene it was made from."""
+
+    result: MapResult
+    snapshot: Snapshot
+    scene: Scene
+    grid: GridGeometry
+
+
+def grid_region(grid: GridGeometry) -> Region:
+    return Region(grid.origin_x, grid.origin_y, grid.origin_x + grid.width * grid.resolution,
+                  grid.origin_y + grid.height * grid.resolution)
+
+
+class Estimation:
+    """See the module docstring.
+
+    Args:
+        config: returns the current configuration.
+        now_ns: the clock input stamps are judged by (the node's ROS clock) [ns].
+        warn: ``warn(key, message)``, a rate-limited warning (dropped entities, bad links).
+        log_error: an unthrottled error line (the inference process died / restarted).
+
+    Raises:
+        ScorerError: the model cannot be loaded.
+    """
+
+    def __init__(self, model_path: str, inputs: SceneInputs, stats: MapStats,
+                 config: Callable[[], EstimatorConfig], now_ns: Callable[[], int],
+                 warn: Callable[[str, str], None], log_error: Callable[[str], None]) -> None:
+        self.model_path = model_path
+        self.inputs = inputs
+        self.stats = stats
+        self._config = config
+        self._now_ns = now_ns
+        self._warn = warn
+        self._log_error = log_error
+        self._lock = threading.Lock()  # guards _prepared, _generation, _restart_at, _scorer
+        self._prepared: _Prepared | None = None
+        self._generation = 0
+        self._restart_at = -float("inf")
+        self._scorer: Scorer = self._new_scorer()
+
+    def _new_scorer(self) -> Scorer:
+        cfg = self._config()
+        return make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
+                           in_process=not cfg.inference_process)
+
+    def describe(self) -> dict[str, Any]:
+        """What the scorer reports: model, backend, process, pid, alive."""
+        return self._scorer.describe()
+
+    def reconfigured(self, chunk_changed: bool) -> None:
+        """The configuration changed: rebuild scenes; pass a new chunk to the scorer."""
+        with self._lock:
+            self._prepared = None
+            self._generation += 1
+        if chunk_changed:
+            self._scorer.set_chunk(self._config().chunk)
+
+    def close(self) -> None:
+        self._scorer.close()
+
+    # ------------------------------------------------------------------ scenes
+    def _scene(self, snap: Snapshot, region: Region) -> _Prepared:
+        cfg = self._config()
+        with self._lock:
+            cached, generation = self._prepared, self._generation
+        key = (snap.version, generation, region)
+        if cached is not None and cached.key == key:
+            return cached
+        bounded, dropped = bound_snapshot(snap, region, Bounds(
+            cfg.relevance_radius_m, cfg.max_people, cfg.max_objects, cfg.max_room_vertices))
+        if dropped["people_over_cap"] or dropped["objects_over_cap"]:
+            self.stats.dropped(dropped)
+            self._warn("bounds/cap", f"scene over its caps: left out {dropped['people_over_cap']} "
+                       f"people (max_people {cfg.max_people}) and {dropped['objects_over_cap']} "
+                       f"objects (max_objects {cfg.max_objects}), keeping the nearest")
+        scene, warnings = build_scene(bounded, cfg)
+        for w in warnings:
+            self._warn("interactions/range", w)
+        prepared = _Prepared(scene, key)
+        with self._lock:
+            if generation == self._generation:
+                self._prepared = prepared
+        return prepared
+
+    def snapshot(self, need_robot: bool) -> Snapshot:
+        """The latest inputs, checked (`InputError` with the reason)."""
+        return self.inputs.snapshot(self._now_ns(), self._config().max_input_age_s, need_robot)
+
+    def _live_scorer(self) -> Scorer:
+        """The scorer; a dead inference process is replaced (at most every RESTART_PERIOD_S)."""
+        with self._lock:
+            scorer = self._scorer
+            if scorer.describe().get("alive", True):
+                return scorer
+            now = time.monotonic()
+            if now - self._restart_at < RESTART_PERIOD_S:
+                return scorer
+            self._restart_at = now
+        self._log_error("the inference process died; starting a new one")
+        try:
+            new = self._new_scorer()
+        except ScorerError as exc:
+            self._log_error(f"cannot restart the inference process: {exc}")
+            return scorer
+        with self._lock:
+            self._scorer = new
+        scorer.close()
+        return new
+
+    # ---------------------------------------------------------------- outputs
+    def make_map(self, should_stop: Callable[[], bool] | None = None) -> MadeMap:
+        """The costmap of the latest inputs.
+
+        Raises:
+            InputError, SceneError: no map possible (the reason says why).
+            Cancelled: ``should_stop()`` turned True.
+            ScorerError: the inference process died.
+        """
+        cfg = self._config()
+        scorer = self._live_scorer()
+        snap = self.snapshot(cfg.needs_robot)
+        grid = grid_for(cfg, snap.robot)
+        prep = self._scene(snap, grid_region(grid))
+        job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
+                     cfg.outside_room_cost, snap.robot)
+        return MadeMap(scorer.costmap(job, should_stop), snap, prep.scene, grid)
+
+    def score(self, poses: NDArray[np.float64], frames: list[str]) -> NDArray[np.float32]:
+        """Compliance of each pose (x, y, yaw) against the current scene.
+
+        Raises:
+            InputError: no scene yet, a stale input, or a pose in another frame
+                than the scene's (kind 'frame').
+            SceneError: the current inputs do not make a usable scene.
+        """
+        snap = self.snapshot(need_robot=False)
+        for k, frame in enumerate(frames):
+            if frame != snap.frame_id:
+                raise InputError("frame", f"poses[{k}] is in frame '{frame}' but the scene is "
+                                          f"in frame '{snap.frame_id}' (no tf2: poses are not "
+                                          "transformed)")
+        prep = self._scene(snap, Region.around(poses[:, :2]))
+        return self._live_scorer().score(prep.key, prep.scene, poses)
