@@ -17,6 +17,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>  <!-- rclpy.lifecycle: the managed-node services -->
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>sngnn_interfaces</exec_depend>
   <!-- the files in launch/ -->

@@ -116,7 +116,7 @@ def test_installed_estimator_and_scene_player_make_a_map(env, procs, tmp_path) -
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
-    assert "sngnn_estimator ready" in est.output
+    assert "sngnn_estimator configured" in est.output and "active" in est.output
     assert est.stop() == 0 and player.stop() == 0
     assert "Traceback" not in est.output + player.output
 
