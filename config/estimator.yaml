@@ -22,6 +22,7 @@ sngnn_estimator:
     fixed_origin_y: 0.0
     heading_mode: "robot"     # robot: robot's yaw at every cell | min | mean over n_headings yaws
     n_headings: 8
+    max_cost: 99              # highest social cost published; 99 = never Nav2-lethal, 100 allows lethal
     outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
     # --- interactions -------------------------------------------------------
     infer_interactions: true  # infer from geometry when no `interactions` message is in use

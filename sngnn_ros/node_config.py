@@ -67,6 +67,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("heading_mode", "robot", "robot yaw at each cell: 'robot' = the robot's current "
               "yaw; 'min'/'mean' over n_headings evenly spaced yaws", choices=HEADING_MODES),
     ParamSpec("n_headings", 8, "headings per cell for heading_mode min/mean", (1, 64)),
+    ParamSpec("max_cost", 99, "highest social cost published (0..100); 99 keeps every cell "
+              "below Nav2's LETHAL (100 -> 254), 100 allows lethal social costs", (0, 100)),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -116,6 +118,7 @@ class EstimatorConfig:
     fixed_origin_y: float = 0.0
     heading_mode: str = "robot"
     n_headings: int = 8
+    max_cost: int = 99
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE

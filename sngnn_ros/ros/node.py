@@ -52,9 +52,11 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 
+from ..costmap import GridGeometry
 from ..estimation import Estimation
 from ..health import MapStats, assess
 from ..node_config import EstimatorConfig
+from ..outputs import cap_costs, placeholder
 from ..pipeline import (
     INTERACTIONS,
     OBJECTS,
@@ -63,6 +65,7 @@ from ..pipeline import (
     ROOM,
     InputError,
     SceneInputs,
+    grid_for,
 )
 from ..resources import ResourceError, default_model_path
 from ..scene import SceneError
@@ -108,6 +111,8 @@ class SocialCostmapNode(LifecycleNode):
         self._stats_at, self._stats_count = time.monotonic(), 0
         self._configure_error = ""
         self._estimation: Estimation | None = None
+        self._last_map: tuple[GridGeometry, str] | None = None  # grid and frame of the last map
+        self._cleared = False  # the last map was replaced by a placeholder (stale inputs)
         self._scheduler: MapScheduler | None = None
         self._subs: InputSubscriptions | None = None
         self._publishers_made: list[Any] = []  # made by configure
@@ -186,6 +191,7 @@ class SocialCostmapNode(LifecycleNode):
         ret = super().on_activate(state)  # activates the lifecycle publishers
         self._state = "active"
         assert self._scheduler is not None
+        self._first_placeholder()
         self._scheduler.activate()
         self.get_logger().info("active: publishing costmaps")
         return ret
@@ -270,11 +276,7 @@ class SocialCostmapNode(LifecycleNode):
             self.stats.map_abandoned()
             return False
         except InputError as exc:
-            self.stats.map_failed(time.monotonic(), exc.kind, str(exc))
-            if exc.kind == "missing":  # normal while publishers start: info, not warning
-                self._log("map/missing", f"no costmap yet: {exc}", level="info")
-            else:
-                self._log(f"map/{exc.kind}", f"costmap not updated: {exc}")
+            self._no_map(exc)
             return True
         except SceneError as exc:
             self.stats.map_failed(time.monotonic(), "scene", str(exc))
@@ -288,8 +290,10 @@ class SocialCostmapNode(LifecycleNode):
         if self._state != "active":
             return True  # deactivated while it was computed
         snap, result = made.snapshot, made.result
-        self._map_pub.publish(costmap_to_occupancy_grid(result.costmap, snap.frame_id,
-                                                        snap.data_stamp_ns))
+        self._map_pub.publish(costmap_to_occupancy_grid(
+            cap_costs(result.costmap, self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
+        self._last_map = (made.grid, snap.frame_id)
+        self._cleared = False
         if result.robot_score is not None:
             self._compliance_pub.publish(Float32(data=result.robot_score))
         now = time.monotonic()
@@ -301,6 +305,42 @@ class SocialCostmapNode(LifecycleNode):
             f"people, {len(made.scene.objects)} objects)")
         self._log_stats(now)
         return True
+
+    def _no_map(self, exc: InputError) -> None:
+        """No map can be made from the inputs: say why, and never leave a stale map latched."""
+        self.stats.map_failed(time.monotonic(), exc.kind, str(exc))
+        if exc.kind == "missing":  # normal while publishers start: info, not warning
+            self._log("map/missing", f"no costmap yet: {exc}", level="info")
+        else:
+            self._log(f"map/{exc.kind}", f"costmap not updated: {exc}")
+        if exc.kind == "stale" and self._last_map is not None and not self._cleared:
+            grid, frame = self._last_map
+            self._publish_placeholder(grid, frame)
+            self._cleared = True
+            self.get_logger().warning(f"inputs are stale ({exc}): the last costmap was replaced "
+                                      "by an unknown (-1) map until fresh inputs arrive")
+
+    def _publish_placeholder(self, grid: GridGeometry, frame: str) -> None:
+        if self._state == "active" and frame:
+            self._map_pub.publish(costmap_to_occupancy_grid(
+                placeholder(grid), frame, self.get_clock().now().nanoseconds))
+
+    def _first_placeholder(self) -> None:
+        """At activation, before any map: an unknown map, so Nav2 need not wait for inputs."""
+        if self._last_map is not None:
+            return
+        cfg = self.config
+        frame = cfg.frame_id or (self.inputs.frame_id or "")
+        if not frame:
+            self.get_logger().info("no placeholder map at activation: the frame is not known "
+                                   "until the first input (set frame_id to publish one at once)")
+            return
+        robot = None
+        try:
+            robot = self.inputs.snapshot(0, 0.0, need_robot=True).robot
+        except InputError:
+            pass
+        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0)), frame)
 
     def _log_stats(self, now: float) -> None:
         if now - self._stats_at < STATS_PERIOD_S:
@@ -365,7 +405,7 @@ class SocialCostmapNode(LifecycleNode):
                 self.inputs.snapshot(self.get_clock().now().nanoseconds, cfg.max_input_age_s,
                                      cfg.needs_robot)
             except InputError as exc:
-                self.stats.map_failed(now, exc.kind, str(exc))
+                self._no_map(exc)
         accepted, rejected, arrivals = self._subs.counts() if self._subs else ({}, {}, {})
         kinds = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
         ages = {k: (now - arrivals[k]) if k in arrivals else None for k in kinds}
