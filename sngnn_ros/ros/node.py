@@ -34,7 +34,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import (
+    ExternalShutdownException,
+    MultiThreadedExecutor,
+    SingleThreadedExecutor,
+)
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Float32, Int32MultiArray
 
@@ -417,6 +421,17 @@ class SocialCostmapNode(LifecycleNode):
             self.get_clock().now().nanoseconds))
 
 
+def make_executor(kind: str) -> Any:
+    """The executor named by the ``executor`` parameter."""
+    if kind == "single_threaded":
+        return SingleThreadedExecutor()
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return MultiThreadedExecutor(num_threads=2)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of the `estimator` executable; returns the exit status."""
     rclpy.init(args=args)
@@ -424,7 +439,7 @@ def main(args: list[str] | None = None) -> int:
     status = 0
     try:
         node = SocialCostmapNode()
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = make_executor(node.config.executor)
         executor.add_node(node)
         executor.spin()
     except StartupError as exc:

@@ -163,7 +163,7 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     from sngnn_ros.msg_adapters import make_header, room_to_polygon, xyyaw_to_pose_stamped
     from sngnn_ros.msg_adapters.geometry import yaw_to_quaternion
 
-    rclpy.init()
+    rclpy.init(args=[])  # not sys.argv: the soak's own options are no ROS arguments
     node = rclpy.create_node("sngnn_soak_publisher")
     latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -344,7 +344,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         pid = proc.pid
     else:
         pid = args.attach
-    rclpy.init()
+    rclpy.init(args=[])
     observer = _Observer(args.service_hz)
     ctx = mp.get_context("spawn")
     counts = ctx.Array("l", 2)
