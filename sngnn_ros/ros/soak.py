@@ -61,6 +61,8 @@ class SoakResult:
     service_failed: int = 0
     service_ms: dict[str, float] = field(default_factory=dict)  # p50, p95, max
     cpu_percent: float = math.nan
+    cpu_percent_node: float = math.nan  # the node process alone
+    cpu_percent_inference: float = math.nan  # its inference process
     rss_start_mib: float = math.nan
     rss_end_mib: float = math.nan
     published: dict[str, int] = field(default_factory=dict)
@@ -83,17 +85,21 @@ def _tree(pid: int) -> list[int]:
     return out
 
 
-def _cpu_seconds(pid: int) -> float:
-    """CPU time [s] used so far by `pid` and its descendants."""
-    total = 0.0
+def _cpu_split(pid: int) -> tuple[float, float]:
+    """CPU time [s] used so far by `pid` itself and by its descendants (the inference process)."""
+    own = children = 0.0
     for p in _tree(pid):
         try:
             with open(f"/proc/{p}/stat") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    return total
+        t = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        if p == pid:
+            own += t
+        else:
+            children += t
+    return own, children
 
 
 def _rss_mib(pid: int) -> float:
@@ -373,14 +379,15 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         cpu0 = rss0 = None
         while (now := time.monotonic()) < end:
             if cpu0 is None and now >= warm_end:
-                cpu0, rss0, t_cpu0 = _cpu_seconds(pid), _rss_mib(pid), now
+                cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), now
             if args.service_hz > 0 and now >= next_call:
                 observer.call_service(args.frame)
                 next_call += 1.0 / args.service_hz
             time.sleep(min(0.01, max(0.0, end - now)))
         if cpu0 is None:
-            cpu0, rss0, t_cpu0 = _cpu_seconds(pid), _rss_mib(pid), time.monotonic()
-        cpu1, rss1, t_cpu1 = _cpu_seconds(pid), _rss_mib(pid), time.monotonic()
+            cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
+        cpu1, rss1, t_cpu1 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
+        dt = max(1e-9, t_cpu1 - t_cpu0)
         time.sleep(0.3)  # let the last service answers come back
         with observer._lock:
             maps = [m for m in observer.maps if warm_end <= m[0] <= end]
@@ -401,7 +408,9 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
             service_calls=len(svc),
             service_failed=sum(1 for _, ok in svc if not ok),
             service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
-            cpu_percent=100.0 * (cpu1 - cpu0) / max(1e-9, t_cpu1 - t_cpu0),
+            cpu_percent=100.0 * (sum(cpu1) - sum(cpu0)) / dt,
+            cpu_percent_node=100.0 * (cpu1[0] - cpu0[0]) / dt,
+            cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
             rss_start_mib=rss0,
             rss_end_mib=rss1,
             published={"people": int(counts[0]), "robot_pose": int(counts[1])},
@@ -468,8 +477,9 @@ def format_result(r: SoakResult) -> str:
         svc = "  ".join(f"{k} {v:.1f}" for k, v in r.service_ms.items())
         lines.append(f"  service ms    {svc}  ({r.service_calls} calls, "
                      f"{r.service_failed} failed)")
-    lines.append(f"  estimator     CPU {r.cpu_percent:.1f} % of a core, RSS "
-                 f"{r.rss_start_mib:.1f} -> {r.rss_end_mib:.1f} MiB")
+    lines.append(f"  estimator     CPU {r.cpu_percent:.1f} % of a core (node process "
+                 f"{r.cpu_percent_node:.1f}, inference process {r.cpu_percent_inference:.1f}), "
+                 f"RSS {r.rss_start_mib:.1f} -> {r.rss_end_mib:.1f} MiB")
     if r.burst_recovery_ms is not None:
         lines.append(f"  burst         next normal map {r.burst_recovery_ms:.0f} ms after it")
     lines.append(f"  published     {r.published}")
