@@ -167,3 +167,22 @@ def test_demo_fails_clearly_when_the_estimator_cannot_start(env, tmp_path) -> No
         env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1
     assert "estimator exited with status 1" in proc.stderr and "nope.pt" in proc.stderr
+
+
+@pytest.mark.slow
+def test_sngnn_soak_measures_the_installed_estimator(env) -> None:
+    """The soak benchmark runs end to end and reports what it measured (no timing asserted)."""
+    import json
+
+    proc = subprocess.run(
+        [str(BIN / "sngnn"), "soak", "--rate", "30", "--duration", "3", "--warmup", "2",
+         "--service-hz", "5", "--burst", "2000", "--json", *SMALL],
+        env=env, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert r["maps"] > 0 and r["maps_per_s"] > 0
+    assert r["latency_ms"]["p50"] > 0 and r["latency_ms"]["p99"] >= r["latency_ms"]["p50"]
+    assert r["service_calls"] > 0 and r["service_failed"] == 0, r["service_errors"]
+    assert r["cpu_percent_inference"] > 0 and r["rss_end_mib"] > 100
+    assert r["published"]["people"] > 30 and r["burst_recovery_ms"] is not None
+    assert r["burst_recovery_ms"] != float("inf")

@@ -38,6 +38,7 @@ import random
 import sys
 import threading
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -60,6 +61,7 @@ class SoakResult:
     service_calls: int = 0
     service_failed: int = 0
     service_ms: dict[str, float] = field(default_factory=dict)  # p50, p95, max
+    service_errors: dict[str, int] = field(default_factory=dict)  # message -> count
     cpu_percent: float = math.nan
     cpu_percent_node: float = math.nan  # the node process alone
     cpu_percent_inference: float = math.nan  # its inference process
@@ -272,6 +274,7 @@ class _Observer:
         self.client = self.node.create_client(GetCompliance, "get_compliance")
         self._request_type = GetCompliance.Request
         self.service: list[tuple[float, float, bool]] = []  # (sent monotonic, ms, success)
+        self.service_errors: Counter[str] = Counter()  # message of each failed call
         self.service_hz = service_hz
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -307,9 +310,12 @@ class _Observer:
 
         def done(f: Any) -> None:
             ms = (time.monotonic() - sent) * 1e3
-            ok = f.result() is not None and bool(f.result().success)
+            res = f.result()
+            ok = res is not None and bool(res.success)
             with self._lock:
                 self.service.append((sent, ms, ok))
+                if not ok:
+                    self.service_errors[res.message if res is not None else "no response"] += 1
 
         fut.add_done_callback(done)
 
@@ -408,6 +414,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
             service_calls=len(svc),
             service_failed=sum(1 for _, ok in svc if not ok),
             service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
+            service_errors=dict(observer.service_errors),
             cpu_percent=100.0 * (sum(cpu1) - sum(cpu0)) / dt,
             cpu_percent_node=100.0 * (cpu1[0] - cpu0[0]) / dt,
             cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
