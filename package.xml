@@ -19,6 +19,13 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>sngnn_interfaces</exec_depend>
+  <!-- inputs in any frame (imported only when present; without it: one frame) -->
+  <exec_depend>tf2_ros</exec_depend>
+  <!-- optional tracker messages, imported only when configured (people_type /
+       objects_type): hri_msgs and vision_msgs are released for Jazzy
+       (apt install ros-jazzy-hri-msgs ros-jazzy-vision-msgs); people_msgs is not
+       released for Jazzy (build it from source). Not declared, so that rosdep
+       does not fail on a missing people_msgs key. -->
   <!-- the files in launch/ -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

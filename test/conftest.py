@@ -11,6 +11,7 @@ One section per area; add yours in a section of its own.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -79,3 +80,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "socnav_dir" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.dataset)
+
+
+# ============================================================ stand-ins (packages not on PyPI)
+# test/standins.py: people_msgs, hri_msgs, vision_msgs and tf2_ros with exactly the
+# real fields / API. Tests `import standins`; with --import-mode=importlib the
+# test folder is not on sys.path by itself.
+if str(TEST_DATA.parent) not in sys.path:
+    sys.path.insert(0, str(TEST_DATA.parent))

@@ -1,0 +1,1 @@
+"""The ROS shell of the estimator: everything that talks to a live ROS graph (rclpy, tf2)."""

@@ -1,0 +1,221 @@
+"""In-memory stand-ins for ROS packages that are not on PyPI (so not in the test venv).
+
+Each stand-in carries exactly the public fields / API of the real package that
+the code under test uses, nested real ``std_msgs`` / ``geometry_msgs`` types
+(which are installed), and is installed into ``sys.modules`` by a fixture-like
+helper taking pytest's ``monkeypatch``:
+
+- ``people_msgs`` (People, Person): wg-perception/people, ``people_msgs/msg``.
+- ``hri_msgs`` (IdsList, Group): ROS4HRI, REP 155.
+- ``vision_msgs`` (Detection3DArray, Detection3D, ObjectHypothesisWithPose,
+  ObjectHypothesis, BoundingBox3D): ros-perception/vision_msgs 4.x (Jazzy).
+- ``tf2_ros`` (Buffer, TransformListener, the exceptions): tf2_ros's Python API.
+
+Field lists (from the .msg files):
+  Person: string name, geometry_msgs/Point position, geometry_msgs/Point velocity,
+          float64 reliability, string[] tagnames, string[] tags
+  People: std_msgs/Header header, Person[] people
+  IdsList: std_msgs/Header header, string[] ids
+  Group: std_msgs/Header header, string group_id, string[] members
+  ObjectHypothesis: string class_id, float64 score
+  ObjectHypothesisWithPose: ObjectHypothesis hypothesis, geometry_msgs/PoseWithCovariance pose
+  BoundingBox3D: geometry_msgs/Pose center, geometry_msgs/Vector3 size
+  Detection3D: std_msgs/Header header, ObjectHypothesisWithPose[] results,
+               BoundingBox3D bbox, string id
+  Detection3DArray: std_msgs/Header header, Detection3D[] detections
+"""
+
+from __future__ import annotations
+
+import types
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+from geometry_msgs.msg import Point, Pose, PoseWithCovariance, TransformStamped, Vector3
+from std_msgs.msg import Header
+
+# ------------------------------------------------------------------ people_msgs
+
+
+@dataclass
+class Person:
+    name: str = ""
+    position: Point = field(default_factory=Point)
+    velocity: Point = field(default_factory=Point)
+    reliability: float = 0.0
+    tagnames: list[str] = field(default_factory=list)
+    tags: list[str] = field(default_factory=list)
+
+
+@dataclass
+class People:
+    header: Header = field(default_factory=Header)
+    people: list[Person] = field(default_factory=list)
+
+
+# ------------------------------------------------------------------ hri_msgs
+
+
+@dataclass
+class IdsList:
+    header: Header = field(default_factory=Header)
+    ids: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Group:
+    header: Header = field(default_factory=Header)
+    group_id: str = ""
+    members: list[str] = field(default_factory=list)
+
+
+# ------------------------------------------------------------------ vision_msgs
+
+
+@dataclass
+class ObjectHypothesis:
+    class_id: str = ""
+    score: float = 0.0
+
+
+@dataclass
+class ObjectHypothesisWithPose:
+    hypothesis: ObjectHypothesis = field(default_factory=ObjectHypothesis)
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+
+
+@dataclass
+class BoundingBox3D:
+    center: Pose = field(default_factory=Pose)
+    size: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class Detection3D:
+    header: Header = field(default_factory=Header)
+    results: list[ObjectHypothesisWithPose] = field(default_factory=list)
+    bbox: BoundingBox3D = field(default_factory=BoundingBox3D)
+    id: str = ""
+
+
+@dataclass
+class Detection3DArray:
+    header: Header = field(default_factory=Header)
+    detections: list[Detection3D] = field(default_factory=list)
+
+
+def _package(monkeypatch: pytest.MonkeyPatch, name: str, **classes: type) -> types.ModuleType:
+    pkg = types.ModuleType(name)
+    msg = types.ModuleType(f"{name}.msg")
+    for cls_name, cls in classes.items():
+        setattr(msg, cls_name, cls)
+    pkg.msg = msg  # type: ignore[attr-defined]
+    monkeypatch.setitem(__import__("sys").modules, name, pkg)
+    monkeypatch.setitem(__import__("sys").modules, f"{name}.msg", msg)
+    return msg
+
+
+def install_people_msgs(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    return _package(monkeypatch, "people_msgs", People=People, Person=Person)
+
+
+def install_hri_msgs(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    return _package(monkeypatch, "hri_msgs", IdsList=IdsList, Group=Group)
+
+
+def install_vision_msgs(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    return _package(monkeypatch, "vision_msgs", Detection3DArray=Detection3DArray,
+                    Detection3D=Detection3D, ObjectHypothesisWithPose=ObjectHypothesisWithPose,
+                    ObjectHypothesis=ObjectHypothesis, BoundingBox3D=BoundingBox3D)
+
+
+def hide_module(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    """Make ``import name`` fail as if the package were not installed."""
+    monkeypatch.setitem(__import__("sys").modules, name, None)
+    monkeypatch.setitem(__import__("sys").modules, f"{name}.msg", None)
+
+
+# ------------------------------------------------------------------ tf2_ros
+
+
+class TransformException(Exception):
+    pass
+
+
+class LookupException(TransformException):
+    pass
+
+
+class ConnectivityException(TransformException):
+    pass
+
+
+class ExtrapolationException(TransformException):
+    pass
+
+
+class InvalidArgumentException(TransformException):
+    pass
+
+
+class Buffer:
+    """tf2_ros.Buffer's constructor, set_transform(_static) and lookup_transform.
+
+    Holds TransformStamped messages per (parent, child); a lookup serves direct
+    edges only: the latest for time 0, else a sample with exactly that stamp
+    (any other time -> ExtrapolationException, as tf2 outside its history).
+    """
+
+    def __init__(self, cache_time: Any = None, node: Any = None) -> None:
+        self.cache_time = cache_time
+        self.node = node
+        self._edges: dict[tuple[str, str], list[TransformStamped]] = {}
+        self.calls: list[tuple[str, str, int, int]] = []  # target, source, time ns, timeout ns
+
+    def set_transform(self, transform: TransformStamped, authority: str) -> bool:
+        key = (transform.header.frame_id, transform.child_frame_id)
+        self._edges.setdefault(key, []).append(transform)
+        return True
+
+    def set_transform_static(self, transform: TransformStamped, authority: str) -> bool:
+        return self.set_transform(transform, authority)
+
+    def lookup_transform(self, target_frame: str, source_frame: str, time: Any,
+                         timeout: Any = None) -> TransformStamped:
+        ns = time.nanoseconds
+        self.calls.append((target_frame, source_frame, ns,
+                           0 if timeout is None else timeout.nanoseconds))
+        if target_frame.startswith("/") or source_frame.startswith("/"):
+            raise InvalidArgumentException("frame id starts with '/'")
+        frames = {f for key in self._edges for f in key}
+        for f in (target_frame, source_frame):
+            if f not in frames:
+                raise LookupException(f'"{f}" passed to lookupTransform argument does not exist')
+        samples = self._edges.get((target_frame, source_frame))
+        if samples is None:
+            raise ConnectivityException(f"Could not find a connection between '{target_frame}' "
+                                        f"and '{source_frame}'")
+        if ns == 0:
+            return samples[-1]
+        for s in samples:
+            if s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == ns:
+                return s
+        raise ExtrapolationException("Lookup would require extrapolation")
+
+
+class TransformListener:
+    def __init__(self, buffer: Buffer, node: Any, *, spin_thread: bool = False,
+                 qos: Any = None, static_qos: Any = None) -> None:
+        self.buffer = buffer
+        self.node = node
+        self.spin_thread = spin_thread
+
+
+def install_tf2_ros(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    mod = types.ModuleType("tf2_ros")
+    for obj in (TransformException, LookupException, ConnectivityException,
+                ExtrapolationException, InvalidArgumentException, Buffer, TransformListener):
+        setattr(mod, obj.__name__, obj)
+    monkeypatch.setitem(__import__("sys").modules, "tf2_ros", mod)
+    return mod
