@@ -195,6 +195,31 @@ def cmd_interactions(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_orientation(args: argparse.Namespace) -> int:
+    from .evaluate import model_name
+    from .orientation import orientation_study
+    from .scene import read_socnav1
+
+    try:
+        scenes = read_socnav1(args.data)
+        model = _model_arg(args.model)
+        rows = orientation_study(model, scenes, seeds=args.seeds)
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"sngnn orientation: {exc}", file=sys.stderr)
+        return 2
+    name = model_name(model)
+    print(f"humans' yaw replaced by each assumption, {len(scenes)} scenes of {args.data}:")
+    print(f"{'assumed heading':<16} {'MSE given links':>16} {'MSE inferred links':>19}")
+    for r in rows:
+        extra = (f" (random: mean of {r['seeds']} draws, std {r['mse_given_links_std']:.5f} / "
+                 f"{r['mse_inferred_links_std']:.5f})" if r["policy"] == "random" else "")
+        print(f"{r['policy']:<16} {r['mse_given_links']:>16.5f} "
+              f"{r['mse_inferred_links']:>19.5f}{extra}")
+    if args.json:
+        print(json.dumps({"data": str(args.data), "model": str(name), "rows": rows}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sngnn", description=__doc__)
     p.add_argument("--version", action="version", version=f"sngnn_ros {__version__}")
@@ -310,6 +335,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "links (default: the shipped model; 'none' to skip)")
     i.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     i.set_defaults(func=cmd_interactions)
+
+    o = sub.add_parser("orientation", help="what an unknown facing direction costs: MSE with "
+                       "every human's yaw replaced by each candidate default (sngnn_ros.tracks)")
+    o.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
+    o.add_argument("--model", help="checkpoint (default: the shipped model) or 'proxemics'")
+    o.add_argument("--seeds", type=int, default=5, help="draws for the 'random' row (0 = skip)")
+    o.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    o.set_defaults(func=cmd_orientation)
     return p
 
 
