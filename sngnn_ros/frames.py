@@ -298,6 +298,26 @@ class FrameTransformer:
                 self.fallbacks[normalize_frame(frame)] += 1
         return res
 
+    def pose(self, frame: str, stamp_ns: int, x: float, y: float,
+             yaw: float) -> tuple[tuple[float, float, float], LookupResult]:
+        """A pose (x [m], y [m], yaw [rad]) in `frame` -> the target frame, and the lookup.
+
+        Raises:
+            FrameError: as `safe_lookup`.
+        """
+        res = self.lookup(frame, stamp_ns)
+        return res.transform.apply_pose(x, y, yaw), res
+
+    def points(self, frame: str, stamp_ns: int,
+               xy: NDArray[np.floating]) -> tuple[NDArray[np.float64], LookupResult]:
+        """Points (N, 2) [m] in `frame` (a room polygon) -> the target frame, and the lookup.
+
+        Raises:
+            FrameError: as `safe_lookup`.
+        """
+        res = self.lookup(frame, stamp_ns)
+        return res.transform.apply_points(xy), res
+
     def counts(self) -> dict[str, int]:
         """Totals: {'errors': n, 'fallbacks': n} (for diagnostics)."""
         with self._lock:

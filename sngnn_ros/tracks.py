@@ -36,15 +36,18 @@ import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from .frames import Transform2D
 from .scene import Entity
 
 __all__ = [
     "DEFAULT_HEADING",
     "HEADING_DEFAULTS",
+    "Groups",
     "Observation",
     "Tracker",
     "TrackerConfig",
     "default_heading",
+    "transform_observations",
 ]
 
 #: Candidate headings for a person whose orientation is unknown (see `default_heading`).
@@ -117,6 +120,23 @@ class Observation:
     yaw: float | None = None
     vx: float | None = None
     vy: float | None = None
+
+
+def transform_observations(observations: Iterable[Observation],
+                           transform: Transform2D) -> tuple[Observation, ...]:
+    """Observations moved into the target frame of `transform` (``T_target_source``).
+
+    Positions are transformed, yaws rotated, velocities rotated (never translated).
+    """
+    out = []
+    for o in observations:
+        x, y = transform.apply_point(o.x, o.y)
+        yaw = None if o.yaw is None else transform.apply_yaw(o.yaw)
+        vx, vy = o.vx, o.vy
+        if vx is not None and vy is not None:
+            vx, vy = transform.apply_vector(vx, vy)
+        out.append(Observation(o.key, x, y, yaw, vx, vy))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -252,6 +272,11 @@ class Tracker:
 
     def entities(self, now_ns: int, robot: Sequence[float] | None = None,
                  first_id: int = 0) -> tuple[Entity, ...]:
+        """`snapshot`'s entities only."""
+        return self.snapshot(now_ns, robot, first_id)[1]
+
+    def snapshot(self, now_ns: int, robot: Sequence[float] | None = None,
+                 first_id: int = 0) -> tuple[tuple[str, ...], tuple[Entity, ...]]:
         """The current people/objects: tracks in first-seen order, then untracked ones.
 
         Tracks whose last update is older than ``timeout_s`` at `now_ns` [ns] are
@@ -259,12 +284,17 @@ class Tracker:
         follow the module rule; `robot` (x, y, yaw in the same frame, or None)
         is used by the default (fixed per track the first time it is needed).
         Entity ids are ``first_id + index``.
+
+        Returns:
+            (keys, entities): the track id of each entity ('' for untracked ones)
+            and the entities, in the same order.
         """
         cfg = self.config
         limit = int(cfg.timeout_s * 1e9)
         with self._lock:
             for k in [k for k, t in self._tracks.items() if now_ns - t.stamp_ns > limit]:
                 del self._tracks[k]
+            keyed = list(self._tracks.items())
             tracks = sorted(self._tracks.values(), key=lambda t: t.order)
             untracked = self._untracked if now_ns - self._untracked_ns <= limit else ()
         positions = [(t.x, t.y) for t in tracks] + [(o.x, o.y) for o in untracked]
@@ -286,4 +316,52 @@ class Tracker:
             if yaw is None:
                 yaw = default_heading(cfg.default_heading, o.x, o.y, robot, positions)
             out.append(Entity(first_id + len(out), o.x, o.y, _wrap(yaw)))
+        keys = tuple(t_key for t_key, _ in sorted(keyed, key=lambda kv: kv[1].order))
+        return keys + ("",) * len(untracked), tuple(out)
+
+
+class Groups:
+    """Groups of people by id (ROS4HRI ``hri_msgs/Group``), as interactions (thread-safe).
+
+    Each group message names its members; a group not updated within
+    `timeout_s` [s], or updated with no members, is gone. Every pair of members
+    that are both among the current people interacts (both directions).
+    """
+
+    def __init__(self, timeout_s: float = 1.0) -> None:
+        if not (math.isfinite(timeout_s) and timeout_s > 0):
+            raise ValueError(f"timeout_s must be > 0 [s], got {timeout_s}")
+        self.timeout_s = timeout_s
+        self._groups: dict[str, tuple[tuple[str, ...], int]] = {}
+        self._lock = threading.Lock()
+
+    def update(self, group_id: str, members: Sequence[str], stamp_ns: int) -> None:
+        """Set (or, with no members, remove) a group as of `stamp_ns` [ns]."""
+        with self._lock:
+            if members:
+                self._groups[group_id] = (tuple(dict.fromkeys(members)), stamp_ns)
+            else:
+                self._groups.pop(group_id, None)
+
+    def pairs(self, keys: Sequence[str], now_ns: int) -> tuple[tuple[int, int], ...]:
+        """Index pairs (i, j), i != j, into `keys` (the people in scene order) that interact.
+
+        Both directions are listed, each pair once, in the order the groups and
+        members were given. Members not in `keys` are ignored.
+        """
+        index = {k: i for i, k in enumerate(keys) if k}
+        limit = int(self.timeout_s * 1e9)
+        with self._lock:
+            for g in [g for g, (_, st) in self._groups.items() if now_ns - st > limit]:
+                del self._groups[g]
+            groups = [m for m, _ in self._groups.values()]
+        seen: set[tuple[int, int]] = set()
+        out: list[tuple[int, int]] = []
+        for members in groups:
+            idx = [index[m] for m in members if m in index]
+            for a in idx:
+                for b in idx:
+                    if a != b and (a, b) not in seen:
+                        seen.add((a, b))
+                        out.append((a, b))
         return tuple(out)

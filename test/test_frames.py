@@ -250,3 +250,13 @@ def test_transformer_rejects_bad_arguments() -> None:
         FrameTransformer(None, "", 0.3)
     with pytest.raises(ValueError):
         FrameTransformer(None, "map", -1.0)
+
+
+def test_transformer_moves_poses_and_points() -> None:
+    tr = FrameTransformer(_tree(), "map", 0.3)
+    pose, res = tr.pose("odom", 2 * S, 1.0, 0.0, 0.0)  # odom at (3, 0), yaw 90 deg
+    assert pose == pytest.approx((3.0, 1.0, math.pi / 2)) and not res.fell_back
+    pts, _ = tr.points("/map", 2 * S, np.array([[1.0, 2.0]]))
+    np.testing.assert_allclose(pts, [[1.0, 2.0]])
+    with pytest.raises(FrameError):
+        tr.points("nowhere", 0, np.zeros((3, 2)))

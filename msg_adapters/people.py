@@ -1,0 +1,56 @@
+"""people_msgs/People -> `sngnn_ros.tracks.Observation`s (people_msgs is imported by the caller).
+
+Fields read (people_msgs, wg-perception/people): ``People.header``,
+``People.people[k]``: ``name`` (the track id), ``position`` (geometry_msgs/Point,
+[m]), ``velocity`` (geometry_msgs/Point, [m/s], in the header's frame),
+``reliability``, ``tagnames`` / ``tags`` (not used). There is no orientation:
+the tracker picks the heading (`sngnn_ros.tracks`). Some simulators put the
+yaw [rad] in ``position.z``; ``yaw_from_z=True`` reads it from there.
+A person with an empty ``name`` is not tracked across messages.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sngnn_ros.frames import normalize_frame
+from sngnn_ros.tracks import Observation
+
+from .common import AdapterError, Stamped, finite, header_of
+
+__all__ = ["people_to_observations"]
+
+
+def people_to_observations(msg: Any, what: str = "People", yaw_from_z: bool = False,
+                           min_reliability: float = 0.0) -> Stamped[tuple[Observation, ...]]:
+    """The people of a people_msgs/People message, in its header's frame.
+
+    Args:
+        yaw_from_z: take the facing yaw [rad] from ``position.z``.
+        min_reliability: people with a lower ``reliability`` are left out.
+
+    Raises:
+        AdapterError: an empty frame, NaN/inf in a position or velocity (the whole
+            message is rejected; the error names the index and the name), or a name
+            given twice.
+    """
+    frame, stamp = header_of(msg.header, what)
+    out: list[Observation] = []
+    names: set[str] = set()
+    for k, p in enumerate(msg.people):
+        pos, vel = p.position, p.velocity
+        label = f"{what}.people[{k}] ({p.name!r})"
+        if not finite(pos.x, pos.y, vel.x, vel.y) or (yaw_from_z and not finite(pos.z)):
+            raise AdapterError(f"{label}: NaN/inf in position {(pos.x, pos.y, pos.z)} or "
+                               f"velocity {(vel.x, vel.y)}")
+        if p.name:
+            if p.name in names:
+                raise AdapterError(f"{label}: name given twice in one message")
+            names.add(p.name)
+        if float(p.reliability) < min_reliability:
+            continue
+        yaw = math.atan2(math.sin(pos.z), math.cos(pos.z)) if yaw_from_z else None
+        out.append(Observation(p.name, float(pos.x), float(pos.y), yaw,
+                               float(vel.x), float(vel.y)))
+    return Stamped(tuple(out), normalize_frame(frame), stamp)
