@@ -199,7 +199,7 @@ def test_installed_share_files() -> None:
     assert (share / "package.xml").is_file()
     for folder, patterns in {
         "models": ("*.pt", "*.md", "*.json"),
-        "config": ("*.yaml",),
+        "config": ("*.yaml", "*.rviz"),
         "launch": ("*.py",),
         "scenes": ("*.json",),
     }.items():

@@ -1,0 +1,116 @@
+"""What the node believes, as visualization_msgs/MarkerArray for RViz.
+
+`scene_markers` draws one `sngnn_ros.scene.Scene` (already in ``frame_id``,
+normally ``global_frame``): people as cylinders with an arrow for the
+direction each faces, objects as cubes, interactions as lines (given ones in
+green, inferred ones in orange: `GIVEN_COLOUR` / `INFERRED_COLOUR`), the
+room polygon as a closed line, and optionally the robot (an arrow) and a text
+label over each person (e.g. the tracker id).
+
+The array starts with one ``DELETEALL`` marker, so RViz drops everything the
+previous array drew (no ghosts when people leave), then every marker with a
+stable id per namespace: the k-th person is id k in ``people``,
+``people_heading`` and ``people_labels``; the k-th object id k in ``objects``;
+``interactions``, ``room`` and ``robot`` are one marker each, id 0.
+Positions [m], headings [rad]; markers lie on the ground plane (z up).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from geometry_msgs.msg import Point, Pose, Vector3
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from sngnn_ros.scene import Scene
+
+from .common import make_header
+from .geometry import yaw_to_quaternion
+
+__all__ = [
+    "GIVEN_COLOUR",
+    "INFERRED_COLOUR",
+    "NAMESPACES",
+    "scene_markers",
+]
+
+NAMESPACES = ("people", "people_heading", "people_labels", "objects", "interactions", "room",
+              "robot")
+PERSON_COLOUR = (0.2, 0.4, 1.0, 0.9)
+HEADING_COLOUR = (1.0, 1.0, 1.0, 1.0)
+OBJECT_COLOUR = (0.6, 0.4, 0.2, 0.9)
+GIVEN_COLOUR = (0.1, 0.8, 0.1, 1.0)  # interactions from a message (interactions topic, groups)
+INFERRED_COLOUR = (1.0, 0.55, 0.0, 1.0)  # interactions inferred from the geometry
+ROOM_COLOUR = (0.5, 0.5, 0.5, 1.0)
+ROBOT_COLOUR = (0.9, 0.1, 0.1, 1.0)
+
+PERSON_RADIUS = 0.25  # [m]
+PERSON_HEIGHT = 1.6  # [m]
+HEADING_LENGTH = 0.7  # [m]
+OBJECT_SIZE = 0.5  # [m]
+LINE_WIDTH = 0.05  # [m]
+LINE_Z = 1.0  # [m] height of interaction lines and heading arrows
+
+
+def _colour(rgba: tuple[float, float, float, float]) -> ColorRGBA:
+    return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+
+
+def _marker(ns: str, mid: int, mtype: int, header, colour, scale: tuple[float, float, float],
+            x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Marker:
+    return Marker(header=header, ns=ns, id=mid, type=mtype, action=Marker.ADD,
+                  pose=Pose(position=Point(x=float(x), y=float(y), z=float(z)),
+                            orientation=yaw_to_quaternion(yaw)),
+                  scale=Vector3(x=scale[0], y=scale[1], z=scale[2]), color=_colour(colour))
+
+
+def scene_markers(scene: Scene, frame_id: str, stamp_ns: int, interactions_given: bool,
+                  robot: Sequence[float] | None = None,
+                  labels: Sequence[str] = ()) -> MarkerArray:
+    """The markers of `scene` in `frame_id` at `stamp_ns` [ns] (see module doc).
+
+    Args:
+        interactions_given: the scene's interactions came from a message (green)
+            rather than the geometric rule (orange).
+        robot: (x [m], y [m], yaw [rad]) of the robot, or None to leave it out.
+        labels: a text per person (same order as ``scene.humans``); '' or a
+            short list draws no text for the rest.
+    """
+    header = make_header(frame_id, stamp_ns)
+    out = [Marker(header=header, action=Marker.DELETEALL)]
+    for k, h in enumerate(scene.humans):
+        out.append(_marker("people", k, Marker.CYLINDER, header, PERSON_COLOUR,
+                           (2 * PERSON_RADIUS, 2 * PERSON_RADIUS, PERSON_HEIGHT),
+                           h.x, h.y, PERSON_HEIGHT / 2))
+        out.append(_marker("people_heading", k, Marker.ARROW, header, HEADING_COLOUR,
+                           (HEADING_LENGTH, 0.08, 0.08), h.x, h.y, LINE_Z, h.yaw))
+        if k < len(labels) and labels[k]:
+            text = _marker("people_labels", k, Marker.TEXT_VIEW_FACING, header, HEADING_COLOUR,
+                           (0.0, 0.0, 0.3), h.x, h.y, PERSON_HEIGHT + 0.3)
+            text.text = str(labels[k])
+            out.append(text)
+    for k, o in enumerate(scene.objects):
+        out.append(_marker("objects", k, Marker.CUBE, header, OBJECT_COLOUR,
+                           (OBJECT_SIZE, OBJECT_SIZE, OBJECT_SIZE), o.x, o.y, OBJECT_SIZE / 2,
+                           o.yaw))
+    where = {e.id: (e.x, e.y) for e in (*scene.humans, *scene.objects)}
+    pairs = [it for it in scene.unique_interactions() if it.a in where and it.b in where]
+    if pairs:
+        lines = _marker("interactions", 0, Marker.LINE_LIST, header,
+                        GIVEN_COLOUR if interactions_given else INFERRED_COLOUR,
+                        (LINE_WIDTH, 0.0, 0.0))
+        lines.points = [Point(x=float(where[e][0]), y=float(where[e][1]), z=LINE_Z)
+                        for it in pairs for e in (it.a, it.b)]
+        out.append(lines)
+    if len(scene.room):
+        room = _marker("room", 0, Marker.LINE_STRIP, header, ROOM_COLOUR, (LINE_WIDTH, 0.0, 0.0))
+        room.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in scene.room]  # closed
+        out.append(room)
+    if robot is not None:
+        rx, ry, ryaw = (float(v) for v in robot)
+        if all(math.isfinite(v) for v in (rx, ry, ryaw)):
+            out.append(_marker("robot", 0, Marker.ARROW, header, ROBOT_COLOUR,
+                               (0.8, 0.15, 0.15), rx, ry, 0.1, ryaw))
+    return MarkerArray(markers=out)
