@@ -20,7 +20,7 @@ from sngnn_ros.costmap import Costmap, GridGeometry
 
 from .common import AdapterError, make_header, ns_to_stamp
 
-__all__ = ["costmap_to_occupancy_grid", "occupancy_grid_to_cost"]
+__all__ = ["costmap_to_occupancy_grid", "grid_of_map_info", "occupancy_grid_to_cost"]
 
 
 def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) -> OccupancyGrid:
@@ -50,15 +50,30 @@ def occupancy_grid_to_cost(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np
     Raises:
         AdapterError: a rotated origin, or data whose length is not width * height.
     """
-    info = msg.info
+    grid = grid_of_map_info(msg.info)
+    w, h = grid.width, grid.height
+    data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
+    if data.size != w * h:
+        raise AdapterError(f"grid data has {data.size} cells, width*height is {w * h}")
+    return grid, data.reshape(h, w).copy()
+
+
+def grid_of_map_info(info: MapMetaData) -> GridGeometry:
+    """The grid an OccupancyGrid's ``info`` describes (origin, resolution, size).
+
+    For ``grid_mode: map``: a social map with exactly the static map's geometry
+    never resizes a non-rolling Nav2 costmap.
+
+    Raises:
+        AdapterError: a rotated origin (only axis-aligned grids), no cells, or a
+            non-finite / non-positive resolution.
+    """
     q = info.origin.orientation
     if (q.x, q.y, q.z) != (0.0, 0.0, 0.0) or q.w != 1.0:
         raise AdapterError(f"grid origin is rotated {(q.x, q.y, q.z, q.w)}: only axis-aligned "
                            "grids are supported")
-    w, h = int(info.width), int(info.height)
-    data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
-    if data.size != w * h:
-        raise AdapterError(f"grid data has {data.size} cells, width*height is {w * h}")
-    grid = GridGeometry(float(info.origin.position.x), float(info.origin.position.y),
-                        float(info.resolution), w, h)
-    return grid, data.reshape(h, w).copy()
+    try:
+        return GridGeometry(float(info.origin.position.x), float(info.origin.position.y),
+                            float(info.resolution), int(info.width), int(info.height))
+    except ValueError as exc:  # SceneError: zero cells, bad resolution
+        raise AdapterError(f"map info: {exc}") from exc

@@ -120,6 +120,33 @@ class Costmap:
     cost: NDArray[np.int8]  # (height, width), 0..100, `outside` value outside the room
     inside: NDArray[np.bool_]  # (height, width) cell centre inside the room polygon
 
+    @classmethod
+    def uniform(cls, grid: GridGeometry, cost: int = FREE) -> Costmap:
+        """A map of `grid` with every cell at `cost` (-1..100) and nothing evaluated.
+
+        What the node publishes before it can compute a map, and instead of a stale
+        one (Nav2 waits for a first map and never expires a latched one): the
+        default 0 says "no social cost" everywhere.
+        """
+        if not -1 <= cost <= 100:
+            raise ValueError(f"cost must be in -1..100, got {cost}")
+        shape = (grid.height, grid.width)
+        return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
+                   np.zeros(shape, np.bool_))
+
+    def capped(self, max_cost: int) -> Costmap:
+        """This map with the social cost of every evaluated cell limited to `max_cost` (0..100).
+
+        Cells outside the room keep their ``outside_room_cost``. Nav2's StaticLayer
+        reads 100 as lethal and v < 100 as v * 254 / 100, so ``max_cost=99`` (251)
+        never makes a person's surroundings an obstacle.
+        """
+        if not 0 <= max_cost <= 100:
+            raise ValueError(f"max_cost must be in 0..100, got {max_cost}")
+        cost = self.cost.copy()
+        cost[self.inside] = np.minimum(cost[self.inside], max_cost)
+        return Costmap(self.grid, self.compliance, cost, self.inside)
+
 
 def compute_costmap(
     estimator: ComplianceEstimator,
