@@ -42,7 +42,6 @@ from std_msgs.msg import Float32, Int32MultiArray  # noqa: E402
 from sngnn_ros.costmap import HeadingPolicy, compute_costmap  # noqa: E402
 from sngnn_ros.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.interactions import infer_interactions  # noqa: E402
-from sngnn_ros.outputs import cap_costs  # noqa: E402
 from sngnn_ros.pipeline import InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.scene import Entity, Interaction, Scene  # noqa: E402
@@ -247,7 +246,7 @@ def test_costmap_geometry_values_and_equality_with_the_core(make, oracle) -> Non
     far = cost[grid.cell_of(-1.7, -1.7)]
     assert near > far + 10, (near, far)
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost, cap_costs(expected, 99).cost)  # max_cost 99: never lethal
+    assert np.array_equal(cost, expected.capped(99).cost)  # max_cost 99: never lethal
     # the compliance topic: the score at the robot pose with the robot's yaw
     wait_for(lambda: h.scores, what="a compliance message")
     assert h.scores[-1] == pytest.approx(
@@ -260,7 +259,7 @@ def test_grid_follows_the_robot_and_fixed_mode(make, oracle) -> None:
     grid, cost = occupancy_grid_to_cost(h.next_map())
     assert (grid.origin_x, grid.origin_y) == (pytest.approx(-1.4), pytest.approx(-2.4))
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(1.0))
-    assert np.array_equal(cost, cap_costs(expected, 99).cost)
+    assert np.array_equal(cost, expected.capped(99).cost)
     n = len(h.maps)
     res = h.node.set_parameters_atomically([Parameter("grid_mode", value="fixed"),
                                             Parameter("fixed_origin_x", value=-3.4),
@@ -273,7 +272,7 @@ def test_grid_follows_the_robot_and_fixed_mode(make, oracle) -> None:
     assert (grid.origin_x, grid.origin_y, grid.width) == (-3.4, -1.0, 20)
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.around(2, "min"),
                                outside=100)
-    assert np.array_equal(cost, cap_costs(expected, 99).cost)
+    assert np.array_equal(cost, expected.capped(99).cost)
     assert (cost[:, :2] == 100).all()  # cell centres at x = -3.3, -3.1: outside the room
 
 
@@ -345,7 +344,7 @@ def test_explicit_interactions_are_used(make, oracle) -> None:
     room32 = ROOM.astype(np.float32).astype(np.float64)
     scene = Scene(humans, (), (Interaction(1, 2),), room32)
     expected = compute_costmap(oracle, scene, grid, HeadingPolicy.fixed(0.0))
-    assert np.array_equal(cost, cap_costs(expected, 99).cost)
+    assert np.array_equal(cost, expected.capped(99).cost)
 
 
 def test_bad_inputs_are_skipped_and_the_node_keeps_serving(make) -> None:
@@ -646,7 +645,7 @@ def test_costs_are_capped_below_lethal_unless_asked(make, oracle) -> None:
         expected = compute_costmap(oracle, core_scene(close), grid, HeadingPolicy.fixed(0.0))
         assert expected.cost.max() > 50, "the scene must have costs above the cap"
         assert cost.max() == min(max_cost, expected.cost.max())
-        np.testing.assert_array_equal(cost, cap_costs(expected, max_cost).cost)
+        np.testing.assert_array_equal(cost, expected.capped(max_cost).cost)
         if max_cost == 100:
             np.testing.assert_array_equal(cost, expected.cost)
 
@@ -655,13 +654,13 @@ def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) ->
     h = make([Parameter("frame_id", value="map"), Parameter("max_input_age_s", value=1.0)])
     first = h.next_map(0)  # published at activation, before any input
     grid, cost = occupancy_grid_to_cost(first)
-    assert first.header.frame_id == "map" and (cost == -1).all()
+    assert first.header.frame_id == "map" and (cost == 0).all()
     assert (grid.width, grid.height) == (20, 20)
     h.publish()
-    live = h.next_map(where=lambda m: (occupancy_grid_to_cost(m)[1] >= 0).any())
+    live = h.next_map(where=lambda m: (occupancy_grid_to_cost(m)[1] > 0).any())
     n = len(h.maps)
     # the tracker dies: within max_input_age_s + a diagnostics period the map is replaced
     cleared = h.next_map(n)
     g2, c2 = occupancy_grid_to_cost(cleared)
-    assert (c2 == -1).all() and (g2.origin_x, g2.origin_y) == (
+    assert (c2 == 0).all() and (g2.origin_x, g2.origin_y) == (
         occupancy_grid_to_cost(live)[0].origin_x, occupancy_grid_to_cost(live)[0].origin_y)

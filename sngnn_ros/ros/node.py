@@ -56,11 +56,10 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 
-from ..costmap import GridGeometry
+from ..costmap import FREE, Costmap, GridGeometry
 from ..estimation import Estimation
 from ..health import MapStats, assess
 from ..node_config import EstimatorConfig
-from ..outputs import cap_costs, placeholder
 from ..pipeline import (
     INTERACTIONS,
     OBJECTS,
@@ -295,7 +294,7 @@ class SocialCostmapNode(LifecycleNode):
             return True  # deactivated while it was computed
         snap, result = made.snapshot, made.result
         self._map_pub.publish(costmap_to_occupancy_grid(
-            cap_costs(result.costmap, self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
+            result.costmap.capped(self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
         self._last_map = (made.grid, snap.frame_id)
         self._cleared = False
         if result.robot_score is not None:
@@ -322,15 +321,16 @@ class SocialCostmapNode(LifecycleNode):
             self._publish_placeholder(grid, frame)
             self._cleared = True
             self.get_logger().warning(f"inputs are stale ({exc}): the last costmap was replaced "
-                                      "by an unknown (-1) map until fresh inputs arrive")
+                                      "by one with no social cost (all 0) until fresh inputs "
+                                      "arrive")
 
     def _publish_placeholder(self, grid: GridGeometry, frame: str) -> None:
         if self._state == "active" and frame:
             self._map_pub.publish(costmap_to_occupancy_grid(
-                placeholder(grid), frame, self.get_clock().now().nanoseconds))
+                Costmap.uniform(grid, FREE), frame, self.get_clock().now().nanoseconds))
 
     def _first_placeholder(self) -> None:
-        """At activation, before any map: an unknown map, so Nav2 need not wait for inputs."""
+        """At activation, before any map: one with no social cost, so Nav2 need not wait."""
         if self._last_map is not None:
             return
         cfg = self.config
