@@ -201,11 +201,12 @@ def cmd_bounds(args: argparse.Namespace) -> int:
 
     try:
         scenes = [ls.scene for ls in read_socnav1(args.data)]
-        rows = radius_effect(scenes, _model_arg(args.model), args.radii)
+        rows = radius_effect(scenes, _model_arg(args.model), args.radii, size_m=args.size)
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"sngnn bounds: {exc}", file=sys.stderr)
         return 2
-    print(f"8 m x 8 m robot-centred map at 0.1 m, {len(scenes)} scenes of {args.data}")
+    print(f"{args.size:g} m x {args.size:g} m robot-centred map at 0.1 m, {len(scenes)} scenes "
+          f"of {args.data}")
     print("| radius [m] | scenes losing entities | max abs change of compliance at the robot "
           "| max share of changed cells | scenes with changed cells |")
     print("| --- | --- | --- | --- | --- |")
@@ -373,6 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
     bd.add_argument("--radii", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0, 6.0, 8.0],
                     help="radii to try [m]")
+    bd.add_argument("--size", type=float, default=8.0,
+                    help="side of the robot-centred grid [m] (default 8, the node's)")
     bd.add_argument("--model", default=None, help="checkpoint (default: the shipped model)")
     bd.add_argument("--json", action="store_true", help="print a JSON list on the last line")
     bd.set_defaults(func=cmd_bounds)
