@@ -67,6 +67,9 @@ class SoakResult:
     cpu_percent_inference: float = math.nan  # its inference process
     rss_start_mib: float = math.nan
     rss_end_mib: float = math.nan
+    rss_peak_mib: float = math.nan  # sum of the processes' peaks (VmHWM) at the end
+    big_request_ms: float | None = None
+    big_request_result: str | None = None
     published: dict[str, int] = field(default_factory=dict)
     burst_recovery_ms: float | None = None
 
@@ -104,14 +107,14 @@ def _cpu_split(pid: int) -> tuple[float, float]:
     return own, children
 
 
-def _rss_mib(pid: int) -> float:
-    """Resident memory [MiB] of `pid` and its descendants."""
+def _rss_mib(pid: int, field: str = "VmRSS") -> float:
+    """Resident memory [MiB] of `pid` and its descendants (`field` VmHWM: their peaks)."""
     total = 0.0
     for p in _tree(pid):
         try:
             with open(f"/proc/{p}/status") as f:
                 for line in f:
-                    if line.startswith("VmRSS:"):
+                    if line.startswith(field + ":"):
                         total += int(line.split()[1]) / 1024.0
         except OSError:
             continue
@@ -138,6 +141,8 @@ class PublisherPlan:
     burst_people: int = 0
     burst_after_s: float = 0.0  # from the publisher's start
     seed: int = 0
+    objects: int = 2
+    room_vertices: int = 4  # the room is a square, or a regular polygon of this many corners
 
 
 def _walkers(n: int, seed: int) -> np.ndarray:
@@ -186,11 +191,17 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     clock = node.get_clock()
 
     h = ROOM_HALF
-    room = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    if plan.room_vertices == 4:
+        room = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    else:  # a regular polygon around the square room
+        t = np.linspace(0.0, 2 * math.pi, plan.room_vertices, endpoint=False)
+        room = np.column_stack([h * math.sqrt(2) * np.cos(t), h * math.sqrt(2) * np.sin(t)])
     # static map data: stamp 0 ("never ages", docs/node.md), as a latched map would be
     room_pub.publish(room_to_polygon(room, plan.frame, 0))
     objects = PoseArray(header=make_header(plan.frame, 0))
-    for x, y, yaw in ((-4.0, 4.0, 0.0), (4.0, -4.0, math.pi)):
+    fixed = [(-4.0, 4.0, 0.0), (4.0, -4.0, math.pi)]
+    extra = _walkers(max(0, plan.objects - 2), plan.seed + 2)[:, :3].tolist()
+    for x, y, yaw in (fixed + extra)[:plan.objects]:
         objects.poses.append(_pose(x, y, yaw, yaw_to_quaternion))
     objects_pub.publish(objects)
 
@@ -319,6 +330,31 @@ class _Observer:
 
         fut.add_done_callback(done)
 
+    def call_big(self, frame: str, n: int, timeout_s: float) -> tuple[float, str]:
+        """One request of `n` poses on a grid; (round trip [ms], 'ok' or the message)."""
+        from geometry_msgs.msg import PoseStamped
+
+        req = self._request_type()
+        side = max(1, int(math.sqrt(n)))
+        poses = []
+        for k in range(n):
+            p = PoseStamped()
+            p.header.frame_id = frame
+            p.pose.position.x = -4.0 + 8.0 * (k % side) / side
+            p.pose.position.y = -4.0 + 8.0 * (k // side) / side
+            p.pose.orientation.w = 1.0
+            poses.append(p)
+        req.poses = poses
+        sent = time.monotonic()
+        fut = self.client.call_async(req)
+        while not fut.done() and time.monotonic() - sent < timeout_s:
+            time.sleep(0.005)
+        ms = (time.monotonic() - sent) * 1e3
+        if not fut.done():
+            return ms, "no answer"
+        res = fut.result()
+        return ms, "ok" if res.success else res.message
+
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
@@ -373,7 +409,8 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
                                  robot_hz=args.robot_rate if args.robot_rate is not None
                                  else args.rate, frame=args.frame, seconds=total + 1.0,
                                  burst_people=args.burst,
-                                 burst_after_s=args.warmup + BURST_AT * args.duration)
+                                 burst_after_s=args.warmup + BURST_AT * args.duration,
+                                 objects=args.objects, room_vertices=args.room_vertices)
             pub = ctx.Process(target=publisher_main, args=(plan, counts, started, burst_stamp),
                               daemon=True)
             pub.start()
@@ -383,9 +420,14 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         end = t_start + total
         next_call = warm_end
         cpu0 = rss0 = None
+        big: tuple[float, str] | None = None
+        big_sent = args.big_request <= 0
         while (now := time.monotonic()) < end:
             if cpu0 is None and now >= warm_end:
                 cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), now
+            if not big_sent and now >= warm_end:
+                big_sent = True
+                big = observer.call_big(args.frame, args.big_request, timeout_s=end - now + 30)
             if args.service_hz > 0 and now >= next_call:
                 observer.call_service(args.frame)
                 next_call += 1.0 / args.service_hz
@@ -393,6 +435,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         if cpu0 is None:
             cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
         cpu1, rss1, t_cpu1 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
+        peak = _rss_mib(pid, "VmHWM")
         dt = max(1e-9, t_cpu1 - t_cpu0)
         time.sleep(0.3)  # let the last service answers come back
         with observer._lock:
@@ -415,6 +458,9 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
             service_failed=sum(1 for _, ok in svc if not ok),
             service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
             service_errors=dict(observer.service_errors),
+            rss_peak_mib=peak,
+            big_request_ms=big[0] if big else None,
+            big_request_result=big[1] if big else None,
             cpu_percent=100.0 * (sum(cpu1) - sum(cpu0)) / dt,
             cpu_percent_node=100.0 * (cpu1[0] - cpu0[0]) / dt,
             cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
@@ -446,6 +492,12 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--robot-rate", type=float, default=None,
                     help="robot_pose messages per second (default: --rate)")
     ap.add_argument("--people", type=int, default=8, help="people in the scene (default 8)")
+    ap.add_argument("--objects", type=int, default=2, help="objects in the scene (default 2)")
+    ap.add_argument("--room-vertices", type=int, default=4,
+                    help="corners of the room polygon (default 4: a 12 m square)")
+    ap.add_argument("--big-request", type=int, default=0, metavar="N",
+                    help="send one get_compliance request of N poses after the warm-up and "
+                         "report its round trip")
     ap.add_argument("--duration", type=float, default=30.0,
                     help="measured window [s] (default 30)")
     ap.add_argument("--warmup", type=float, default=5.0,
@@ -487,6 +539,10 @@ def format_result(r: SoakResult) -> str:
     lines.append(f"  estimator     CPU {r.cpu_percent:.1f} % of a core (node process "
                  f"{r.cpu_percent_node:.1f}, inference process {r.cpu_percent_inference:.1f}), "
                  f"RSS {r.rss_start_mib:.1f} -> {r.rss_end_mib:.1f} MiB")
+    lines.append(f"  peak RSS      {r.rss_peak_mib:.1f} MiB (node + inference process)")
+    if r.big_request_ms is not None:
+        lines.append(f"  big request   {c['big_request']} poses: {r.big_request_ms:.0f} ms, "
+                     f"{r.big_request_result}")
     if r.burst_recovery_ms is not None:
         lines.append(f"  burst         next normal map {r.burst_recovery_ms:.0f} ms after it")
     lines.append(f"  published     {r.published}")
