@@ -86,7 +86,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "lifecycle manager, e.g. nav2_lifecycle_manager)", read_only=True),
     ParamSpec("inference_process", True, "run the network in a worker process of its own, so "
               "message handling never delays it (false: in the node's process)", read_only=True),
-    ParamSpec("relevance_radius_m", 0.0, "people and objects farther than this [m] from every "
+    ParamSpec("relevance_radius_m", 6.0, "people and objects farther than this [m] from every "
               "cell of the grid (or every pose of a service request) are left out; 0 = keep all",
               (0.0, 1000.0)),
     ParamSpec("max_people", 100, "most people in a scene: the nearest to the grid's centre (or "
@@ -131,7 +131,7 @@ class EstimatorConfig:
     chunk: int = 1024
     autostart: bool = True
     inference_process: bool = True
-    relevance_radius_m: float = 0.0
+    relevance_radius_m: float = 6.0
     max_people: int = 100
     max_objects: int = 50
     max_room_vertices: int = 100
