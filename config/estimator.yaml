@@ -11,7 +11,7 @@ sngnn_estimator:
     threads: 0                # threads scoring chunks of poses in parallel; 0 = one per core, at most 4
     autostart: true           # configure + activate at start-up; false: wait for a lifecycle manager
     inference_process: true   # run the network in a worker process of its own (false: in this process)
-    executor: "multi_threaded" # rclpy executor: multi_threaded (2 threads) | single_threaded | events
+    executor: "single_threaded" # rclpy executor: single_threaded (cheapest per message) | multi_threaded
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit

@@ -19,7 +19,7 @@ __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
 GRID_MODES = ("robot", "fixed")
 HEADING_MODES = ("robot", "min", "mean")
-EXECUTORS = ("multi_threaded", "single_threaded", "events")
+EXECUTORS = ("single_threaded", "multi_threaded")
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
 
 
@@ -95,9 +95,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               (0, 100_000)),
     ParamSpec("max_room_vertices", 100, "a room polygon with more corners is refused; 0 = no "
               "limit", (0, 100_000)),
-    ParamSpec("executor", "multi_threaded", "the rclpy executor of the estimator executable: "
-              "'multi_threaded' (2 threads), 'single_threaded' or 'events' "
-              "(rclpy.experimental.EventsExecutor)", choices=EXECUTORS, read_only=True),
+    ParamSpec("executor", "single_threaded", "the rclpy executor of the estimator executable: "
+              "'single_threaded' (measured cheapest per message) or 'multi_threaded' (2 threads)",
+              choices=EXECUTORS, read_only=True),
     ParamSpec("max_service_poses", 100_000, "most poses in one get_compliance request; a larger "
               "one is refused at once", (1, 10_000_000)),
 )
@@ -135,7 +135,7 @@ class EstimatorConfig:
     max_people: int = 100
     max_objects: int = 50
     max_room_vertices: int = 100
-    executor: str = "multi_threaded"
+    executor: str = "single_threaded"
     max_service_poses: int = 100_000
 
     @classmethod

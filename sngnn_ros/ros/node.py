@@ -422,14 +422,16 @@ class SocialCostmapNode(LifecycleNode):
 
 
 def make_executor(kind: str) -> Any:
-    """The executor named by the ``executor`` parameter."""
-    if kind == "single_threaded":
-        return SingleThreadedExecutor()
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
+    """The executor named by the ``executor`` parameter.
 
-        return EventsExecutor()
-    return MultiThreadedExecutor(num_threads=2)
+    Measured with `sngnn soak` at 100 Hz inputs (docs/node.md): the single-threaded
+    executor costs the node process about a quarter of the CPU of a 2-thread
+    MultiThreadedExecutor. rclpy's experimental EventsExecutor made no map at all
+    and spun a core with this node, so it is not offered.
+    """
+    if kind == "multi_threaded":
+        return MultiThreadedExecutor(num_threads=2)
+    return SingleThreadedExecutor()
 
 
 def main(args: list[str] | None = None) -> int:
