@@ -163,7 +163,7 @@ class SocialCostmapNode(LifecycleNode):
         map_pub = self.create_lifecycle_publisher(OccupancyGrid, "social_costmap", MAP_QOS)
         score_pub = self.create_lifecycle_publisher(Float32, "compliance", COMPLIANCE_QOS)
         self._map_pub, self._compliance_pub = map_pub, score_pub
-        # its own group: a large request never holds up the input callbacks
+        # its own group: with executor multi_threaded a large request does not hold up inputs
         self._service = self.create_service(GetCompliance, "get_compliance",
                                             self._on_get_compliance,
                                             callback_group=MutuallyExclusiveCallbackGroup())
