@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import datetime as _dt
-import platform
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from .engine import ComplianceEstimator
 from .evaluate import evaluate_file
+from .host import describe_host, host_info
 from .model import file_sha256
 
 
@@ -32,6 +30,7 @@ def write_model_card(
     scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
                    else f"{n_train} scenes, no mirror augmentation")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
+    host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     teacher = info.get("teacher")
     rebuild = "Rebuilding it needs the teacher file named by `--teacher`. " if teacher else ""
@@ -77,9 +76,18 @@ Nothing else is fitted to the dev split.
 ```
 
 {rebuild}{info['epochs_run']} epochs run in {info['minutes']:.1f} min on
-{platform.machine()} with {tc['threads']} torch thread(s) (torch {torch.__version__});
-best epoch {info['best_epoch']}. Training is deterministic for a given thread
-count: the command above rebuilds the same weights.
+{describe_host(host)}; best epoch {info['best_epoch']}.
+
+## Reproducibility
+
+Training is seeded and deterministic on one kind of machine: on the same CPU
+model ({host.get('cpu', 'not recorded')}), with torch {host.get('torch', '?')} and
+{host.get('threads', '?')} torch thread(s), the command above rebuilds these weights bit for bit
+(`test/test_reproducible.py` checks that a seeded run repeats exactly). On
+another CPU type the floating-point kernels round differently (they depend on
+the instruction set), so the weights come out slightly different and the dev
+MSE agrees only within a tolerance; the differences measured between CPU types
+are in the README ("The model").
 
 ## Metrics
 

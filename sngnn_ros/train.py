@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from .data import GraphSet
+from .host import host_info
 from .model import GAT, GATConfig, build_model, file_sha256, load_checkpoint, save_checkpoint
 from .scene import LabelledScene, mirror, read_socnav1
 
@@ -160,6 +161,7 @@ def train(
         "model_config": dataclasses.asdict(model_config),
         "train_config": dataclasses.asdict(cfg),
         "teacher": teacher_info,
+        "host": host_info(cfg.threads),  # bit-identical reruns need the same CPU type and threads
     }
     return model, info
 
