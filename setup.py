@@ -58,6 +58,7 @@ setup(
     extras_require={
         "test": ["pytest", "ruff", "torch-geometric==2.8.1", "colcon-common-extensions"],
         "viz": ["matplotlib"],
+        "search": ["optuna"],  # sngnn search / sngnn table (Optuna studies); never the node
     },
     tests_require=["pytest"],
     maintainer="sngnn_ros maintainers",

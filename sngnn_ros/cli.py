@@ -99,8 +99,22 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_search(args: argparse.Namespace) -> int:
     from .scene import read_socnav1
-    from .search import ALL_ARCHS, SearchConfig, run_search
+    from .search_defaults import NEEDS_OPTUNA
 
+    try:
+        from .search import ALL_ARCHS, SearchConfig, run_search
+        from .search_table import import_jsonl
+    except ModuleNotFoundError as exc:
+        if exc.name != "optuna":
+            raise
+        print(f"sngnn search: {NEEDS_OPTUNA}", file=sys.stderr)
+        return 2
+
+    if args.import_jsonl:
+        n = import_jsonl(args.import_jsonl, args.storage, args.study)
+        print(f"imported {n} trials of {args.import_jsonl} into study {args.study!r} of "
+              f"{args.storage}")
+        return 0
     data = _default_data_dir()
     paths = [Path(args.train or data / "socnav_training.json"),
              Path(args.dev or data / "socnav_dev.json")]
@@ -115,7 +129,8 @@ def cmd_search(args: argparse.Namespace) -> int:
                               trial_minutes=args.trial_minutes, ema=args.ema,
                               threads=args.threads, seed=args.seed)
         run_search(read_socnav1(paths[0]), read_socnav1(paths[1]), archs, transforms,
-                   args.trials, search, args.results, minutes=args.minutes,
+                   args.trials, search, storage=args.storage, study=args.study,
+                   minutes=args.minutes, sampler=args.sampler, pruner=args.pruner,
                    command="sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
                    train_log=sys.stderr if args.verbose else None)
     except ValueError as exc:
@@ -125,9 +140,42 @@ def cmd_search(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .search import write_table
+    from .search_defaults import NEEDS_OPTUNA
 
-    print(write_table(args.results, args.out), end="")
+    try:
+        from .search_table import (
+            PRUNE_BEGIN,
+            PRUNE_END,
+            import_jsonl,
+            read_study,
+            render_pruners,
+            render_table,
+            write_between,
+        )
+    except ModuleNotFoundError as exc:
+        if exc.name != "optuna":
+            raise
+        print(f"sngnn table: {NEEDS_OPTUNA}", file=sys.stderr)
+        return 2
+
+    try:
+        if args.results:  # the old JSON-lines record: imported once (again: adds nothing)
+            import_jsonl(args.results, args.storage, args.study)
+        rows = read_study(args.storage, args.study)
+        if not rows:
+            raise ValueError(f"no finished trials in study {args.study!r} of {args.storage}")
+        if args.pruners:
+            text = render_pruners(rows)
+            if args.out:
+                write_between(args.out, text, PRUNE_BEGIN, PRUNE_END)
+        else:
+            text = render_table(rows)
+            if args.out:
+                write_between(args.out, text)
+    except ValueError as exc:
+        print(f"sngnn table: {exc}", file=sys.stderr)
+        return 2
+    print(text, end="")
     return 0
 
 
@@ -233,8 +281,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --teacher: target = w x teacher + (1 - w) x label (default 1)")
     t.set_defaults(func=cmd_train)
 
-    s = sub.add_parser("search", help="random hyper-parameter search over the paper's "
-                       "architectures (resumable; one JSON line per trial)")
+    from .search_defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, PRUNER_NAMES
+
+    s = sub.add_parser("search", help="hyper-parameter search over the paper's architectures "
+                       "on Optuna studies (resumable; many workers may share one storage)")
     s.add_argument("--arch", default="all", help="'all' or comma-separated names")
     s.add_argument("--transform", choices=("1", "2", "both"), default="both")
     s.add_argument("--trials", type=int, default=2, help="trials per architecture and transform")
@@ -248,14 +298,31 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--ema", type=float, default=0.0, help="weight averaging decay (0 = off)")
     s.add_argument("--threads", type=int, default=1)
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--results", default="docs/architectures_results.jsonl")
+    s.add_argument("--storage", default=DEFAULT_STORAGE,
+                   help="Optuna storage URL shared by all workers (default: %(default)s; "
+                   "e.g. postgresql://user:password@host/db for several machines)")
+    s.add_argument("--study", default=DEFAULT_STUDY,
+                   help="search name: its studies are <study>:<arch>:t<transform>")
+    s.add_argument("--sampler", choices=("paired", "tpe"), default="paired",
+                   help="paired: trial k is the same seeded draw for every architecture "
+                   "(default); tpe: Optuna's TPE per architecture (not paired)")
+    s.add_argument("--pruner", choices=PRUNER_NAMES, default=DEFAULT_PRUNER,
+                   help="stop losing trials after an epoch (default %(default)s, chosen by "
+                   "measurement: docs/architectures.md)")
+    s.add_argument("--import-jsonl", metavar="FILE",
+                   help="only import an old JSON-lines results file into the study, then exit")
     s.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")
     s.add_argument("--dev", help="development split")
     s.add_argument("-v", "--verbose", action="store_true", help="print every epoch")
     s.set_defaults(func=cmd_search)
 
-    tb = sub.add_parser("table", help="markdown table of a search's results")
-    tb.add_argument("--results", default="docs/architectures_results.jsonl")
+    tb = sub.add_parser("table", help="markdown table of a search's results (from its study)")
+    tb.add_argument("--storage", default=DEFAULT_STORAGE, help="Optuna storage URL")
+    tb.add_argument("--study", default=DEFAULT_STUDY, help="search name")
+    tb.add_argument("--results", metavar="FILE.jsonl",
+                    help="an old JSON-lines results file: imported into the study first")
+    tb.add_argument("--pruners", action="store_true",
+                    help="instead: replay every pruner on the study's unpruned trials")
     tb.add_argument("--out", help="markdown file to put the table in (between its markers)")
     tb.set_defaults(func=cmd_table)
 

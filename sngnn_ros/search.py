@@ -1,46 +1,56 @@
-"""Random hyper-parameter search over the paper's architectures, and the comparison table.
+"""Hyper-parameter search over the paper's architectures, on Optuna studies.
 
-Trial k draws one set of hyper-parameters from the paper's Table 2 ranges (or
-the scaled-down `cpu` space), seeded by (seed, k) only, so trial k is the same
-config on every architecture and transform (a paired comparison) and on every
-restart. Each trial trains with `sngnn_ros.train.train` (mirror augmentation,
-dev early stopping; here capped at a few epochs and minutes) and appends one
-JSON line to the results file; a restarted search skips trials already there.
+One Optuna study per (architecture, transform), named `<study>:<arch>:t<transform>`,
+all in one storage (a SQLite file by default; any SQL database URL, e.g.
+PostgreSQL, for workers on several machines). Every `sngnn search` process
+pointed at the same storage and study works on the same queue: Optuna hands
+each waiting trial to exactly one process, records every trial (complete,
+pruned or failed) as it ends, and a rerun carries on where the last stopped.
+
+Paired design (`sampler="paired"`, the default): trial k of every study is
+enqueued with the hyper-parameters `sample_hyper(search, k)` draws from a
+generator seeded with (seed, k) only, so trial k is the same configuration for
+every architecture and transform, on every machine and after every restart.
+`sampler="tpe"` lets Optuna's TPE sampler propose each study's trials from its
+own results instead (same ranges; not paired, for extending a search).
+
+Each trial trains with `sngnn_ros.train.train` (mirror augmentation, dev
+selection, capped at a few epochs and minutes), reports its dev MSE after every
+epoch, and the study's pruner may stop it there (`sngnn_ros.search_pruners`).
 
 The sampled `hidden` is the width of a hidden layer for every architecture: a
 GAT layer of `heads` heads gets hidden // heads units per head (the GAT config
 counts units per head), as do the GAT layers of the RGCN‖GAT models.
+
+Optuna is imported here and in the other `search_*` modules only: it is the
+`search` extra, never needed by the node.
 """
 
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import json
 import os
-import platform
-import re
 import sys
 import time
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
-import torch
+import optuna
+from optuna.trial import TrialState
 
 from .archs import ARCHS, make_config
+from .host import host_info
 from .scene import LabelledScene
+from .search_defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, SAMPLERS
+from .search_pruners import PRUNERS, make_pruner
 from .train import TrainConfig, train
 
 ALL_ARCHS = ("gat", *ARCHS)
-# the paper's Table 1 dev MSE, where we know the exact figure (else "—" in the table)
-PAPER_MSE: dict[tuple[str, int], float] = {
-    ("gat", 1): 0.01701, ("gcn", 1): 0.02283, ("rgcn", 2): 0.02827, ("ggnn", 2): 0.02718,
-}  # fmt: skip
-PAPER_RGCN_GAT_RANGE = (0.0182, 0.0224)  # its RGCN‖GAT variants, per cell unknown to us
-
 # sampling ranges, closed intervals: Table 2 of the paper, and a CPU-sized version
 SPACES: dict[str, dict[str, tuple[int, int]]] = {
     "paper": {"batch_size": (100, 1500), "hidden": (50, 320), "heads": (2, 9), "layers": (2, 8)},
@@ -49,7 +59,9 @@ SPACES: dict[str, dict[str, tuple[int, int]]] = {
 LR_RANGES = {"paper": (1e-6, 1e-4), "wide": (1e-4, 5e-3)}  # log-uniform
 WEIGHT_DECAY = (0.0, 1e-6)
 ALPHA = (0.1, 0.3)  # GAT attention LeakyReLU slope
-MARK_BEGIN, MARK_END = "<!-- sngnn table: begin -->", "<!-- sngnn table: end -->"
+HEARTBEAT_S = 20  # a running trial writes a heartbeat this often [s] ...
+GRACE_S = 90  # ... and one silent for this long [s] counts as lost (its worker died): rerun
+READY_WAIT_S = 60.0  # how long a worker waits for another to finish setting up a new study [s]
 
 
 @dataclass(frozen=True)
@@ -70,7 +82,7 @@ class SearchConfig:
 
 
 def sample_hyper(search: SearchConfig, trial: int) -> dict[str, Any]:
-    """The hyper-parameters of trial `trial` (the same for every architecture)."""
+    """The hyper-parameters of paired trial `trial` (the same for every architecture)."""
     rng = np.random.default_rng([search.seed, trial])
     space = SPACES[search.space]
     h = {k: int(rng.integers(lo, hi + 1)) for k, (lo, hi) in space.items()}
@@ -81,11 +93,34 @@ def sample_hyper(search: SearchConfig, trial: int) -> dict[str, Any]:
     return h
 
 
+def distributions(search: SearchConfig) -> dict[str, optuna.distributions.BaseDistribution]:
+    """The search space as Optuna distributions (what `sample_hyper` draws from)."""
+    dists: dict[str, optuna.distributions.BaseDistribution] = {
+        k: optuna.distributions.IntDistribution(lo, hi)
+        for k, (lo, hi) in SPACES[search.space].items()
+    }
+    dists["lr"] = optuna.distributions.FloatDistribution(*LR_RANGES[search.lr_range], log=True)
+    dists["weight_decay"] = optuna.distributions.FloatDistribution(*WEIGHT_DECAY)
+    dists["alpha"] = optuna.distributions.FloatDistribution(*ALPHA)
+    return dists
+
+
+def suggest(trial: optuna.Trial, search: SearchConfig) -> dict[str, Any]:
+    """Ask `trial` for every hyper-parameter (a queued paired trial gets its fixed values)."""
+    h: dict[str, Any] = {}
+    for name, d in distributions(search).items():
+        if isinstance(d, optuna.distributions.IntDistribution):
+            h[name] = trial.suggest_int(name, d.low, d.high)
+        else:
+            h[name] = trial.suggest_float(name, d.low, d.high, log=d.log)
+    return h
+
+
 def trial_configs(
-    arch: str, transform: int, trial: int, search: SearchConfig
+    arch: str, transform: int, trial: int, search: SearchConfig, h: dict[str, Any] | None = None
 ) -> tuple[Any, TrainConfig]:
-    """Model config and training config of one trial."""
-    h = sample_hyper(search, trial)
+    """Model and training config of trial `trial` (hyper-parameters `h`; default: paired)."""
+    h = sample_hyper(search, trial) if h is None else h
     hidden = max(1, h["hidden"] // h["heads"]) if arch == "gat" else h["hidden"]
     model_config = make_config(arch, hidden=hidden, heads=h["heads"], layers=h["layers"],
                                alpha=h["alpha"], transform=transform)
@@ -97,22 +132,112 @@ def trial_configs(
     return model_config, train_config
 
 
-def _key(arch: str, transform: int, trial: int, search: dict[str, Any]) -> str:
-    return json.dumps([arch, transform, trial, search], sort_keys=True)
+# ----------------------------------------------------------------------- storage and studies
+def study_name(study: str, arch: str, transform: int) -> str:
+    return f"{study}:{arch}:t{transform}"
 
 
-def read_results(path: str | Path) -> list[dict[str, Any]]:
-    """The finished trials of a results file (a torn last line from a kill is ignored)."""
-    path = Path(path)
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return rows
+def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
+    """An Optuna RDB storage for `url`, with heartbeats (so lost trials are rerun).
+
+    A relative SQLite path (`sqlite:///docs/x.db`) is relative to the current
+    directory; its folder is created (with `create`; else a missing file is a
+    ValueError). SQLite waits up to 60 s for a lock held by another process
+    instead of failing.
+    """
+    engine_kwargs: dict[str, Any] = {}
+    if url.startswith("sqlite:///"):
+        path = Path(url.removeprefix("sqlite:///"))
+        if not create and not path.is_file():
+            raise ValueError(f"no such study storage: {path}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        engine_kwargs = {"connect_args": {"timeout": 60}}
+    return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
+                                      heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
+
+
+def quiet_optuna() -> None:
+    """Optuna's per-trial INFO lines off (our own progress lines say more); warnings stay."""
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+
+
+def _covered(trial: optuna.trial.FrozenTrial) -> bool:
+    """Does this trial account for its k (waiting, running, finished, or failed in training)?"""
+    if trial.state in (TrialState.WAITING, TrialState.RUNNING, TrialState.COMPLETE,
+                       TrialState.PRUNED):
+        return True
+    return trial.state == TrialState.FAIL and "error" in trial.user_attrs
+
+
+def open_study(
+    storage: optuna.storages.BaseStorage, name: str, arch: str, transform: int,
+    search: SearchConfig, sampler: str, pruner: str, trials: int,
+) -> optuna.Study:
+    """Create or load the study of one (arch, transform) and queue its paired trials 0..trials-1.
+
+    The process that creates the study records its settings and fills the queue;
+    the others wait for that, then check their settings match. Each call
+    re-queues paired trials that are missing (never run, or lost with a dead
+    worker or Ctrl-C); a trial that failed in training stays failed.
+    """
+    settings = {"search": dataclasses.asdict(search), "arch": arch, "transform": transform,
+                "sampler": sampler, "pruner": pruner}
+    opt_sampler = (optuna.samplers.TPESampler(seed=search.seed) if sampler == "tpe"
+                   else optuna.samplers.RandomSampler(seed=search.seed))  # paired: never asked
+    kw = {"study_name": name, "storage": storage, "sampler": opt_sampler,
+          "pruner": make_pruner(pruner, search.epochs)}
+    try:
+        study = optuna.create_study(direction="minimize", **kw)
+        for key, value in settings.items():
+            study.set_user_attr(key, value)
+        _queue(study, search, sampler, trials)
+        study.set_user_attr("ready", True)
+        return study
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(**kw)
+    deadline = time.monotonic() + READY_WAIT_S
+    while not study.user_attrs.get("ready"):
+        if time.monotonic() > deadline:
+            raise ValueError(f"study {name!r} exists but was never set up (a worker died while "
+                             "creating it); delete it or use another --study")
+        time.sleep(0.2)
+    theirs = {k: study.user_attrs.get(k) for k in settings}
+    if theirs != settings:
+        raise ValueError(f"study {name!r} was made with other settings: {theirs}, these are "
+                         f"{settings}; use the same options or another --study")
+    optuna.storages.fail_stale_trials(study)
+    _queue(study, search, sampler, trials)
+    return study
+
+
+def _queue(study: optuna.Study, search: SearchConfig, sampler: str, trials: int) -> None:
+    """Queue every paired trial k < trials that no trial of the study accounts for."""
+    if sampler != "paired":
+        return
+    have = {t.user_attrs.get("k") for t in study.get_trials(deepcopy=False) if _covered(t)}
+    for k in range(trials):
+        if k not in have:
+            study.enqueue_trial(sample_hyper(search, k), user_attrs={"k": k})
+
+
+class SkippedTrial(Exception):
+    """A trial this worker did not run: its k is another trial's (workers raced)."""
+
+
+@dataclass
+class _Cell:
+    arch: str
+    transform: int
+    study: optuna.Study
+
+    def waiting_ks(self, trials: int) -> list[int]:
+        """The queued paired trials k < trials, in order."""
+        return sorted(k for t in self.study.get_trials(deepcopy=False, states=(TrialState.WAITING,))
+                      if (k := t.user_attrs.get("k", -1)) < trials)
+
+    def n_trials(self) -> int:
+        return sum(_covered(t) for t in self.study.get_trials(deepcopy=False))
 
 
 def run_search(
@@ -122,165 +247,174 @@ def run_search(
     transforms: Sequence[int],
     trials: int,
     search: SearchConfig,
-    results: str | Path,
+    storage: str = DEFAULT_STORAGE,
+    study: str = DEFAULT_STUDY,
     minutes: float | None = None,
+    sampler: str = "paired",
+    pruner: str = DEFAULT_PRUNER,
     command: str = "",
     log: TextIO = sys.stdout,
     train_log: TextIO | None = None,
-) -> list[dict[str, Any]]:
-    """Run trials 0..trials-1 of every (arch, transform), round-robin, appending to `results`.
+) -> list[optuna.trial.FrozenTrial]:
+    """Run trials 0..trials-1 of every (arch, transform) on the shared study, round-robin.
 
-    Trials already in the file (same arch, transform, trial and search
-    settings) are skipped. No trial is started after `minutes`; a running one
-    stops at the end of an epoch past its own cap (`search.trial_minutes`).
-    Returns the rows written by this call.
+    Trials already recorded (by any process) are not run again. No trial is
+    started after `minutes`; a running one stops at the end of an epoch past its
+    own cap (`search.trial_minutes`). Returns the trials this call finished.
     """
     for a in archs:
         if a not in ALL_ARCHS:
             raise ValueError(f"unknown architecture {a!r} (known: {ALL_ARCHS})")
-    settings = dataclasses.asdict(search)
-    done = {_key(r["arch"], r["transform"], r["trial"], r["search"]) for r in read_results(results)}
-    todo = [(k, t, a) for k in range(trials) for t in transforms for a in archs
-            if _key(a, t, k, settings) not in done]
-    total = trials * len(transforms) * len(archs)
-    print(f"search: {total - len(todo)} of {total} trials already in {results}, "
-          f"{len(todo)} to run (budget {minutes if minutes else '∞'} min)", file=log, flush=True)
+    if sampler not in SAMPLERS or pruner not in PRUNERS:
+        raise ValueError(f"sampler must be in {SAMPLERS}, pruner in {sorted(PRUNERS)}")
+    quiet_optuna()
+    rdb = open_storage(storage)
+    cells = [_Cell(a, t, open_study(rdb, study_name(study, a, t), a, t, search, sampler, pruner,
+                                    trials))
+             for t in transforms for a in archs]
+    total = trials * len(cells)
+    done = sum(c.n_trials() for c in cells) if sampler == "tpe" else \
+        total - sum(len(c.waiting_ks(trials)) for c in cells)
+    print(f"search: {done} of {total} trials done or running in study {study!r} of {storage}, "
+          f"{total - done} to run (budget {minutes if minutes else '∞'} min; sampler {sampler}, "
+          f"pruner {pruner})", file=log, flush=True)
     t0 = time.monotonic()
-    written = []
-    Path(results).parent.mkdir(parents=True, exist_ok=True)
+    finished: list[optuna.trial.FrozenTrial] = []
     quiet_cm = open(os.devnull, "w") if train_log is None else contextlib.nullcontext(train_log)
     with quiet_cm as quiet:
-        for i, (k, t, a) in enumerate(todo, 1):
+        while True:
             elapsed = (time.monotonic() - t0) / 60
-            if minutes is not None and elapsed >= minutes:
-                print(f"search: budget of {minutes} min reached, {len(todo) - i + 1} trials "
-                      "left (rerun the same command to continue)", file=log, flush=True)
+            cell = _next_cell(cells, trials, sampler)
+            if cell is None:
                 break
-            mc, tc = trial_configs(a, t, k, search)
-            if minutes is not None:
-                tc = dataclasses.replace(tc, max_minutes=min(tc.max_minutes, minutes - elapsed))
-            row = _run_trial(train_scenes, dev_scenes, a, t, k, mc, tc, settings, command, quiet)
-            with open(results, "a") as fh:
-                fh.write(json.dumps(row) + "\n")
-            written.append(row)
-            result = (f"dev {row['dev_mse']:.5f} @ epoch {row['best_epoch']}/{row['epochs_run']}"
-                      if "error" not in row else f"failed: {row['error']}")
-            sizes = _describe(a, row["model_config"], row["train_config"])
-            print(f"[{i}/{len(todo)}] {a} T{t} trial {k}: {sizes}: {result} "
-                  f"({row['seconds']:.0f} s; {(time.monotonic() - t0) / 60:.1f} min in all)",
-                  file=log, flush=True)
-    return written
+            if minutes is not None and elapsed >= minutes:
+                print(f"search: budget of {minutes} min reached (rerun the same command to "
+                      "continue)", file=log, flush=True)
+                break
+            cap = search.trial_minutes if minutes is None else min(search.trial_minutes,
+                                                                   minutes - elapsed)
+            ran: list[optuna.trial.FrozenTrial] = []
+            objective = _Objective(cell.arch, cell.transform, search, sampler, trials, cap,
+                                   train_scenes, dev_scenes, command, quiet)
+            cell.study.optimize(objective, n_trials=1, catch=(RuntimeError, ValueError,
+                                                              SkippedTrial),
+                                callbacks=[lambda _s, t, ran=ran: ran.append(t)])
+            for t in ran:
+                if "skipped" in t.user_attrs:
+                    continue
+                finished.append(t)
+                seconds = t.user_attrs.get("seconds", 0.0)
+                print(f"[{len(finished)}] {cell.arch} T{cell.transform} trial "
+                      f"{t.user_attrs.get('k')}: {_outcome(t)} ({seconds:.0f} s; "
+                      f"{(time.monotonic() - t0) / 60:.1f} min in all)", file=log, flush=True)
+            if sampler == "paired":  # re-queue what a dead worker lost meanwhile
+                for c in cells:
+                    optuna.storages.fail_stale_trials(c.study)
+                    _queue(c.study, search, sampler, trials)
+    return finished
 
 
-def _run_trial(
-    train_scenes: list[LabelledScene], dev_scenes: list[LabelledScene], arch: str,
-    transform: int, trial: int, mc: Any, tc: TrainConfig, settings: dict[str, Any],
-    command: str, log: TextIO,
-) -> dict[str, Any]:
-    """Train one trial; its results-file row (with an `error` if training raised)."""
-    t0 = time.monotonic()
-    row: dict[str, Any] = {
-        "arch": arch, "transform": transform, "trial": trial, "search": settings,
-        "model_config": dataclasses.asdict(mc), "train_config": dataclasses.asdict(tc),
-    }
-    try:
-        model, info = train(train_scenes, dev_scenes, mc, tc, log)
-    except (RuntimeError, ValueError) as exc:  # e.g. out of memory: record, go on
-        row.update(error=str(exc)[:300], dev_mse=None, seconds=time.monotonic() - t0)
-        return row
-    row.update(
-        dev_mse=info["best_dev_mse"], best_epoch=info["best_epoch"],
-        epochs_run=info["epochs_run"], seconds=time.monotonic() - t0,
-        params=sum(p.numel() for p in model.parameters()),
-        history=[[h["epoch"], round(h["train_mse"], 6), round(h["dev_mse"], 6)]
-                 for h in info["history"]],
-        host={"machine": platform.machine(), "cpus": os.cpu_count(), "threads": tc.threads,
-              "torch": torch.__version__},
-        command=command, finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    )
-    return row
+def _next_cell(cells: list[_Cell], trials: int, sampler: str) -> _Cell | None:
+    """The cell whose next trial comes first in (k, transform, arch) order, or None: all done."""
+    best, best_k = None, None
+    for c in cells:
+        if sampler == "paired":
+            ks = c.waiting_ks(trials)
+            k = ks[0] if ks else None
+        else:
+            n = c.n_trials()
+            k = n if n < trials else None
+        if k is not None and (best_k is None or k < best_k):
+            best, best_k = c, k
+    return best
 
 
-def _describe(arch: str, mc: dict[str, Any], tc: dict[str, Any]) -> str:
+def _outcome(t: optuna.trial.FrozenTrial) -> str:
+    sizes = describe_trial(t.user_attrs.get("arch", ""), t.user_attrs.get("model_config", {}),
+                           t.user_attrs.get("train_config", {}))
+    if t.state == TrialState.COMPLETE:
+        return (f"{sizes}: dev {t.value:.5f} @ epoch {t.user_attrs['best_epoch']}/"
+                f"{t.user_attrs['epochs_run']}")
+    if t.state == TrialState.PRUNED:
+        return f"{sizes}: pruned after epoch {t.user_attrs.get('epochs_run')}"
+    return f"failed: {t.user_attrs.get('error', 'interrupted')}"
+
+
+def describe_trial(arch: str, mc: dict[str, Any], tc: dict[str, Any]) -> str:
     """One trial's sizes in a few words: layers × width, heads, batch, learning rate."""
+    if not mc or not tc:
+        return "?"
     width = mc["hidden"] if "arch" in mc else mc["hidden"] * mc["heads"]  # gat: units per head
     heads = f", {mc['heads']} heads" if arch == "gat" or arch.startswith("rgcn_gat") else ""
     return f"{mc['layers']}×{width}{heads}, batch {tc['batch_size']}, lr {tc['lr']:.2g}"
 
 
-# ----------------------------------------------------------------------- table
-def render_table(rows: Iterable[dict[str, Any]]) -> str:
-    """Markdown: one line per (architecture, transform) with trials, best dev MSE, paper figure."""
-    rows = list(rows)
-    cells: dict[tuple[str, int], list[dict[str, Any]]] = {}
-    for r in rows:
-        cells.setdefault((r["arch"], r["transform"]), []).append(r)
-    order = {a: i for i, a in enumerate(ALL_ARCHS)}
-    lines = [
-        "| architecture | transform | trials | best dev MSE | best trial (layers × width, heads, "
-        "batch, lr) | epochs | s / trial | paper, Table 1 |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for (arch, t), rs in sorted(cells.items(), key=lambda kv: (kv[0][1], order.get(kv[0][0], 99))):
-        ok = [r for r in rs if r.get("dev_mse") is not None and np.isfinite(r["dev_mse"])]
-        best = min(ok, key=lambda r: r["dev_mse"]) if ok else None
-        paper = PAPER_MSE.get((arch, t))
-        failed = len(rs) - len(ok)
-        sizes = _describe(arch, best["model_config"], best["train_config"]) if best else ""
-        lines.append(
-            f"| {arch} | {t} | {len(rs)}{f' ({failed} failed)' if failed else ''} | "
-            + (f"{best['dev_mse']:.5f} | {sizes} | "
-               f"{best['best_epoch']}/{best['epochs_run']} | " if best else "— | — | — | ")
-            + f"{np.mean([r['seconds'] for r in rs]):.0f} | "
-            + (f"{paper:.5f}" if paper is not None else "—") + " |"
-        )
-    searches = sorted({json.dumps(r["search"], sort_keys=True) for r in rows})
-    commands = sorted({r.get("command", "") for r in rows} - {""})
-    seconds = sum(r["seconds"] for r in rows)
-    out = ["\n".join(lines), ""]
-    lo, hi = PAPER_RGCN_GAT_RANGE
-    out.append(f"Paper column: the dev MSE of the paper's Table 1 where we know the exact figure "
-               f"(GAT and GCN on transform 1, RGCN and GG-NN on transform 2); its RGCN‖GAT "
-               f"variants scored between {lo} and {hi}, per variant not known to us (—). "
-               "Best dev MSE is the best epoch of the best trial (predictions clamped to 0..1).")
-    out.append("")
-    out.append(f"Budget: {len(rows)} trials, {seconds / 60:.1f} min of training in all "
-               f"(featurisation included).")
-    for s in searches:
-        sd = json.loads(s)
-        space = ", ".join(f"{k} {lo}–{hi}" for k, (lo, hi) in SPACES[sd["space"]].items())
-        lr_lo, lr_hi = LR_RANGES[sd["lr_range"]]
-        out.append(f"Search settings: {s}; space `{sd['space']}` ({space}), learning rate "
-                   f"`{sd['lr_range']}` {lr_lo:g}–{lr_hi:g} (log-uniform), weight decay "
-                   f"{WEIGHT_DECAY[0]:g}–{WEIGHT_DECAY[1]:g}, alpha {ALPHA[0]}–{ALPHA[1]}.")
-    hosts = sorted({json.dumps(r["host"], sort_keys=True) for r in rows if "host" in r})
-    for h in hosts:
-        out.append(f"Host: {h}.")
-    out.append("")
-    out.append("Command:")
-    out.append("")
-    out.append("```")
-    out.extend(commands or ["(not recorded)"])
-    out.append("```")
-    return "\n".join(out) + "\n"
+class _Objective:
+    """Train one trial of one (arch, transform); its value is the best epoch's dev MSE."""
 
+    def __init__(self, arch: str, transform: int, search: SearchConfig, sampler: str,
+                 trials: int, cap_minutes: float, train_scenes: list[LabelledScene],
+                 dev_scenes: list[LabelledScene], command: str, log: TextIO) -> None:
+        self.arch, self.transform, self.search, self.sampler = arch, transform, search, sampler
+        self.trials = trials
+        self.cap, self.train_scenes, self.dev_scenes = cap_minutes, train_scenes, dev_scenes
+        self.command, self.log = command, log
 
-def write_table(results: str | Path, out: str | Path | None = None) -> str:
-    """Render the table of `results`; with `out`, put it between the markers of that file
+    def _k(self, trial: optuna.Trial) -> int:
+        k = trial.user_attrs.get("k")
+        if k is None and self.sampler == "paired":  # the queue ran dry between look and pop
+            trial.set_user_attr("skipped", "no queued trial left: another worker took it")
+            raise SkippedTrial("queue empty")
+        if k is None:
+            trial.set_user_attr("k", trial.number)
+            return trial.number
+        if k >= self.trials:  # queued by a run with a larger --trials: left to such a run
+            trial.set_user_attr("skipped", f"k={k} is beyond this run's --trials {self.trials}")
+            raise SkippedTrial(f"k={k} >= {self.trials}")
+        for other in trial.study.get_trials(deepcopy=False):
+            # finished ones always win; of two queued or running copies, the older one does
+            if other.number != trial.number and other.user_attrs.get("k") == k and _covered(
+                other) and (other.state not in (TrialState.WAITING, TrialState.RUNNING)
+                            or other.number < trial.number):
+                trial.set_user_attr("skipped", f"duplicate of trial #{other.number}")
+                raise SkippedTrial(f"k={k} is trial #{other.number}'s")
+        return int(k)
 
-    (or write a new file holding just the table between markers).
-    """
-    text = render_table(read_results(results))
-    if out is None:
-        return text
-    out = Path(out)
-    block = f"{MARK_BEGIN}\n{text}{MARK_END}"
-    old = out.read_text() if out.is_file() else ""
-    if MARK_BEGIN in old and MARK_END in old:
-        pattern = re.escape(MARK_BEGIN) + ".*?" + re.escape(MARK_END)
-        new = re.sub(pattern, lambda _: block, old, count=1, flags=re.S)
-    else:
-        new = (old.rstrip() + "\n\n" if old else "# Architecture comparison\n\n") + block + "\n"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(new)
-    return text
+    def __call__(self, trial: optuna.Trial) -> float:
+        k = self._k(trial)
+        h = suggest(trial, self.search)
+        mc, tc = trial_configs(self.arch, self.transform, k, self.search, h)
+        tc = dataclasses.replace(tc, max_minutes=self.cap)
+        for key, value in {"arch": self.arch, "transform": self.transform,
+                           "model_config": dataclasses.asdict(mc),
+                           "train_config": dataclasses.asdict(tc), "command": self.command,
+                           "host": host_info(tc.threads)}.items():
+            trial.set_user_attr(key, value)
+        t0 = time.monotonic()
+        history: list[list[float]] = []
+
+        def on_epoch(row: dict[str, Any]) -> None:
+            history.append([row["epoch"], round(row["train_mse"], 6), round(row["dev_mse"], 6)])
+            trial.report(row["dev_mse"], row["epoch"])
+            if trial.should_prune():
+                self._record(trial, history, row["best_epoch"], t0)
+                raise optuna.TrialPruned(f"dev MSE {row['dev_mse']:.5f} at epoch {row['epoch']}")
+
+        try:
+            model, info = train(self.train_scenes, self.dev_scenes, mc, tc, self.log, on_epoch)
+        except (RuntimeError, ValueError) as exc:  # e.g. out of memory: record, go on
+            trial.set_user_attr("error", str(exc)[:300])
+            trial.set_user_attr("seconds", time.monotonic() - t0)
+            raise
+        trial.set_user_attr("params", sum(p.numel() for p in model.parameters()))
+        self._record(trial, history, info["best_epoch"], t0)
+        return float(info["best_dev_mse"])
+
+    @staticmethod
+    def _record(trial: optuna.Trial, history: list[list[float]], best_epoch: int,
+                t0: float) -> None:
+        trial.set_user_attr("history", history)
+        trial.set_user_attr("best_epoch", best_epoch)
+        trial.set_user_attr("epochs_run", len(history))
+        trial.set_user_attr("seconds", time.monotonic() - t0)
+        trial.set_user_attr("finished", time.strftime("%Y-%m-%dT%H:%M:%S%z"))

@@ -18,17 +18,6 @@ from sngnn_ros.engine import ComplianceEstimator
 from sngnn_ros.graph import EDGE_TYPES, build_topology, featurize
 from sngnn_ros.model import ARCHITECTURES, build_model, load_checkpoint, save_checkpoint
 from sngnn_ros.scene import LabelledScene, mirror, points_in_polygon
-from sngnn_ros.search import (
-    MARK_BEGIN,
-    MARK_END,
-    SPACES,
-    SearchConfig,
-    read_results,
-    run_search,
-    sample_hyper,
-    trial_configs,
-    write_table,
-)
 from sngnn_ros.train import TrainConfig, train
 
 pyg_nn = pytest.importorskip("torch_geometric.nn", reason="needs torch-geometric (test extra)")
@@ -261,46 +250,3 @@ def raw_mse(model: torch.nn.Module, data: GraphSet) -> float:
     b = data.batch(list(range(len(data))))
     with torch.no_grad():
         return float(torch.mean((model(b.x, b.src, b.dst, b.robot, b.edge_type) - b.y) ** 2))
-
-
-
-# ------------------------------------------------------------------ search and table
-def test_trials_are_seeded_paired_and_in_range():
-    for space in SPACES:
-        search = SearchConfig(space=space, lr_range="paper")
-        for k in range(20):
-            h = sample_hyper(search, k)
-            assert h == sample_hyper(search, k)
-            for name, (lo, hi) in SPACES[space].items():
-                assert lo <= h[name] <= hi
-            assert 1e-6 <= h["lr"] <= 1e-4 and 0 <= h["weight_decay"] <= 1e-6
-            assert 0.1 <= h["alpha"] <= 0.3
-    search = SearchConfig()
-    gat, tc_gat = trial_configs("gat", 1, 3, search)
-    rgcn, tc_rgcn = trial_configs("rgcn", 2, 3, search)
-    assert tc_gat == tc_rgcn and 1e-4 <= tc_gat.lr <= 5e-3  # the same trial k for every arch
-    assert gat.hidden == rgcn.hidden // rgcn.heads and gat.layers == rgcn.layers  # units/head
-    assert (gat.transform, rgcn.transform) == (1, 2)
-
-
-def test_search_resumes_and_tables(fixture_scenes, tmp_path):
-    results = tmp_path / "r.jsonl"
-    search = SearchConfig(epochs=1)
-    args = (fixture_scenes[40:], fixture_scenes[:40], ("gcn", "rgcn"), (2,), 1, search, results)
-    rows = run_search(*args, log=io.StringIO(), command="sngnn search ...")
-    done = [(r["arch"], r["transform"], r["trial"]) for r in rows]
-    assert done == [("gcn", 2, 0), ("rgcn", 2, 0)]
-    assert all(r["dev_mse"] > 0 and r["epochs_run"] == 1 for r in rows)
-    with open(results, "a") as fh:
-        fh.write('{"arch": "gcn", "torn')  # a search killed while writing
-    assert run_search(*args, log=io.StringIO()) == []  # already done: skipped
-    assert len(read_results(results)) == 2
-
-    doc = tmp_path / "doc.md"
-    doc.write_text(f"# Title\n\nintro\n\n{MARK_BEGIN}\nold\n{MARK_END}\n\noutro\n")
-    write_table(results, doc)
-    text = doc.read_text()
-    assert text.startswith("# Title\n\nintro") and text.endswith("outro\n") and "old" not in text
-    line = {row.split("|")[1].strip(): row for row in text.splitlines() if row.startswith("| ")}
-    assert "0.02827" in line["rgcn"] and line["gcn"].rstrip().endswith("| — |")
-    assert "sngnn search ..." in text

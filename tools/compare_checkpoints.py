@@ -35,7 +35,7 @@ def main() -> int:
     worst = max(diffs, key=diffs.get)
     out = {
         "a": args.a, "b": args.b, "sha256_a": file_sha256(args.a), "sha256_b": file_sha256(args.b),
-        "tensors": len(sa), "identical_tensors": sum(torch.equal(sa[k], sb[k]) for k in sa),
+        "tensors": len(sa), "identical_tensors": [k for k in sa if torch.equal(sa[k], sb[k])],
         "max_abs_diff": diffs[worst], "max_abs_diff_tensor": worst,
     }
     if args.data:
