@@ -139,7 +139,8 @@ def render_table(rows: Iterable[dict[str, Any]]) -> str:
     imported = sorted({r["imported_from"] for r in rows if r["imported_from"]})
     if imported:
         out.append(f"Imported from: {', '.join(f'`{p}`' for p in imported)} "
-                   "(the JSON-lines record of the search before it moved to Optuna).")
+                   "(the JSON-lines record of the search before it moved to Optuna; its command "
+                   "below is as recorded then).")
     out.append("")
     out.append("Command:")
     out.append("")
@@ -154,13 +155,17 @@ def render_pruners(rows: Iterable[dict[str, Any]], budget_fraction: float = 1 / 
 
     The budget of a cell is `budget_fraction` of the epochs its trials took
     without pruning, so a pruner that saves epochs reaches further down the list.
+    Trials cut short by a time cap are left out (they would look like complete
+    short curves).
     """
     cells: dict[tuple[str, int], list[dict[str, Any]]] = {}
-    for r in rows:
-        if r["state"] == "complete" and r["pruner"] == "none" and r["history"]:
+    for r in rows:  # unpruned trials that ran every epoch (not cut short by a time cap)
+        if (r["state"] == "complete" and r["pruner"] == "none"
+                and len(r["history"]) == r["train_config"].get("epochs")):
             cells.setdefault((r["arch"], r["transform"]), []).append(r)
     if not cells:
-        raise ValueError("no unpruned trials with per-epoch history (run with --pruner none)")
+        raise ValueError("no unpruned full-length trials with per-epoch history (run with "
+                         "--pruner none)")
     lines = ["| cell | pruner | trials in budget | pruned | epochs used / budget | best dev MSE "
              "in budget | all trials: epochs (saved) | all trials: best dev MSE |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]

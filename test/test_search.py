@@ -28,11 +28,13 @@ from sngnn_ros.search import (  # noqa: E402
     study_name,
     trial_configs,
 )
-from sngnn_ros.search_defaults import PRUNER_NAMES  # noqa: E402
+from sngnn_ros.search_defaults import DEFAULT_PRUNER, PRUNER_NAMES  # noqa: E402
 from sngnn_ros.search_pruners import PRUNERS, make_pruner, replay  # noqa: E402
 from sngnn_ros.search_table import (  # noqa: E402
     MARK_BEGIN,
     MARK_END,
+    PRUNE_BEGIN,
+    PRUNE_END,
     import_jsonl,
     read_study,
     render_pruners,
@@ -47,9 +49,10 @@ def _url(tmp_path: Path, name: str = "s.db") -> str:
     return f"sqlite:///{tmp_path / name}"
 
 
-def _run(fixture_scenes, url, archs=("gcn", "rgcn"), trials=1, epochs=1, **kw):
+def _run(fixture_scenes, url, archs=("gcn", "rgcn"), trials=1, epochs=1, pruner="none", **kw):
     return run_search(fixture_scenes[40:], fixture_scenes[:40], archs, (2,), trials,
-                      SearchConfig(epochs=epochs), storage=url, log=io.StringIO(), **kw)
+                      SearchConfig(epochs=epochs), storage=url, pruner=pruner,
+                      log=io.StringIO(), **kw)
 
 
 def test_trials_are_seeded_paired_and_in_range():
@@ -115,8 +118,7 @@ def test_pruned_trials_stay_in_the_record(fixture_scenes, tmp_path, monkeypatch)
 def test_replay_is_what_live_pruning_does(fixture_scenes, tmp_path):
     """The pruner measurement replays unpruned curves; on one machine that must be exactly
     what the pruner does live (training is deterministic)."""
-    free = _run(fixture_scenes, _url(tmp_path), archs=("gcn",), trials=6, epochs=3,
-                pruner="none")
+    free = _run(fixture_scenes, _url(tmp_path), archs=("gcn",), trials=6, epochs=3)
     curves = [[v for _, v in sorted(t.intermediate_values.items())] for t in free]
     replayed = replay(curves, make_pruner("halving", 3))
     live = _run(fixture_scenes, _url(tmp_path), archs=("gcn",), trials=6, epochs=3,
@@ -185,7 +187,7 @@ def test_old_results_are_imported_once(fixture_scenes, tmp_path):
     table = render_table(rows)
     assert "| gcn | 2 | 2 | 0.02000 |" in table and "CPU model not recorded" in table
     # the imported trials are the paired ones: a search with their settings skips them
-    assert _run(fixture_scenes, url, archs=("gcn",), trials=2, pruner="none") == []
+    assert _run(fixture_scenes, url, archs=("gcn",), trials=2) == []
     bad = tmp_path / "bad.jsonl"
     row = json.loads(old.read_text().splitlines()[0])
     row["train_config"]["lr"] *= 2
@@ -201,6 +203,9 @@ def test_committed_tables_come_from_the_committed_study():
     rows = read_study(f"sqlite:///{db}", "sngnn")
     assert rows and f"{MARK_BEGIN}\n{render_table(rows)}{MARK_END}" in doc
     assert not math.isnan(min(r["dev_mse"] for r in rows if r["state"] == "complete"))
+    pruning = render_pruners(read_study(f"sqlite:///{db}", "pruning"))
+    assert f"{PRUNE_BEGIN}\n{pruning}{PRUNE_END}" in doc
+    assert f"The default is **`{DEFAULT_PRUNER}`**" in doc
 
 
 def test_the_node_never_imports_optuna():
