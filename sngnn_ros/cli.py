@@ -111,7 +111,11 @@ def cmd_search(args: argparse.Namespace) -> int:
         return 2
 
     if args.import_jsonl:
-        n = import_jsonl(args.import_jsonl, args.storage, args.study)
+        try:
+            n = import_jsonl(args.import_jsonl, args.storage, args.study)
+        except (OSError, ValueError) as exc:
+            print(f"sngnn search: --import-jsonl: {exc}", file=sys.stderr)
+            return 2
         print(f"imported {n} trials of {args.import_jsonl} into study {args.study!r} of "
               f"{args.storage}")
         return 0
@@ -172,7 +176,7 @@ def cmd_table(args: argparse.Namespace) -> int:
             text = render_table(rows)
             if args.out:
                 write_between(args.out, text)
-    except ValueError as exc:
+    except (OSError, ValueError) as exc:
         print(f"sngnn table: {exc}", file=sys.stderr)
         return 2
     print(text, end="")
@@ -281,7 +285,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --teacher: target = w x teacher + (1 - w) x label (default 1)")
     t.set_defaults(func=cmd_train)
 
-    from .search_defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, PRUNER_NAMES
+    from .search_defaults import (
+        DEFAULT_PRUNER,
+        DEFAULT_STORAGE,
+        DEFAULT_STUDY,
+        PRUNER_NAMES,
+        SAMPLERS,
+    )
 
     s = sub.add_parser("search", help="hyper-parameter search over the paper's architectures "
                        "on Optuna studies (resumable; many workers may share one storage)")
@@ -303,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "e.g. postgresql://user:password@host/db for several machines)")
     s.add_argument("--study", default=DEFAULT_STUDY,
                    help="search name: its studies are <study>:<arch>:t<transform>")
-    s.add_argument("--sampler", choices=("paired", "tpe"), default="paired",
+    s.add_argument("--sampler", choices=SAMPLERS, default="paired",
                    help="paired: trial k is the same seeded draw for every architecture "
                    "(default); tpe: Optuna's TPE per architecture (not paired)")
     s.add_argument("--pruner", choices=PRUNER_NAMES, default=DEFAULT_PRUNER,

@@ -214,3 +214,14 @@ def test_the_node_never_imports_optuna():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert res.returncode == 0, res.stderr
+
+
+def test_cli_errors_name_the_problem(tmp_path, capsys):
+    from sngnn_ros.cli import main
+
+    assert main(["table", "--storage", _url(tmp_path, "missing.db")]) == 2
+    assert "no such study storage" in capsys.readouterr().err
+    assert not (tmp_path / "missing.db").exists()
+    assert main(["search", "--import-jsonl", str(tmp_path / "none.jsonl"), "--storage",
+                 _url(tmp_path)]) == 2
+    assert "--import-jsonl" in capsys.readouterr().err
