@@ -209,7 +209,14 @@ def test_committed_tables_come_from_the_committed_study():
 
 
 def test_the_node_never_imports_optuna():
-    code = ("import sys, sngnn_ros.node, sngnn_ros.pipeline, sngnn_ros.cli; "
+    """The node, the player and the CLI's parser load without Optuna (it is the search extra)."""
+    from importlib.metadata import entry_points
+
+    mods = sorted({ep.module for ep in entry_points(group="console_scripts")
+                   if ep.value.startswith("sngnn_ros")})
+    if len(mods) < 3:
+        pytest.skip(f"sngnn_ros entry points not installed (found {mods}; run tools/bootstrap)")
+    code = (f"import sys; import {', '.join(mods)}; import sngnn_ros.cli; "
             "sngnn_ros.cli.build_parser(); assert 'optuna' not in sys.modules, 'optuna imported'")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
