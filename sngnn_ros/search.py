@@ -41,6 +41,7 @@ from typing import Any, TextIO
 
 import numpy as np
 import optuna
+import sqlalchemy.exc
 from optuna.trial import TrialState
 
 from .archs import ARCHS, make_config
@@ -61,6 +62,7 @@ WEIGHT_DECAY = (0.0, 1e-6)
 ALPHA = (0.1, 0.3)  # GAT attention LeakyReLU slope
 HEARTBEAT_S = 20  # a running trial writes a heartbeat this often [s] ...
 GRACE_S = 90  # ... and one silent for this long [s] counts as lost (its worker died): rerun
+STORAGE_TRIES = 5  # attempts to open a storage whose tables another worker is creating
 READY_WAIT_S = 60.0  # how long a worker waits for another to finish setting up a new study [s]
 
 
@@ -152,8 +154,18 @@ def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
             raise ValueError(f"no such study storage: {path}")
         path.parent.mkdir(parents=True, exist_ok=True)
         engine_kwargs = {"connect_args": {"timeout": 60}}
-    return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
-                                      heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S)
+    for attempt in range(STORAGE_TRIES):
+        try:
+            return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
+                                              heartbeat_interval=HEARTBEAT_S,
+                                              grace_period=GRACE_S)
+        except sqlalchemy.exc.SQLAlchemyError:
+            # workers starting together on a new database race to create its tables
+            # ("table studies already exists"): the loser finds them there next time
+            if attempt == STORAGE_TRIES - 1:
+                raise
+            time.sleep(0.5 * (attempt + 1))
+    raise AssertionError("unreachable")
 
 
 def quiet_optuna() -> None:

@@ -208,7 +208,7 @@ def test_committed_tables_come_from_the_committed_study():
     assert f"The default is **`{DEFAULT_PRUNER}`**" in doc
 
 
-def test_the_node_never_imports_optuna():
+def test_the_node_never_imports_optuna(tmp_path):
     """The node, the player and the CLI's parser load without Optuna (it is the search extra)."""
     from importlib.metadata import entry_points
 
@@ -219,7 +219,7 @@ def test_the_node_never_imports_optuna():
     code = (f"import sys; import {', '.join(mods)}; import sngnn_ros.cli; "
             "sngnn_ros.cli.build_parser(); assert 'optuna' not in sys.modules, 'optuna imported'")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
+                         timeout=120, cwd=tmp_path)  # not the repo: the installed package
     assert res.returncode == 0, res.stderr
 
 
