@@ -99,11 +99,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_search(args: argparse.Namespace) -> int:
     from .scene import read_socnav1
-    from .search_defaults import NEEDS_OPTUNA
+    from .search.defaults import NEEDS_OPTUNA
 
     try:
-        from .search import ALL_ARCHS, SearchConfig, run_search
-        from .search_table import import_jsonl
+        from .search.study import ALL_ARCHS, SearchConfig, run_search
+        from .search.table import import_jsonl
     except ModuleNotFoundError as exc:
         if exc.name != "optuna":
             raise
@@ -144,10 +144,10 @@ def cmd_search(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .search_defaults import NEEDS_OPTUNA
+    from .search.defaults import NEEDS_OPTUNA
 
     try:
-        from .search_table import (
+        from .search.table import (
             PRUNE_BEGIN,
             PRUNE_END,
             import_jsonl,
@@ -343,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --teacher: target = w x teacher + (1 - w) x label (default 1)")
     t.set_defaults(func=cmd_train)
 
-    from .search_defaults import (
+    from .search.defaults import (
         DEFAULT_PRUNER,
         DEFAULT_STORAGE,
         DEFAULT_STUDY,

@@ -16,7 +16,7 @@ own results instead (same ranges; not paired, for extending a search).
 
 Each trial trains with `sngnn_ros.train.train` (mirror augmentation, dev
 selection, capped at a few epochs and minutes), reports its dev MSE after every
-epoch, and the study's pruner may stop it there (`sngnn_ros.search_pruners`).
+epoch, and the study's pruner may stop it there (`sngnn_ros.search.pruners`).
 
 The sampled `hidden` is the width of a hidden layer for every architecture: a
 GAT layer of `heads` heads gets hidden // heads units per head (the GAT config
@@ -44,12 +44,12 @@ import optuna
 import sqlalchemy.exc
 from optuna.trial import TrialState
 
-from .archs import ARCHS, make_config
-from .host import host_info
-from .scene import LabelledScene
-from .search_defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, SAMPLERS
-from .search_pruners import PRUNERS, make_pruner
-from .train import TrainConfig, train
+from ..archs import ARCHS, make_config
+from ..host import host_info
+from ..scene import LabelledScene
+from ..train import TrainConfig, train
+from .defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, SAMPLERS
+from .pruners import PRUNERS, make_pruner
 
 ALL_ARCHS = ("gat", *ARCHS)
 # sampling ranges, closed intervals: Table 2 of the paper, and a CPU-sized version

@@ -15,8 +15,9 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from .host import describe_host
-from .search import (
+from ..host import describe_host
+from .pruners import compare
+from .study import (
     ALL_ARCHS,
     ALPHA,
     LR_RANGES,
@@ -30,7 +31,6 @@ from .search import (
     sample_hyper,
     study_name,
 )
-from .search_pruners import compare
 
 # the paper's Table 1 dev MSE, where we know the exact figure (else "—" in the table)
 PAPER_MSE: dict[tuple[str, int], float] = {

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import optuna
 
-from .search_defaults import PRUNER_NAMES
+from .defaults import PRUNER_NAMES
 
 # name -> factory(epochs per trial); what `--pruner` accepts
 PRUNERS: dict[str, Callable[[int], optuna.pruners.BasePruner]] = {
@@ -35,7 +35,7 @@ PRUNERS: dict[str, Callable[[int], optuna.pruners.BasePruner]] = {
 }
 
 
-assert tuple(PRUNERS) == PRUNER_NAMES, "search_defaults.PRUNER_NAMES is out of step"
+assert tuple(PRUNERS) == PRUNER_NAMES, "search.defaults.PRUNER_NAMES is out of step"
 
 
 def make_pruner(name: str, epochs: int) -> optuna.pruners.BasePruner:
