@@ -12,6 +12,9 @@ and the ratios stay meaningful):
   union of the P graphs (featurisation included, as a user of PyG would need);
 - a large fp32 matmul, as the machine's arithmetic ceiling.
 
+`sngnn bench --adaptive` (`run_adaptive_bench`) instead times whole costmaps,
+exact against adaptive (`sngnn_ros.adaptive`), for the maps of issue 12.
+
 GFLOP/s counts the multiply-adds of the pruned forward the engine actually
 runs (weight matmuls + attention-weighted sums), so it is an efficiency
 figure against `matmul_gflops`.
@@ -22,16 +25,18 @@ from __future__ import annotations
 import statistics
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from .costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
 from .engine import ComplianceEstimator, ScenePlan, union_edges, union_features
 from .graph import TYPE_COLUMNS
 from .resources import default_scene_path
-from .scene import LabelledScene, read_socnav1
+from .scene import Entity, LabelledScene, Scene, read_socnav1
 
 
 def backend_name(est: ComplianceEstimator) -> str:
@@ -238,3 +243,75 @@ def run_bench(
           f"scoring)", file=log)
     return {"matmul_gflops": peak, "results": results, "memory": mem,
             "engine_backend": backend_name(est)}
+
+
+# ------------------------------------------------------------ adaptive maps
+def crowd_scene(n: int = 100, side_m: float = 10.0, seed: int = 0) -> Scene:
+    """A random crowd: n people uniformly in a side_m × side_m room centred on the robot,
+    random facings, no interactions (reproducible from `seed`)."""
+    rng = np.random.default_rng(seed)
+    half = 0.5 * side_m
+    people = tuple(Entity(i + 1, float(x), float(y), float(yaw)) for i, (x, y, yaw) in
+                   enumerate(zip(rng.uniform(-half, half, n), rng.uniform(-half, half, n),
+                                 rng.uniform(-np.pi, np.pi, n), strict=True)))
+    return Scene(people, (), (), [(-half, -half), (half, -half), (half, half), (-half, half)])
+
+
+# (scene, map size [m], resolution [m/cell], headings (1 = fixed), target [ms] from issue 12)
+ADAPTIVE_ROWS = (
+    ("typical", 8.0, 0.1, 1, None),
+    ("typical", 8.0, 0.05, 1, 40.0),
+    ("largest", 8.0, 0.05, 1, 100.0),
+    ("typical", 13.0, 0.05, 1, 100.0),
+    ("typical", 8.0, 0.1, 8, 60.0),
+    ("crowd", 8.0, 0.1, 1, 60.0),
+)
+
+
+def run_adaptive_bench(
+    model_path: str | None = None,
+    data: str | None = None,
+    repeats: int = 5,
+    threads: int = 2,
+    workers: int | None = None,
+    settings: AdaptiveSettings | None = None,
+    log=sys.stdout,
+) -> dict[str, Any]:
+    """Time exact and adaptive costmaps (`compute_costmap`, planning and featurisation
+    included) of the issue-12 maps, in turns, on the typical and largest scenes of
+    `data` and a 100-person crowd; medians of `repeats` runs [ms]."""
+    torch.set_num_threads(threads)
+    settings = settings or AdaptiveSettings()
+    est = ComplianceEstimator.load(model_path, workers=workers)
+    if data is None:
+        dev = Path.cwd().parent / "shared" / "socnav1" / "socnav_dev.json"
+        data = str(dev) if dev.is_file() else str(default_scene_path())
+    (tname, typical), (lname, largest) = pick_scenes(read_socnav1(data))
+    scenes = {"typical": (tname, typical.scene), "largest": (lname, largest.scene),
+              "crowd": ("crowd of 100 (seed 0)", crowd_scene())}
+    print(f"engine {backend_name(est)}, workers {est.workers}; adaptive {settings}", file=log)
+    print(f"{'scene':<22}{'map':>16}{'cells':>7}{'exact ms':>10}{'adapt ms':>10}{'x':>6}"
+          f"{'poses %':>9}{'max d':>6}{'target':>8}", file=log)
+    rows = []
+    for key, size, res, n_head, target in ADAPTIVE_ROWS:
+        name, sc = scenes[key]
+        grid = GridGeometry.centred(0.0, 0.0, size, size, res)
+        pol = HeadingPolicy.fixed(0.0) if n_head == 1 else HeadingPolicy.around(n_head, "min")
+        fns = {m: (lambda m=m, sc=sc, grid=grid, pol=pol: compute_costmap(
+            est, sc, grid, pol, evaluation=m, adaptive=settings)) for m in ("exact", "adaptive")}
+        med = _interleaved_medians(fns, repeats)
+        ex, ad = fns["exact"](), fns["adaptive"]()
+        d = np.abs(ex.cost[ex.inside].astype(int) - ad.cost[ex.inside].astype(int))
+        row = {"scene": name, "size_m": size, "resolution": res, "headings": n_head,
+               "cells": grid.n_cells, "cells_inside": int(ex.inside.sum()),
+               "exact_ms": med["exact"] * 1e3, "adaptive_ms": med["adaptive"] * 1e3,
+               "speedup": med["exact"] / med["adaptive"],
+               "poses_exact": ex.n_poses, "poses_adaptive": ad.n_poses,
+               "max_abs_dcost": int(d.max(initial=0)), "target_ms": target}
+        rows.append(row)
+        head = "" if n_head == 1 else f" x{n_head}h"
+        print(f"{name[:21]:<22}{f'{size:g} m @ {res:g}{head}':>16}{grid.n_cells:>7}"
+              f"{row['exact_ms']:>10.1f}{row['adaptive_ms']:>10.1f}{row['speedup']:>6.1f}"
+              f"{100 * ad.n_poses / max(ex.n_poses, 1):>9.1f}{row['max_abs_dcost']:>6}"
+              f"{'' if target is None else f'{target:g}':>8}", file=log, flush=True)
+    return {"engine_backend": backend_name(est), "settings": asdict(settings), "rows": rows}

@@ -1,4 +1,5 @@
-"""`sngnn`: the ROS-free command line — train, evaluate, benchmark, draw heat maps."""
+"""`sngnn`: the ROS-free command line — train, evaluate, benchmark, measure the adaptive
+map's error, draw heat maps."""
 
 from __future__ import annotations
 
@@ -131,13 +132,69 @@ def cmd_table(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_bench
+def _adaptive_settings(args: argparse.Namespace):
+    from .adaptive import AdaptiveSettings
 
+    return AdaptiveSettings(tolerance=args.tolerance, coarse_m=args.coarse_m)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import run_adaptive_bench, run_bench
+
+    if args.adaptive:
+        result = run_adaptive_bench(model_path=args.model, data=args.data, repeats=args.repeats,
+                                    threads=args.threads, workers=args.workers,
+                                    settings=_adaptive_settings(args))
+        if args.json:
+            print(json.dumps(result))
+        return 0
     result = run_bench(model_path=args.model, data=args.data, poses=args.poses,
                        repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads,
                        memory_poses=args.memory_poses, workers=args.workers,
                        backend=args.backend)
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from .accuracy import DEFAULT_KINDS, MapKind, measure, merge_reports, report
+    from .scene import read_socnav1
+
+    try:
+        if args.merge:
+            parts = []
+            for path in args.merge:
+                with open(path, encoding="utf-8") as fh:
+                    parts.append(json.loads(fh.read().strip().splitlines()[-1]))
+            stats, settings = merge_reports(parts)
+            ranges = sorted(tuple(r) for p in parts for r in p.get("scene_ranges", []))
+            data = {p.get("data") for p in parts}
+        else:
+            settings = _adaptive_settings(args)
+            data_path = args.data or str(_default_data_dir() / "socnav_dev.json")
+            scenes = read_socnav1(data_path)
+            lo, hi = 0, len(scenes)
+            if args.scenes:
+                a, _, b = args.scenes.partition(":")
+                lo, hi = int(a or 0), min(int(b or len(scenes)), len(scenes))
+            kinds = DEFAULT_KINDS
+            if args.maps:
+                kinds = tuple(MapKind(float(sz), float(res), int(h)) for sz, res, h in
+                              (m.split(":") for m in args.maps))
+            import torch
+
+            from .engine import ComplianceEstimator
+
+            torch.set_num_threads(2)
+            est = ComplianceEstimator.load(args.model)
+            stats = measure(est, scenes[lo:hi], kinds, settings)
+            ranges, data = [(lo, hi)], {data_path}
+    except (OSError, ValueError, KeyError, RuntimeError) as exc:
+        print(f"sngnn accuracy: {exc}", file=sys.stderr)
+        return 2
+    result = report(stats, settings) | {"scene_ranges": ranges, "data": sorted(data)[0]}
+    print(f"scenes {ranges} of {result['data']}")
     if args.json:
         print(json.dumps(result))
     return 0
@@ -193,6 +250,16 @@ def cmd_interactions(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     return 0
+
+
+def _adaptive_args(p: argparse.ArgumentParser) -> None:
+    from .adaptive import AdaptiveSettings
+
+    d = AdaptiveSettings()
+    p.add_argument("--tolerance", type=float, default=d.tolerance,
+                   help=f"adaptive: refinement threshold [cost units] (default {d.tolerance:g})")
+    p.add_argument("--coarse-m", type=float, default=d.coarse_m,
+                   help=f"adaptive: coarsest block size [m] (default {d.coarse_m:g})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -280,8 +347,25 @@ def build_parser() -> argparse.ArgumentParser:
                    "kernel when built)")
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
+    b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "
+                   "against adaptive evaluation, for the maps of issue 12 (see README, Speed)")
+    _adaptive_args(b)
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     b.set_defaults(func=cmd_bench)
+
+    a = sub.add_parser("accuracy", help="error of the adaptive costmap against the exact one "
+                       "over a SocNav1 file (published costs 0..100)")
+    a.add_argument("--data", help="SocNav1 file (default: $SNGNN_DATA or ../shared/socnav1 dev)")
+    a.add_argument("--model", help="checkpoint (default: the shipped model)")
+    a.add_argument("--scenes", help="range START:STOP of scenes (0-based; default all)")
+    a.add_argument("--maps", nargs="+", metavar="SIZE:RES:HEADINGS",
+                   help="map kinds, e.g. 8:0.05:1 (fixed heading) 8:0.1:8 (worst of 8); "
+                   "default 8 m at 0.1 and 0.05 m, fixed and worst of 8")
+    _adaptive_args(a)
+    a.add_argument("--merge", nargs="+", metavar="JSON",
+                   help="merge the --json outputs of disjoint --scenes runs instead")
+    a.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    a.set_defaults(func=cmd_accuracy)
 
     h = sub.add_parser("heatmap", help="draw a scene and its compliance heat map to a PNG")
     h.add_argument("scene", help="SocNav1 JSON-lines file")

@@ -9,18 +9,27 @@ index = row * width + col. The grid is axis-aligned with the scene's frame.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .adaptive import AdaptiveSettings, EvaluationCancelled, adaptive_compliance
 from .engine import ComplianceEstimator, ScenePlan
 from .scene import Scene, SceneError, points_in_polygon
 
 UNKNOWN = -1
 LETHAL = 100
 FREE = 0
+EVALUATIONS = ("exact", "adaptive")
+Evaluation = Literal["exact", "adaptive"]
+
+__all__ = [
+    "EVALUATIONS", "AdaptiveSettings", "Costmap", "EvaluationCancelled", "GridGeometry",
+    "HeadingPolicy", "compliance_to_cost", "compute_costmap",
+]
 
 
 @dataclass(frozen=True)
@@ -113,12 +122,22 @@ def compliance_to_cost(compliance: NDArray[np.floating]) -> NDArray[np.int8]:
 
 @dataclass(frozen=True)
 class Costmap:
-    """A social costmap: compliance (NaN outside the room) and cost (-1 unknown)."""
+    """A social costmap: compliance (NaN outside the room) and cost (-1 unknown).
+
+    With the exact evaluation every cell inside the room is scored by the
+    network. With the adaptive one (`sngnn_ros.adaptive`) the cells in
+    `scored` hold the network's own score and the other inside cells hold
+    compliance interpolated bilinearly from scored ones; `cost` is made from
+    `compliance` the same way in both cases.
+    """
 
     grid: GridGeometry
-    compliance: NDArray[np.float32]  # (height, width), NaN where not evaluated
+    compliance: NDArray[np.float32]  # (height, width) 0..1, NaN outside the room
     cost: NDArray[np.int8]  # (height, width), 0..100, `outside` value outside the room
     inside: NDArray[np.bool_]  # (height, width) cell centre inside the room polygon
+    scored: NDArray[np.bool_] | None = None  # (height, width) cells scored by the network;
+    # None = all inside cells (the exact evaluation)
+    n_poses: int | None = None  # poses the network scored for this map (cells × headings)
 
 
 def compute_costmap(
@@ -128,29 +147,51 @@ def compute_costmap(
     headings: HeadingPolicy,
     outside: int = UNKNOWN,
     plan: ScenePlan | None = None,
+    evaluation: Evaluation = "exact",
+    adaptive: AdaptiveSettings | None = None,
+    should_stop: Callable[[], bool] | None = None,
 ) -> Costmap:
-    """Evaluate the GAT at every cell centre of `grid` that lies inside the room.
+    """Evaluate the GAT at the cell centres of `grid` that lie inside the room.
 
     Args:
         outside: cost given to cells outside the room polygon: -1 (unknown,
             default), 0 (free), 100 (lethal) or any value in -1..100.
         plan: a plan of `scene` made earlier by `estimator.plan` (saves re-planning).
+        evaluation: "exact" scores every inside cell (the reference);
+            "adaptive" scores a quadtree of cells refined where the map varies
+            and interpolates the rest (`sngnn_ros.adaptive`; its error against
+            the exact map is measured by `sngnn accuracy`).
+        adaptive: the adaptive evaluation's settings (default `AdaptiveSettings()`).
+        should_stop: adaptive only: polled between refinement passes; when it
+            returns True, `EvaluationCancelled` is raised (drop an obsolete map).
     """
     if not -1 <= outside <= 100:
         raise ValueError(f"outside cost must be in -1..100, got {outside}")
+    if evaluation not in EVALUATIONS:
+        raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {evaluation!r}")
     plan = plan if plan is not None else estimator.plan(scene)
     centres = grid.cell_centres()
     inside = points_in_polygon(centres, scene.room)
-    pts = centres[inside]
-    comp = np.full(grid.n_cells, np.nan, dtype=np.float32)
-    if len(pts):
-        per_heading = []
-        for yaw in headings.yaws:
-            poses = np.column_stack([pts, np.full(len(pts), yaw)])
-            per_heading.append(estimator.score_plan(plan, poses))
-        stack = np.stack(per_heading)
-        comp[inside] = stack.min(0) if headings.aggregate == "min" else stack.mean(0)
+    shape = (grid.height, grid.width)
+    scored = None
+    if evaluation == "adaptive":
+        res = adaptive_compliance(estimator, plan, scene, (grid.origin_x, grid.origin_y),
+                                  grid.resolution, inside.reshape(shape), headings.yaws,
+                                  headings.aggregate, adaptive, should_stop)
+        comp = res.compliance.ravel()
+        scored, n_poses = res.scored, res.n_poses
+    else:
+        pts = centres[inside]
+        comp = np.full(grid.n_cells, np.nan, dtype=np.float32)
+        if len(pts):
+            per_heading = []
+            for yaw in headings.yaws:
+                poses = np.column_stack([pts, np.full(len(pts), yaw)])
+                per_heading.append(estimator.score_plan(plan, poses))
+            stack = np.stack(per_heading)
+            comp[inside] = stack.min(0) if headings.aggregate == "min" else stack.mean(0)
+        n_poses = len(pts) * len(headings.yaws)
     cost = np.full(grid.n_cells, outside, dtype=np.int8)
     cost[inside] = compliance_to_cost(comp[inside])
-    shape = (grid.height, grid.width)
-    return Costmap(grid, comp.reshape(shape), cost.reshape(shape), inside.reshape(shape))
+    return Costmap(grid, comp.reshape(shape), cost.reshape(shape), inside.reshape(shape),
+                   scored, n_poses)

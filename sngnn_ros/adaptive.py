@@ -1,0 +1,312 @@
+"""Adaptive costmap evaluation: the network only where the map varies, interpolation elsewhere.
+
+The compliance field of a scene is smooth almost everywhere and sharp only
+near people, objects and interactions, so a map at 0.05 m spends most of an
+exact evaluation on cells that bilinear interpolation of a few neighbours
+would predict to a fraction of a cost unit. `adaptive_compliance` refines a
+quadtree over the grid's cell centres, coarse to fine, driven by the measured
+local variation:
+
+1. The grid's cells are covered by square blocks of `S` × `S` cells (`S` a
+   power of two, about `coarse_m` metres), corners on cell centres. Only
+   blocks that touch a cell inside the room are kept.
+2. Each block of size s is evaluated on its 3 × 3 lattice (corners, edge
+   midpoints, centre; s/2 apart — shared points are scored once). The
+   *surplus* of the five inner points is how far each lies from the bilinear
+   prediction of the block's corners, in published cost units
+   (100 × compliance). When every surplus is at most `tolerance` the field is
+   declared smooth there: the block's four s/2 sub-blocks are filled by
+   bilinear interpolation of the 3 × 3 values. Otherwise the block splits
+   into its four s/2 sub-blocks, which are tested the same way.
+   A block whose 3 × 3 values span more than `max_range` also splits: in a
+   steep field a curvature can hide between the probes.
+3. A block of 2 × 2 cells (children of a split 4 × 4 one) has its centre
+   scored; when that is within `fine_tolerance` of its corners' mean its
+   edge midpoints are interpolated, otherwise they are scored too: the
+   finest level is the exact map.
+4. The cells within `entity_cell_m` of a human or an object are always
+   scored: right at an entity the network is irregular (single-cell spikes).
+5. When a pass would bring the scored points past the number of cells in the
+   room (a small room, or a map that varies everywhere), the remaining room
+   cells are simply all scored: the adaptive map never costs much more than
+   the exact one.
+
+Every pose of a level (all its new lattice points × all headings) is scored in
+one `score_plan` call, and the heading aggregate (min or mean) is taken per
+point before the surplus test, so the refinement follows the published field
+and the headings share the lattice. Scored cells hold exactly what the exact
+map holds (the same poses, the same aggregate); the others hold interpolated
+compliance. Points outside the room (block corners beyond the wall) are
+scored like any pose, since the network accepts any pose; they serve only as
+interpolation support and are never published.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .engine import ComplianceEstimator, ScenePlan
+from .scene import Scene
+
+__all__ = ["AdaptiveSettings", "EvaluationCancelled", "adaptive_compliance"]
+
+
+class EvaluationCancelled(RuntimeError):
+    """`should_stop()` returned True between two refinement passes."""
+
+
+@dataclass(frozen=True)
+class AdaptiveSettings:
+    """How hard the adaptive evaluation tries (defaults chosen by `sngnn accuracy` on the
+    SocNav1 dev split, see the README's Speed section).
+
+    Attributes:
+        tolerance: largest surplus [cost units, 0..100] at which a block is
+            interpolated instead of refined.
+        max_range: a block whose 3 × 3 values span more than this [cost units]
+            is refined whatever its surplus (steep fields hide curvature
+            between probes); 0 = off.
+        fine_tolerance: at the finest level (blocks of 2 × 2 cells) only the
+            centre is scored first; the block's edge midpoints are interpolated
+            when the centre is within this [cost units] of the corners' mean,
+            else scored. 0 scores every cell of a refined 4 × 4 block.
+        coarse_m: size of the coarsest blocks [m] (rounded to a power-of-two
+            number of cells).
+        entity_cell_m: cells whose centre is within this [m] of a human or an
+            object are always scored (the network is irregular right at an
+            entity, where its bearing is undefined); 0 = off.
+    """
+
+    tolerance: float = 2.0
+    max_range: float = 20.0
+    fine_tolerance: float = 1.0
+    coarse_m: float = 1.6
+    entity_cell_m: float = 0.15
+
+    def __post_init__(self) -> None:
+        vals = (self.tolerance, self.max_range, self.fine_tolerance, self.coarse_m,
+                self.entity_cell_m)
+        if not all(math.isfinite(v) and v >= 0 for v in vals):
+            raise ValueError(f"adaptive settings must be finite and >= 0, got {vals}")
+        if self.coarse_m <= 0:
+            raise ValueError("coarse_m must be > 0")
+
+
+def top_stride(resolution: float, coarse_m: float) -> int:
+    """Cells per side of the coarsest blocks: a power of two, >= 2, about coarse_m / resolution."""
+    ratio = max(coarse_m / resolution, 2.0)
+    return 2 ** max(1, int(round(math.log2(ratio))))
+
+
+class _Lattice:
+    """The cell-centre lattice of a grid padded to whole top-level blocks, with scored values."""
+
+    def __init__(self, estimator: ComplianceEstimator, plan: ScenePlan,
+                 origin: tuple[float, float], resolution: float, shape: tuple[int, int],
+                 yaws: Sequence[float], aggregate: str):
+        self.est, self.plan = estimator, plan
+        self.origin, self.res = origin, resolution
+        self.rows, self.cols = shape
+        self.yaws = np.asarray(yaws, dtype=np.float64)
+        self.aggregate = aggregate
+        self.values = np.full(shape, np.nan, dtype=np.float32)  # heading aggregate
+        self.scored = np.zeros(shape, dtype=bool)
+        self.n_poses = 0
+
+    @property
+    def n_points(self) -> int:
+        """Points scored so far."""
+        return self.n_poses // len(self.yaws)
+
+    def _new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.int64]:
+        flat = np.unique(r * self.cols + c)
+        return flat[~self.scored.ravel()[flat]]
+
+    def n_new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> int:
+        """How many of the points (r, c) are not scored yet."""
+        return len(self._new(r, c))
+
+    def score(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> None:
+        """Score the points (r, c) not scored yet, every heading, in one pass."""
+        flat = self._new(r, c)
+        if len(flat) == 0:
+            return
+        rr, cc = np.divmod(flat, self.cols)
+        x = self.origin[0] + (cc + 0.5) * self.res
+        y = self.origin[1] + (rr + 0.5) * self.res
+        n_y = len(self.yaws)
+        poses = np.column_stack([np.tile(x, n_y), np.tile(y, n_y), np.repeat(self.yaws, len(x))])
+        out = self.est.score_plan(self.plan, poses).reshape(n_y, len(x))
+        agg = out.min(0) if self.aggregate == "min" else out.mean(0)
+        self.values.ravel()[flat] = agg
+        self.scored.ravel()[flat] = True
+        self.n_poses += len(poses)
+
+
+def _fill_bilinear(field: NDArray[np.float32], vals: NDArray[np.float32], r0: NDArray[np.int64],
+                   c0: NDArray[np.int64], s: int, block: NDArray[np.int16]) -> None:
+    """Fill blocks of size s (corners r0, c0) of `field` by bilinear interpolation of `vals`,
+    and record s in `block` for the filled cells."""
+    if len(r0) == 0:
+        return
+    u = (np.arange(s + 1, dtype=np.float32) / s)
+    v00 = vals[r0, c0][:, None, None]
+    v01 = vals[r0, c0 + s][:, None, None]
+    v10 = vals[r0 + s, c0][:, None, None]
+    v11 = vals[r0 + s, c0 + s][:, None, None]
+    wr, wc = u[None, :, None], u[None, None, :]
+    interp = (v00 * (1 - wr) * (1 - wc) + v01 * (1 - wr) * wc
+              + v10 * wr * (1 - wc) + v11 * wr * wc)
+    rr = r0[:, None, None] + np.arange(s + 1)[None, :, None]
+    cc = c0[:, None, None] + np.arange(s + 1)[None, None, :]
+    field[rr, cc] = interp
+    block[rr, cc] = s
+
+
+def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
+            r0: NDArray[np.int64], c0: NDArray[np.int64], tolerance: float) -> None:
+    """Blocks of 2 × 2 cells (corners scored): the centre first, the edge midpoints if needed.
+
+    A block whose scored centre is within `tolerance` [cost units] of its
+    corners' mean is filled bilinearly (its four edge midpoints interpolated);
+    the others get their edge midpoints scored, so that every cell is exact.
+    """
+    if tolerance <= 0:  # every cell, in one pass
+        lat.score(np.concatenate([r0 + 1, r0, r0 + 1, r0 + 1, r0 + 2]),
+                  np.concatenate([c0 + 1, c0 + 1, c0, c0 + 2, c0 + 1]))
+        return
+    lat.score(r0 + 1, c0 + 1)
+    corners = (lat.values[r0, c0] + lat.values[r0, c0 + 2] + lat.values[r0 + 2, c0]
+               + lat.values[r0 + 2, c0 + 2]).astype(np.float64) * 0.25
+    rough = 100.0 * np.abs(lat.values[r0 + 1, c0 + 1] - corners) > tolerance
+    _fill_bilinear(field, lat.values, r0[~rough], c0[~rough], 2, block)
+    r, c = r0[rough], c0[rough]
+    lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]))
+
+
+@dataclass(frozen=True)
+class AdaptiveResult:
+    """The adaptive field over the grid, and what it cost."""
+
+    compliance: NDArray[np.float32]  # (height, width), NaN where not needed (outside the room)
+    scored: NDArray[np.bool_]  # (height, width): cells whose value is the network's own
+    block: NDArray[np.int16]  # (height, width): side [cells] of the block a cell was
+    # interpolated in; 0 where scored (and outside the room)
+    top: int  # side [cells] of the coarsest blocks
+    n_poses: int  # poses scored (lattice points × headings, padding points included)
+
+
+def adaptive_compliance(
+    estimator: ComplianceEstimator,
+    plan: ScenePlan,
+    scene: Scene,
+    origin: tuple[float, float],
+    resolution: float,
+    inside: NDArray[np.bool_],
+    yaws: Sequence[float],
+    aggregate: str = "min",
+    settings: AdaptiveSettings | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> AdaptiveResult:
+    """Compliance at the cell centres of a grid, scored where it varies and interpolated elsewhere.
+
+    Args:
+        origin: corner of cell (0, 0) [m]; resolution [m/cell].
+        inside: (height, width) cells that need a value (the room mask).
+        yaws: the headings [rad] scored at every point, combined by `aggregate`
+            ("min" or "mean").
+        should_stop: checked before each refinement pass; when it returns True
+            the evaluation raises `EvaluationCancelled`.
+
+    Returns:
+        `AdaptiveResult`: compliance (NaN outside `inside`), which cells were scored,
+        and how many poses that took.
+    """
+    settings = settings or AdaptiveSettings()
+    h, w = inside.shape
+    big = top_stride(resolution, settings.coarse_m)
+    hn = -(-max(h - 1, 1) // big) * big + 1
+    wn = -(-max(w - 1, 1) // big) * big + 1
+    lat = _Lattice(estimator, plan, origin, resolution, (hn, wn), yaws, aggregate)
+    pad = np.zeros((hn, wn), dtype=bool)
+    pad[:h, :w] = inside
+    # integral image: cells inside the room in any node rectangle, O(1) per block
+    integ = np.zeros((hn + 1, wn + 1), dtype=np.int64)
+    integ[1:, 1:] = pad.cumsum(0).cumsum(1)
+
+    def touches_room(r0: NDArray[np.int64], c0: NDArray[np.int64], s: int) -> NDArray[np.bool_]:
+        r1, c1 = r0 + s + 1, c0 + s + 1
+        return (integ[r1, c1] - integ[r0, c1] - integ[r1, c0] + integ[r0, c0]) > 0
+
+    field = np.full((hn, wn), np.nan, dtype=np.float32)
+    block = np.zeros((hn, wn), dtype=np.int16)
+    r0, c0 = (a.ravel() for a in np.meshgrid(np.arange(0, hn - 1, big),
+                                             np.arange(0, wn - 1, big), indexing="ij"))
+    keep = touches_room(r0, c0, big)
+    r0, c0 = r0[keep], c0[keep]
+    n_inside = int(inside.sum())
+    s = big
+    while len(r0):
+        if should_stop is not None and should_stop():
+            raise EvaluationCancelled("adaptive evaluation cancelled")
+        half = s // 2
+        offs = np.array([0, half, s])
+        rr = (r0[:, None, None] + offs[None, :, None]).repeat(3, 2)
+        cc = (c0[:, None, None] + offs[None, None, :]).repeat(3, 1)
+        if lat.n_points + lat.n_new(rr.ravel(), cc.ravel()) >= n_inside:
+            r_in, c_in = np.nonzero(pad)  # cheaper to score the whole room from here on
+            lat.score(r_in, c_in)
+            break
+        if half == 1:
+            _finest(lat, field, block, r0, c0, settings.fine_tolerance)
+            break
+        lat.score(rr.ravel(), cc.ravel())
+        v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
+        pred = np.empty_like(v)
+        pred[:, ::2, ::2] = v[:, ::2, ::2]
+        pred[:, 1, ::2] = 0.5 * (v[:, 0, ::2] + v[:, 2, ::2])
+        pred[:, ::2, 1] = 0.5 * (v[:, ::2, 0] + v[:, ::2, 2])
+        pred[:, 1, 1] = 0.25 * (v[:, 0, 0] + v[:, 0, 2] + v[:, 2, 0] + v[:, 2, 2])
+        surplus = 100.0 * np.abs(v - pred).reshape(len(r0), 9).max(1)
+        refine = surplus > settings.tolerance
+        if settings.max_range > 0:
+            vv = v.reshape(len(r0), 9)
+            refine |= 100.0 * (vv.max(1) - vv.min(1)) > settings.max_range
+        # smooth blocks: their four sub-blocks are interpolated from the 3 x 3 points
+        sr = (r0[~refine, None] + np.array([0, 0, half, half])[None]).ravel()
+        sc = (c0[~refine, None] + np.array([0, half, 0, half])[None]).ravel()
+        _fill_bilinear(field, lat.values, sr, sc, half, block)
+        # the rest split; children that touch no room cell are dropped
+        r0 = (r0[refine, None] + np.array([0, 0, half, half])[None]).ravel()
+        c0 = (c0[refine, None] + np.array([0, half, 0, half])[None]).ravel()
+        keep = touches_room(r0, c0, half)
+        r0, c0 = r0[keep], c0[keep]
+        s = half
+    if settings.entity_cell_m > 0 and (scene.humans or scene.objects):
+        # the network is irregular right at an entity (its bearing is undefined there):
+        # the cells within entity_cell_m of one are always scored
+        reach = int(math.ceil(settings.entity_cell_m / resolution))
+        d = np.arange(-reach, reach + 1)
+        ents = np.array([(e.x, e.y) for e in (*scene.humans, *scene.objects)]).reshape(-1, 2)
+        ec = np.floor((ents[:, 0] - origin[0]) / resolution).astype(np.int64)[:, None, None] + d
+        er = np.floor((ents[:, 1] - origin[1]) / resolution).astype(np.int64)[:, None, None]
+        er = er + d[:, None]
+        er, ec = np.broadcast_arrays(er, ec)
+        x = origin[0] + (ec + 0.5) * resolution
+        y = origin[1] + (er + 0.5) * resolution
+        near = np.hypot(x - ents[:, 0, None, None], y - ents[:, 1, None, None]) <= (
+            settings.entity_cell_m)
+        ok = near & (er >= 0) & (er < h) & (ec >= 0) & (ec < w)
+        ok[ok] = pad[er[ok], ec[ok]]
+        lat.score(er[ok], ec[ok])
+    field[lat.scored] = lat.values[lat.scored]
+    block[lat.scored] = 0
+    comp = field[:h, :w].copy()
+    comp[~inside] = np.nan
+    return AdaptiveResult(comp, lat.scored[:h, :w] & inside, block[:h, :w].copy(), big,
+                          lat.n_poses)
