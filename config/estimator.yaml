@@ -15,7 +15,7 @@ sngnn_estimator:
     grid_mode: "robot"        # robot: centred on the robot, follows it | fixed: corner at fixed_origin_x/y
     grid_width_m: 8.0         # [m]
     grid_height_m: 8.0        # [m]
-    resolution: 0.1           # [m/cell]
+    resolution: 0.05          # [m/cell] (Nav2's default)
     fixed_origin_x: 0.0       # grid_mode fixed: corner of cell (0, 0) [m]
     fixed_origin_y: 0.0
     heading_mode: "robot"     # robot: robot's yaw at every cell | min | mean over n_headings yaws
@@ -27,4 +27,6 @@ sngnn_estimator:
     interaction_ho_distance: 2.0   # [m] a person this close to an object, facing it
     interaction_facing_deg: 30.0   # [deg] half-angle of the facing cone
     # --- inference ----------------------------------------------------------
+    evaluation: "adaptive"    # adaptive: network where the map varies, interpolated elsewhere | exact: every cell
+    adaptive_tolerance: 2.0   # [cost units] adaptive: deviation from linear interpolated instead of refined
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)

@@ -135,7 +135,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 def _adaptive_settings(args: argparse.Namespace):
     from .adaptive import AdaptiveSettings
 
-    return AdaptiveSettings(tolerance=args.tolerance, coarse_m=args.coarse_m)
+    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -257,7 +257,8 @@ def _adaptive_args(p: argparse.ArgumentParser) -> None:
 
     d = AdaptiveSettings()
     p.add_argument("--tolerance", type=float, default=d.tolerance,
-                   help=f"adaptive: refinement threshold [cost units] (default {d.tolerance:g})")
+                   help=f"adaptive: refinement threshold [cost units] (default {d.tolerance:g}; "
+                   "the finest level's threshold and the range limit scale with it)")
     p.add_argument("--coarse-m", type=float, default=d.coarse_m,
                    help=f"adaptive: coarsest block size [m] (default {d.coarse_m:g})")
 

@@ -19,6 +19,7 @@ __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
 GRID_MODES = ("robot", "fixed")
 HEADING_MODES = ("robot", "min", "mean")
+EVALUATIONS = ("exact", "adaptive")  # sngnn_ros.costmap.EVALUATIONS (kept import-free of torch)
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
 
 
@@ -59,7 +60,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "'fixed': corner at fixed_origin_x/y", choices=GRID_MODES),
     ParamSpec("grid_width_m", 8.0, "grid size along x [m]", (0.01, 1000.0)),
     ParamSpec("grid_height_m", 8.0, "grid size along y [m]", (0.01, 1000.0)),
-    ParamSpec("resolution", 0.1, "cell size [m/cell]", (0.005, 10.0)),
+    ParamSpec("resolution", 0.05, "cell size [m/cell] (0.05 = Nav2's default)", (0.005, 10.0)),
     ParamSpec("fixed_origin_x", 0.0, "grid_mode fixed: x of the corner of cell (0, 0) [m]",
               (-1e6, 1e6)),
     ParamSpec("fixed_origin_y", 0.0, "grid_mode fixed: y of the corner of cell (0, 0) [m]",
@@ -77,6 +78,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "object who faces it interacts with it", (0.0, 20.0)),
     ParamSpec("interaction_facing_deg", FACING_DEG, "half-angle [deg] of the cone around a "
               "person's yaw in which the other party must be", (0.0, 180.0)),
+    ParamSpec("evaluation", "adaptive", "'exact': the network at every cell in the room; "
+              "'adaptive': at a quadtree of cells refined where the map varies, the rest "
+              "interpolated (error against exact measured by `sngnn accuracy`)",
+              choices=EVALUATIONS),
+    ParamSpec("adaptive_tolerance", 2.0, "evaluation adaptive: largest local deviation from "
+              "linear [cost units 0..100] that is interpolated instead of refined (0 = score "
+              "every cell; AdaptiveSettings.for_tolerance)",
+              (0.0, 50.0)),
     ParamSpec("chunk", 1024, "most candidate poses per inference pass (bounds memory; scenes "
               "with many nodes use fewer)", (1, 1_000_000)),
 )
@@ -96,7 +105,7 @@ class EstimatorConfig:
     grid_mode: str = "robot"
     grid_width_m: float = 8.0
     grid_height_m: float = 8.0
-    resolution: float = 0.1
+    resolution: float = 0.05
     fixed_origin_x: float = 0.0
     fixed_origin_y: float = 0.0
     heading_mode: str = "robot"
@@ -106,6 +115,8 @@ class EstimatorConfig:
     interaction_hh_distance: float = HH_DISTANCE
     interaction_ho_distance: float = HO_DISTANCE
     interaction_facing_deg: float = FACING_DEG
+    evaluation: str = "adaptive"
+    adaptive_tolerance: float = 2.0
     chunk: int = 1024
 
     @classmethod

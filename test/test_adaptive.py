@@ -115,6 +115,18 @@ def test_should_stop_cancels_between_passes(est, fixture_scenes):
     assert len(calls) >= 3  # polled once per pass
 
 
+def test_node_parameter_matches_the_core():
+    from sngnn_ros import costmap, node_config
+
+    assert node_config.EVALUATIONS == costmap.EVALUATIONS
+    cfg = node_config.EstimatorConfig()
+    assert cfg.evaluation in costmap.EVALUATIONS
+    st = AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance)
+    assert st == AdaptiveSettings(), "the node's default tolerance gives the default settings"
+    assert node_config.validate({"evaluation": "fast"})
+    assert node_config.validate({"adaptive_tolerance": -1.0})
+
+
 def test_top_stride():
     assert top_stride(0.1, 1.6) == 16
     assert top_stride(0.05, 1.6) == 32

@@ -55,7 +55,7 @@ def test_defaults_are_valid_and_match_the_dataclass() -> None:
     defaults = {s.name: s.default for s in PARAMETERS}
     assert validate(defaults) is None
     assert EstimatorConfig.from_values(defaults) == EstimatorConfig()
-    assert EstimatorConfig().grid_cells == (80, 80)
+    assert EstimatorConfig().grid_cells == (160, 160)
 
 
 @pytest.mark.parametrize("values, words", [
