@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -245,3 +246,24 @@ def test_points_in_room_mask_used(est):
     cm = compute_costmap(est, scene, grid, HeadingPolicy.fixed(0.0), evaluation="adaptive")
     inside = points_in_polygon(grid.cell_centres(), scene.room).reshape(cm.cost.shape)
     assert np.array_equal(cm.inside, inside) and inside.sum() == 12 * 160
+
+
+def test_accuracy_command_and_merge(fixture_path, tmp_path, capsys):
+    from sngnn_ros.cli import main
+
+    outs = []
+    for rng in ("0:2", "2:3"):
+        assert main(["accuracy", "--data", str(fixture_path), "--scenes", rng,
+                     "--maps", "4:0.1:1", "4:0.1:2", "--json"]) == 0
+        out = capsys.readouterr().out
+        path = tmp_path / f"{rng.replace(':', '_')}.json"
+        path.write_text(out)
+        outs.append(json.loads(out.strip().splitlines()[-1]))
+    assert main(["accuracy", "--merge", *map(str, sorted(tmp_path.glob("*.json"))), "--json"]) == 0
+    merged = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert merged["scene_ranges"] == [[0, 2], [2, 3]]
+    for name, m in merged["maps"].items():
+        assert m["scenes"] == 3
+        assert m["cells"] == sum(o["maps"][name]["cells"] for o in outs)
+        assert m["max_abs"] == max(o["maps"][name]["max_abs"] for o in outs)
+        assert 0 <= m["share_over2"] <= m["share_over1"] <= 1
