@@ -21,9 +21,9 @@ local variation:
    A block whose 3 × 3 values span more than `max_range` also splits: in a
    steep field a curvature can hide between the probes.
 3. A block of 2 × 2 cells (children of a split 4 × 4 one) has its centre
-   scored; when that is within `fine_tolerance` of its corners' mean its
-   edge midpoints are interpolated, otherwise they are scored too: the
-   finest level is the exact map.
+   scored; when that is within `fine_tolerance` of its corners' mean (and the
+   five span at most `max_range`) its edge midpoints are interpolated,
+   otherwise they are scored too: the finest level is the exact map.
 4. The cells within `entity_cell_m` of a human or an object are always
    scored: right at an entity the network is irregular (single-cell spikes).
 5. When a pass would bring the scored points past the number of cells in the
@@ -75,6 +75,9 @@ class AdaptiveSettings:
             centre is scored first; the block's edge midpoints are interpolated
             when the centre is within this [cost units] of the corners' mean,
             else scored. 0 scores every cell of a refined 4 × 4 block.
+            They are also scored when the block's five scored values span more
+            than `max_range` (a kink, e.g. where the worst heading changes, can
+            pass the centre test).
         coarse_m: size of the coarsest blocks [m] (rounded to a power-of-two
             number of cells).
         entity_cell_m: cells whose centre is within this [m] of a human or an
@@ -177,21 +180,25 @@ def _fill_bilinear(field: NDArray[np.float32], vals: NDArray[np.float32], r0: ND
 
 
 def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
-            r0: NDArray[np.int64], c0: NDArray[np.int64], tolerance: float) -> None:
+            r0: NDArray[np.int64], c0: NDArray[np.int64], tolerance: float,
+            max_range: float) -> None:
     """Blocks of 2 × 2 cells (corners scored): the centre first, the edge midpoints if needed.
 
     A block whose scored centre is within `tolerance` [cost units] of its
-    corners' mean is filled bilinearly (its four edge midpoints interpolated);
-    the others get their edge midpoints scored, so that every cell is exact.
+    corners' mean, and whose five values span at most `max_range`, is filled
+    bilinearly (its four edge midpoints interpolated); the others get their
+    edge midpoints scored, so that every cell is exact.
     """
     if tolerance <= 0:  # every cell, in one pass
         lat.score(np.concatenate([r0 + 1, r0, r0 + 1, r0 + 1, r0 + 2]),
                   np.concatenate([c0 + 1, c0 + 1, c0, c0 + 2, c0 + 1]))
         return
     lat.score(r0 + 1, c0 + 1)
-    corners = (lat.values[r0, c0] + lat.values[r0, c0 + 2] + lat.values[r0 + 2, c0]
-               + lat.values[r0 + 2, c0 + 2]).astype(np.float64) * 0.25
-    rough = 100.0 * np.abs(lat.values[r0 + 1, c0 + 1] - corners) > tolerance
+    v = np.stack([lat.values[r0, c0], lat.values[r0, c0 + 2], lat.values[r0 + 2, c0],
+                  lat.values[r0 + 2, c0 + 2], lat.values[r0 + 1, c0 + 1]]).astype(np.float64)
+    rough = 100.0 * np.abs(v[4] - v[:4].mean(0)) > tolerance
+    if max_range > 0:
+        rough |= 100.0 * (v.max(0) - v.min(0)) > max_range
     _fill_bilinear(field, lat.values, r0[~rough], c0[~rough], 2, block)
     r, c = r0[rough], c0[rough]
     lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]))
@@ -271,7 +278,7 @@ def adaptive_compliance(
             lat.score(r_in, c_in)
             break
         if half == 1:
-            _finest(lat, field, block, r0, c0, settings.fine_tolerance)
+            _finest(lat, field, block, r0, c0, settings.fine_tolerance, settings.max_range)
             break
         lat.score(rr.ravel(), cc.ravel())
         v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
