@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .adaptive import AdaptiveSettings
 from .bounds import Bounds, Region, bound_snapshot
 from .costmap import GridGeometry
 from .health import MapStats
@@ -170,13 +171,27 @@ class Estimation:
             ScorerError: the inference process died.
         """
         cfg = self._config()
-        scorer = self._live_scorer()
         snap = self.snapshot(cfg.needs_robot)
         grid = grid_for(cfg, snap.robot)
         prep = self._scene(snap, grid_region(grid))
         job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
-                     cfg.outside_room_cost, snap.robot)
-        return MadeMap(scorer.costmap(job, should_stop), snap, prep.scene, grid)
+                     cfg.outside_room_cost, snap.robot, cfg.evaluation,
+                     AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance))
+        return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
+                       grid)
+
+    def _retrying(self, call: Callable[[Scorer], Any]) -> Any:
+        """`call(scorer)`; once more on a new scorer when the inference process died in it."""
+        scorer = self._live_scorer()
+        try:
+            return call(scorer)
+        except ScorerError:
+            if scorer.describe().get("alive", True):
+                raise
+            replacement = self._live_scorer()
+            if replacement is scorer:
+                raise
+            return call(replacement)
 
     def score(self, poses: NDArray[np.float64], frames: list[str]) -> NDArray[np.float32]:
         """Compliance of each pose (x, y, yaw) against the current scene.
@@ -193,4 +208,4 @@ class Estimation:
                                           f"in frame '{snap.frame_id}' (no tf2: poses are not "
                                           "transformed)")
         prep = self._scene(snap, Region.around(poses[:, :2]))
-        return self._live_scorer().score(prep.key, prep.scene, poses)
+        return self._retrying(lambda s: s.score(prep.key, prep.scene, poses))

@@ -38,6 +38,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .adaptive import AdaptiveSettings, EvaluationCancelled
 from .costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
 from .engine import ComplianceEstimator, ScenePlan
 from .scene import Scene
@@ -80,6 +81,8 @@ class MapJob:
     headings: HeadingPolicy
     outside: int
     robot: tuple[float, float, float] | None = None
+    evaluation: str = "exact"  # or "adaptive" (sngnn_ros.adaptive)
+    adaptive: AdaptiveSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -146,8 +149,12 @@ def _make_map(est: ComplianceEstimator, plans: _PlanCache, job: MapJob,
     t0 = time.perf_counter()
     plan = plans.get(job.key, job.scene)
     scorer: Any = est if should_stop is None else _SlicedEstimator(est, should_stop)
-    cm = compute_costmap(scorer, job.scene, job.grid, job.headings, outside=job.outside,
-                         plan=plan)
+    try:
+        cm = compute_costmap(scorer, job.scene, job.grid, job.headings, outside=job.outside,
+                             plan=plan, evaluation=job.evaluation,  # type: ignore[arg-type]
+                             adaptive=job.adaptive, should_stop=should_stop)
+    except EvaluationCancelled as exc:
+        raise Cancelled() from exc
     robot_score = None
     if job.robot is not None:
         robot_score = float(est.score_plan(plan, np.asarray([job.robot]))[0])

@@ -55,7 +55,8 @@ PERSON = Entity(0, 1.0, 0.4, math.pi)  # 1 m ahead of the robot, facing it
 ROBOT = (0.0, 0.0, 0.0)
 SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
-         Parameter("max_input_age_s", value=0.0)]
+         Parameter("max_input_age_s", value=0.0),
+         Parameter("evaluation", value="exact")]  # compared cell by cell with the core
 WAIT = 20.0  # generous: two cores, someone may be training
 
 
@@ -664,3 +665,20 @@ def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) ->
     g2, c2 = occupancy_grid_to_cost(cleared)
     assert (c2 == 0).all() and (g2.origin_x, g2.origin_y) == (
         occupancy_grid_to_cost(live)[0].origin_x, occupancy_grid_to_cost(live)[0].origin_y)
+
+
+def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) -> None:
+    from sngnn_ros.adaptive import AdaptiveSettings
+
+    h = make([Parameter("evaluation", value="adaptive"), Parameter("resolution", value=0.05),
+              Parameter("adaptive_tolerance", value=2.0)])
+    people = (PERSON, Entity(0, -1.0, 1.0, 0.5))
+    h.publish(people=people)
+    grid, cost = occupancy_grid_to_cost(h.next_map())
+    assert (grid.width, grid.height) == (80, 80)
+    kw = {"evaluation": "adaptive", "adaptive": AdaptiveSettings.for_tolerance(2.0)}
+    expected = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(0.0), **kw)
+    assert expected.n_poses is not None and expected.n_poses < expected.inside.sum()
+    np.testing.assert_array_equal(cost, expected.capped(99).cost)
+    exact = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(0.0))
+    assert np.abs(cost.astype(int) - exact.capped(99).cost).max() <= 5
