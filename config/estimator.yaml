@@ -7,7 +7,7 @@ sngnn_estimator:
   ros__parameters:
     # --- read at start-up only -------------------------------------------
     model_path: ""            # '' = the shipped model (share/sngnn_ros/models/sngnn_gat.pt) or $SNGNN_MODEL
-    frame_id: ""              # '' = adopt the frame of the first input; inputs are never transformed (no tf2)
+    frame_id: ""              # older name of global_frame (used when global_frame is "")
     threads: 0                # threads scoring chunks of poses in parallel; 0 = one per core, at most 4
     autostart: true           # configure + activate at start-up; false: wait for a lifecycle manager
     inference_process: true   # run the network in a worker process of its own (false: in this process)
@@ -15,7 +15,7 @@ sngnn_estimator:
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit
-    grid_mode: "robot"        # robot: centred on the robot, follows it | fixed: corner at fixed_origin_x/y
+    grid_mode: "robot"        # robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic
     grid_width_m: 8.0         # [m]
     grid_height_m: 8.0        # [m]
     resolution: 0.1           # [m/cell]
@@ -38,3 +38,18 @@ sngnn_estimator:
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
     max_room_vertices: 100    # a room with more corners is refused; 0 = no limit
     max_service_poses: 100000 # most poses in one get_compliance request (more: refused at once)
+    # --- robot integration (docs/node.md "Frames", "Inputs"; docs/nav2.md) ---
+    global_frame: ""          # frame of the costmap; inputs in other frames go through tf2; '' = the first input's frame
+    robot_base_frame: "base_link"  # robot_pose_source tf: global_frame -> robot_base_frame
+    transform_tolerance: 0.3  # [s] use the latest transform when the stamped one is missing and this close
+    robot_pose_source: "pose_stamped"  # pose_stamped (robot_pose) | pose_with_covariance (amcl_pose) | odometry (odom) | tf
+    people_type: "pose_array" # pose_array (people) | people_msgs (/people) | hri (/humans/persons/tracked) | detection3d (detections)
+    objects_type: "pose_array" # pose_array (objects) | detection3d (object_detections)
+    track_timeout_s: 1.0      # [s] tracked people/objects not updated for this long leave the scene
+    people_classes: "person"  # detection3d people: class ids kept, comma-separated; '' = all
+    objects_classes: ""       # detection3d objects: class ids kept, comma-separated; '' = all
+    detection_min_score: 0.5  # detection3d: lowest hypothesis score kept
+    people_min_reliability: 0.0  # people_msgs: lowest reliability kept
+    people_yaw_from_z: false  # people_msgs: the yaw [rad] is in position.z (some simulators)
+    objects_yaw_from_box: true # detection3d objects: the box orientation is the yaw
+    markers: false            # publish social_markers (MarkerArray) with each map

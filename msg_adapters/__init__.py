@@ -19,7 +19,7 @@ from .geometry import (
 )
 from .interactions import interactions_from_msg, interactions_to_msg
 from .occupancy_grid import costmap_to_occupancy_grid, occupancy_grid_to_cost
-from .service import fill_response, poses_from_request
+from .service import fill_response, pose_stamps_from_request, poses_from_request
 
 __all__ = [
     "AdapterError",
@@ -35,6 +35,7 @@ __all__ = [
     "occupancy_grid_to_cost",
     "polygon_to_room",
     "pose_array_to_entities",
+    "pose_stamps_from_request",
     "pose_stamped_to_xyyaw",
     "pose_to_xyyaw",
     "poses_from_request",

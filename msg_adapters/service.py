@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .common import header_of
+from .common import header_of, stamp_to_ns
 from .geometry import pose_to_xyyaw
 
-__all__ = ["fill_response", "poses_from_request"]
+__all__ = ["fill_response", "pose_stamps_from_request", "poses_from_request"]
 
 
 def poses_from_request(request: Any) -> tuple[list[str], NDArray[np.float64]]:
@@ -27,6 +27,11 @@ def poses_from_request(request: Any) -> tuple[list[str], NDArray[np.float64]]:
         frames.append(frame)
         rows.append(pose_to_xyyaw(ps.pose, f"poses[{k}]"))
     return frames, np.array(rows, dtype=np.float64).reshape(-1, 3)
+
+
+def pose_stamps_from_request(request: Any) -> list[int]:
+    """The ``header.stamp`` of each requested pose [ns] (0 = none: the latest transform)."""
+    return [stamp_to_ns(ps.header.stamp) for ps in request.poses]
 
 
 def fill_response(response: Any, success: bool, message: str = "",

@@ -90,6 +90,7 @@ class Estimation:
         self._generation = 0
         self._restart_at = -float("inf")
         self._scorer: Scorer = self._new_scorer()
+        self.map_grid: GridGeometry | None = None  # grid_mode 'map': the `map` topic's geometry
 
     def _new_scorer(self) -> Scorer:
         cfg = self._config()
@@ -172,7 +173,7 @@ class Estimation:
         cfg = self._config()
         scorer = self._live_scorer()
         snap = self.snapshot(cfg.needs_robot)
-        grid = grid_for(cfg, snap.robot)
+        grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
         job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
                      cfg.outside_room_cost, snap.robot)
@@ -190,7 +191,7 @@ class Estimation:
         for k, frame in enumerate(frames):
             if frame != snap.frame_id:
                 raise InputError("frame", f"poses[{k}] is in frame '{frame}' but the scene is "
-                                          f"in frame '{snap.frame_id}' (no tf2: poses are not "
-                                          "transformed)")
+                                          f"in frame '{snap.frame_id}' (not transformed: no "
+                                          "tf2 or no global_frame)")
         prep = self._scene(snap, Region.around(poses[:, :2]))
         return self._live_scorer().score(prep.key, prep.scene, poses)

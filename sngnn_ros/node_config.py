@@ -17,7 +17,10 @@ from .interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 
 __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
-GRID_MODES = ("robot", "fixed")
+GRID_MODES = ("robot", "fixed", "map")
+ROBOT_POSE_SOURCES = ("pose_stamped", "pose_with_covariance", "odometry", "tf")
+PEOPLE_TYPES = ("pose_array", "people_msgs", "hri", "detection3d")
+OBJECT_TYPES = ("pose_array", "detection3d")
 HEADING_MODES = ("robot", "min", "mean")
 EXECUTORS = ("multi_threaded", "single_threaded", "events")
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
@@ -46,9 +49,8 @@ class ParamSpec:
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("model_path", "", "SNGNN checkpoint (.pt); '' = the model shipped with the package "
               "(or $SNGNN_MODEL)", read_only=True),
-    ParamSpec("frame_id", "", "frame every input must be in; '' = adopt the frame of the first "
-              "input, then require all inputs to agree (no tf2: inputs are not transformed)",
-              read_only=True),
+    ParamSpec("frame_id", "", "older name of global_frame (used when global_frame is ''); "
+              "setting both to different frames is an error", read_only=True),
     ParamSpec("threads", 0,
               "threads scoring chunks of poses in parallel; 0 = one per core, at most 4", (0, 256),
               read_only=True),
@@ -57,7 +59,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("max_input_age_s", 2.0, "inputs with header.stamp older than this [s] are not used "
               "(0 = no limit; a zero stamp never ages; the room never ages)", (0.0, 86400.0)),
     ParamSpec("grid_mode", "robot", "'robot': the grid is centred on the robot and follows it; "
-              "'fixed': corner at fixed_origin_x/y", choices=GRID_MODES),
+              "'fixed': corner at fixed_origin_x/y; 'map': the geometry of the latched `map` "
+              "topic's info (must be in global_frame)", choices=GRID_MODES),
     ParamSpec("grid_width_m", 8.0, "grid size along x [m]", (0.01, 1000.0)),
     ParamSpec("grid_height_m", 8.0, "grid size along y [m]", (0.01, 1000.0)),
     ParamSpec("resolution", 0.1, "cell size [m/cell]", (0.005, 10.0)),
@@ -100,6 +103,39 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "(rclpy.experimental.EventsExecutor)", choices=EXECUTORS, read_only=True),
     ParamSpec("max_service_poses", 100_000, "most poses in one get_compliance request; a larger "
               "one is refused at once", (1, 10_000_000)),
+    # --- robot integration (issue 11): frames, trackers, robot pose, markers -------------
+    ParamSpec("global_frame", "", "frame of the costmap and the scene; inputs in other frames "
+              "are transformed with tf2 at their stamp; '' = adopt the first input's frame and "
+              "require every input in it", read_only=True),
+    ParamSpec("robot_base_frame", "base_link", "the robot's frame (robot_pose_source 'tf': "
+              "global_frame -> robot_base_frame)", read_only=True),
+    ParamSpec("transform_tolerance", 0.3, "when no transform at a message's stamp, use the "
+              "latest one if it is at most this far from the stamp [s]", (0.0, 60.0),
+              read_only=True),
+    ParamSpec("robot_pose_source", "pose_stamped", "robot pose from: 'pose_stamped' "
+              "(robot_pose), 'pose_with_covariance' (amcl_pose), 'odometry' (odom), 'tf' "
+              "(global_frame -> robot_base_frame)", choices=ROBOT_POSE_SOURCES, read_only=True),
+    ParamSpec("people_type", "pose_array", "people message: 'pose_array' (people), "
+              "'people_msgs' (/people), 'hri' (/humans/persons/tracked + person_<id> tf "
+              "frames), 'detection3d' (detections)", choices=PEOPLE_TYPES, read_only=True),
+    ParamSpec("objects_type", "pose_array", "objects message: 'pose_array' (objects), "
+              "'detection3d' (object_detections)", choices=OBJECT_TYPES, read_only=True),
+    ParamSpec("track_timeout_s", 1.0, "tracked people/objects (people_msgs, hri, detection3d) "
+              "not updated for this long leave the scene [s]", (0.01, 3600.0), read_only=True),
+    ParamSpec("people_classes", "person", "detection3d people: class ids kept, comma-separated "
+              "('' = all)"),
+    ParamSpec("objects_classes", "", "detection3d objects: class ids kept, comma-separated "
+              "('' = all)"),
+    ParamSpec("detection_min_score", 0.5, "detection3d: hypotheses with a lower score are left "
+              "out", (0.0, 1.0)),
+    ParamSpec("people_min_reliability", 0.0, "people_msgs: people with a lower reliability are "
+              "left out", (0.0, 1.0)),
+    ParamSpec("people_yaw_from_z", False, "people_msgs: the facing yaw [rad] is in position.z "
+              "(some simulators)"),
+    ParamSpec("objects_yaw_from_box", True, "detection3d objects: the box orientation is the "
+              "object's yaw"),
+    ParamSpec("markers", False, "publish the scene as a visualization_msgs/MarkerArray on "
+              "social_markers with each map"),
 )
 
 _SPECS = {s.name: s for s in PARAMETERS}
@@ -137,6 +173,21 @@ class EstimatorConfig:
     max_room_vertices: int = 100
     executor: str = "multi_threaded"
     max_service_poses: int = 100_000
+    # robot integration (issue 11)
+    global_frame: str = ""
+    robot_base_frame: str = "base_link"
+    transform_tolerance: float = 0.3
+    robot_pose_source: str = "pose_stamped"
+    people_type: str = "pose_array"
+    objects_type: str = "pose_array"
+    track_timeout_s: float = 1.0
+    people_classes: str = "person"
+    objects_classes: str = ""
+    detection_min_score: float = 0.5
+    people_min_reliability: float = 0.0
+    people_yaw_from_z: bool = False
+    objects_yaw_from_box: bool = True
+    markers: bool = False
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> EstimatorConfig:
@@ -145,6 +196,16 @@ class EstimatorConfig:
         if reason:
             raise ValueError(reason)
         return cls(**{f.name: values[f.name] for f in fields(cls) if f.name in values})
+
+    @property
+    def target_frame(self) -> str:
+        """The scene's frame: global_frame, else its older name frame_id ('' = adopt the first)."""
+        return (self.global_frame or self.frame_id).strip().lstrip("/")
+
+    @property
+    def needs_tf(self) -> bool:
+        """Whether this configuration cannot work without tf2 (robot pose from tf, ROS4HRI)."""
+        return self.robot_pose_source == "tf" or self.people_type == "hri"
 
     @property
     def needs_robot(self) -> bool:
@@ -186,6 +247,10 @@ def validate(values: dict[str, Any]) -> str | None:
         if reason:
             return reason
     merged = {s.name: s.default for s in PARAMETERS} | dict(values)
+    g, f = (str(merged[k]).strip().lstrip("/") for k in ("global_frame", "frame_id"))
+    if g and f and g != f:
+        return (f"global_frame '{g}' and its older name frame_id '{f}' differ: set only "
+                "global_frame")
     w = merged["grid_width_m"] / merged["resolution"]
     h = merged["grid_height_m"] / merged["resolution"]
     if w * h > MAX_CELLS:

@@ -159,11 +159,12 @@ class SceneInputs:
                 self._frame = frame_id
             return frame_id
         if frame_id != self._frame:
-            origin = "parameter frame_id" if self._fixed_frame else "the first input"
+            origin = ("parameter global_frame (or frame_id)" if self._fixed_frame
+                      else "the first input")
             raise InputError(
                 "frame",
                 f"{what} is in frame '{frame_id}' but the scene is in frame '{self._frame}' "
-                f"(set by {origin}); inputs are not transformed (no tf2)",
+                f"(set by {origin}); inputs are only transformed with tf2 and global_frame set",
             )
         return frame_id
 
@@ -191,6 +192,12 @@ class SceneInputs:
             self._slots[kind] = _Slot(item.value, item.frame_id, item.stamp_ns,
                                       self._monotonic_ns(), now_ns)
             self._version += 1
+
+    def latest(self, kind: str) -> Any:
+        """The latest accepted value of `kind` (unchecked), or None."""
+        with self._lock:
+            slot = self._slots.get(kind)
+        return None if slot is None else slot.value
 
     def snapshot(self, now_ns: int, max_age_s: float = 0.0, need_robot: bool = True) -> Snapshot:
         """The latest inputs, checked for presence and age; `InputError` with the reason.
@@ -278,8 +285,12 @@ def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[st
     return scene, warnings
 
 
-def grid_for(config: EstimatorConfig, robot: Sequence[float] | None) -> GridGeometry:
-    """The grid to evaluate: fixed, or centred on the robot (origin snapped to the resolution).
+def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
+             map_grid: GridGeometry | None = None) -> GridGeometry:
+    """The grid to evaluate: fixed, the `map` topic's, or centred on the robot (snapped).
+
+    ``grid_mode`` 'map' uses `map_grid` (the geometry of the latest ``map``
+    message) as it is; `InputError('missing')` until there is one.
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
     shimmer): the grid centre is within one cell of the robot. The resolution
@@ -290,6 +301,10 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None) -> GridGeom
     res = float(np.float32(config.resolution))
     if config.grid_mode == "fixed":
         return GridGeometry(config.fixed_origin_x, config.fixed_origin_y, res, w, h)
+    if config.grid_mode == "map":
+        if map_grid is None:
+            raise InputError("missing", "waiting for map (grid_mode 'map')")
+        return map_grid
     if robot is None:
         raise ValueError("grid_mode 'robot' needs the robot pose")
     ox = math.floor((robot[0] - 0.5 * w * res) / res + 0.5) * res

@@ -107,7 +107,7 @@ def test_first_frame_is_adopted_and_others_rejected_naming_both() -> None:
 
 def test_fixed_frame_parameter() -> None:
     inp = SceneInputs("world")
-    with pytest.raises(InputError, match="parameter frame_id"):
+    with pytest.raises(InputError, match="parameter global_frame"):
         inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=0)
     inp.put(ROOM, Stamped(ROOM_SQ, "world", 0), now_ns=0)
 

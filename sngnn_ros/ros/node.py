@@ -6,6 +6,9 @@ A managed (lifecycle) node, as Nav2 expects, that composes small parts:
   current `EstimatorConfig`;
 - `sngnn_ros.ros.inputs.InputSubscriptions`: messages -> `SceneInputs`
   (adapters in `sngnn_ros.msg_adapters`), rejections counted by reason;
+- `sngnn_ros.ros.wiring.RobotInputs`: the configured people/objects types,
+  robot pose source and tf2 transforms into ``global_frame`` (trackers for
+  people_msgs, hri, detection3d);
 - `sngnn_ros.scheduler.MapScheduler`: a thread that makes a map whenever the
   inputs changed, at most ``rate_hz`` times a second, and drops maps that
   newer inputs overtook;
@@ -31,7 +34,7 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
+from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import (
@@ -41,6 +44,7 @@ from rclpy.executors import (
 )
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Float32, Int32MultiArray
+from visualization_msgs.msg import MarkerArray
 
 from sngnn_interfaces.srv import GetCompliance
 from sngnn_ros.msg_adapters import (
@@ -49,17 +53,19 @@ from sngnn_ros.msg_adapters import (
     costmap_to_occupancy_grid,
     fill_response,
     interactions_from_msg,
-    polygon_to_room,
-    pose_array_to_entities,
-    pose_stamped_to_xyyaw,
+    pose_stamps_from_request,
     poses_from_request,
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
+from sngnn_ros.msg_adapters.markers import scene_markers
+from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info
+from sngnn_ros.msg_adapters.registry import MessagePackageMissing
 
 from ..costmap import FREE, Costmap, GridGeometry
 from ..estimation import Estimation
+from ..frames import FrameError, FrameTransformer, TransformSource, normalize_frame
 from ..health import MapStats, assess
-from ..node_config import EstimatorConfig
+from ..node_config import MAX_CELLS, EstimatorConfig
 from ..pipeline import (
     INTERACTIONS,
     OBJECTS,
@@ -77,7 +83,9 @@ from ..scorer import Cancelled, ScorerError
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
 from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS
+from .tf_source import Tf2Unavailable, open_transform_source
 from .throttle import ThrottledLog
+from .wiring import RobotInputs
 
 __all__ = ["COMPLIANCE_QOS", "INPUT_QOS", "LATCHED_INPUT_QOS", "MAP_QOS", "NODE_NAME",
            "SocialCostmapNode", "StartupError", "main"]
@@ -85,6 +93,8 @@ __all__ = ["COMPLIANCE_QOS", "INPUT_QOS", "LATCHED_INPUT_QOS", "MAP_QOS", "NODE_
 NODE_NAME = "sngnn_estimator"
 STATS_PERIOD_S = 10.0  # period of the timing summary in the log [s]
 DIAGNOSTICS_PERIOD_S = 1.0
+ROBOT_TF_PERIOD_S = 0.05  # robot_pose_source 'tf': how often the pose is looked up [s]
+_OPEN_TF2 = object()  # default of `transform_source`: tf2_ros when it can be imported
 
 
 class StartupError(RuntimeError):
@@ -94,12 +104,21 @@ class StartupError(RuntimeError):
 class SocialCostmapNode(LifecycleNode):
     """Publishes `social_costmap` and `compliance`, serves `get_compliance` (see module doc).
 
+    Args:
+        transform_source: where transforms come from: by default tf2_ros when it
+            can be imported (else none: single-frame behaviour); tests pass a
+            `sngnn_ros.frames.InMemoryTransformSource`, or None for "no tf2".
+        kwargs: for rclpy's node (context, namespace, parameter_overrides, ...).
+
     Raises:
-        StartupError: with ``autostart``, the model cannot be loaded or a parameter is invalid.
+        StartupError: with ``autostart``, the model cannot be loaded, a parameter is
+            invalid, a configured message package is missing, or the configuration
+            needs tf2 and there is none.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, transform_source: Any = _OPEN_TF2, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
+        self._transform_source_arg = transform_source
         self._log = ThrottledLog(self.get_logger())
         try:
             self._params = NodeParameters(self, self._on_parameters)
@@ -107,7 +126,7 @@ class SocialCostmapNode(LifecycleNode):
             self.destroy_node()
             raise StartupError(str(exc)) from exc
         cfg = self.config
-        self.inputs = SceneInputs(cfg.frame_id)
+        self.inputs = SceneInputs(cfg.target_frame)
         self.stats = MapStats()
         self._state = "unconfigured"
         self._last_version = -1  # inputs version the latest map started from
@@ -118,6 +137,9 @@ class SocialCostmapNode(LifecycleNode):
         self._cleared = False  # the last map was replaced by a placeholder (stale inputs)
         self._scheduler: MapScheduler | None = None
         self._subs: InputSubscriptions | None = None
+        self.robot_inputs: RobotInputs | None = None
+        self.transformer: FrameTransformer | None = None
+        self._robot_timer: Any = None
         self._publishers_made: list[Any] = []  # made by configure
         self._service: Any = None
         self.model_path = ""
@@ -160,6 +182,13 @@ class SocialCostmapNode(LifecycleNode):
                 lambda: self.get_clock().now().nanoseconds, self._log, self.get_logger().error)
         except ScorerError as exc:
             return self._fail_configure(str(exc))
+        try:
+            tf_note = self._open_frames(cfg)
+            self.robot_inputs = RobotInputs(cfg, self.transformer, self.inputs,
+                                            lambda: self.get_clock().now().nanoseconds,
+                                            lambda: self.config)
+        except (Tf2Unavailable, MessagePackageMissing, ValueError) as exc:
+            return self._fail_configure(str(exc), model=False)
         map_pub = self.create_lifecycle_publisher(OccupancyGrid, "social_costmap", MAP_QOS)
         score_pub = self.create_lifecycle_publisher(Float32, "compliance", COMPLIANCE_QOS)
         self._map_pub, self._compliance_pub = map_pub, score_pub
@@ -167,7 +196,9 @@ class SocialCostmapNode(LifecycleNode):
         self._service = self.create_service(GetCompliance, "get_compliance",
                                             self._on_get_compliance,
                                             callback_group=MutuallyExclusiveCallbackGroup())
-        self._publishers_made = [map_pub, score_pub]
+        self._markers_pub = self.create_lifecycle_publisher(MarkerArray, "social_markers",
+                                                            MAP_QOS)
+        self._publishers_made = [map_pub, score_pub, self._markers_pub]
         self._subs = self._subscribe()
         self._scheduler = MapScheduler(self._cycle, lambda: self.inputs.version,
                                        1.0 / cfg.rate_hz)
@@ -178,14 +209,46 @@ class SocialCostmapNode(LifecycleNode):
             f"{info.get('process')}), grid {cfg.grid_mode} {w * cfg.resolution:g} x "
             f"{h * cfg.resolution:g} m at {cfg.resolution:g} m/cell ({w} x {h} cells), heading "
             f"{cfg.heading_mode}, up to {cfg.rate_hz:g} Hz, frame "
-            f"{repr(cfg.frame_id) if cfg.frame_id else 'from the first input'}, interactions "
-            f"{'inferred unless given' if cfg.infer_interactions else 'only when given'}")
+            f"{repr(cfg.target_frame) if cfg.target_frame else 'from the first input'}, "
+            f"interactions "
+            f"{'inferred unless given' if cfg.infer_interactions else 'only when given'}; "
+            f"people {cfg.people_type}, objects {cfg.objects_type}, robot pose "
+            f"{cfg.robot_pose_source}; {tf_note}")
         self._state = "inactive"
         return TransitionCallbackReturn.SUCCESS
 
-    def _fail_configure(self, reason: str) -> TransitionCallbackReturn:
+    def _open_frames(self, cfg: EstimatorConfig) -> str:
+        """Open the transform source and the transformer; what the start-up log says of tf2.
+
+        Raises:
+            Tf2Unavailable: the configuration needs transforms and there is no tf2.
+            ValueError: it needs transforms and there is no global_frame.
+        """
+        if cfg.needs_tf and not cfg.target_frame:
+            raise ValueError(f"robot_pose_source '{cfg.robot_pose_source}' / people_type "
+                             f"'{cfg.people_type}' need transforms: set global_frame")
+        source: TransformSource | None
+        if self._transform_source_arg is _OPEN_TF2:
+            source = open_transform_source(self, required=cfg.needs_tf)
+        else:
+            source = self._transform_source_arg
+            if source is None and cfg.needs_tf:
+                raise Tf2Unavailable("this configuration needs tf2 transforms (robot_pose_source "
+                                     "'tf' or people_type 'hri') but there is no tf2")
+        self.transformer = FrameTransformer(source, cfg.target_frame, cfg.transform_tolerance) \
+            if cfg.target_frame else None
+        if source is None:
+            return ("no tf2 (tf2_ros cannot be imported): inputs are not transformed, every "
+                    "input must be in the scene's frame")
+        if not cfg.target_frame:
+            return ("tf2 available but global_frame is '': inputs are not transformed, every "
+                    "input must be in the first input's frame")
+        return (f"tf2 available: inputs are transformed into '{cfg.target_frame}' "
+                f"(transform_tolerance {cfg.transform_tolerance:g} s)")
+
+    def _fail_configure(self, reason: str, model: bool = True) -> TransitionCallbackReturn:
         self._configure_error = f"cannot load the model: {reason}" \
-            if "model" not in reason else reason
+            if model and "model" not in reason else reason
         self.get_logger().error(f"configure failed: {self._configure_error}")
         self._teardown()
         return TransitionCallbackReturn.FAILURE
@@ -224,9 +287,14 @@ class SocialCostmapNode(LifecycleNode):
         if self._scheduler is not None:
             self._scheduler.stop()
             self._scheduler = None
+        if self._robot_timer is not None:
+            self.destroy_timer(self._robot_timer)
+            self._robot_timer = None
         if self._subs is not None:
             self._subs.destroy()
             self._subs = None
+        self.robot_inputs = None
+        self.transformer = None
         for pub in self._publishers_made:
             self.destroy_lifecycle_publisher(pub)
         self._publishers_made = []
@@ -246,19 +314,52 @@ class SocialCostmapNode(LifecycleNode):
     def _subscribe(self) -> InputSubscriptions:
         subs = InputSubscriptions(self, self.inputs, lambda: self.config, self._on_input,
                                   self._log)
-
-        def poses(what: str) -> Any:
-            return lambda m: pose_array_to_entities(m, what)
-
-        subs.add(PoseArray, "people", PEOPLE, poses("people"))
-        subs.add(PoseArray, "objects", OBJECTS, poses("objects"), latched_too=True)
-        subs.add(PolygonStamped, "room", ROOM, lambda m: polygon_to_room(m, "room"),
+        wired = self.robot_inputs
+        assert wired is not None
+        wired.person_errors = self._person_errors
+        subs.add(wired.people_msg, wired.people_topic, PEOPLE, wired.people)
+        subs.add(wired.objects_msg, wired.objects_topic, OBJECTS, wired.objects,
                  latched_too=True)
-        subs.add(PoseStamped, "robot_pose", ROBOT,
-                 lambda m: pose_stamped_to_xyyaw(m, "robot_pose"))
+        subs.add(PolygonStamped, "room", ROOM, wired.room, latched_too=True)
+        if wired.robot_msg is not None:
+            subs.add(wired.robot_msg, wired.robot_topic, ROBOT, wired.robot)
+        else:  # robot_pose_source tf: the latest global_frame -> robot_base_frame
+            self._robot_timer = self.create_timer(
+                ROBOT_TF_PERIOD_S, lambda: subs.feed(ROBOT, None, wired.robot_from_tf))
         subs.add(Int32MultiArray, "interactions", INTERACTIONS,
                  lambda m: Stamped(interactions_from_msg(m), "", 0))
+        if wired.groups_msg is not None:
+            subs.add(wired.groups_msg, wired.groups_topic, INTERACTIONS, wired.group)
+        if self.config.grid_mode == "map":
+            subs.add(OccupancyGrid, "map", "map", self._on_map, latched_too=True)
         return subs
+
+    def _person_errors(self, errors: list[FrameError]) -> None:
+        """ROS4HRI persons whose person_<id> frame cannot be looked up (left out)."""
+        for err in errors:
+            if self._subs is not None:
+                self._subs.reject(PEOPLE, f"frame_{err.reason}", str(err))
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        """grid_mode map: the static map's geometry becomes the grid (the map's frame only)."""
+        frame = normalize_frame(msg.header.frame_id)
+        scene_frame = self.config.target_frame or self.inputs.frame_id
+        if scene_frame and frame != scene_frame:
+            raise FrameError(scene_frame, frame, "invalid",
+                             "grid_mode 'map' needs the map in global_frame (a StaticLayer "
+                             "applies no tf)")
+        grid = grid_of_map_info(msg.info)
+        if grid.width * grid.height > MAX_CELLS:
+            raise InputError("invalid", f"map of {grid.width} x {grid.height} cells is more than "
+                                        f"{MAX_CELLS} cells")
+        est = self._estimation
+        if est is not None:
+            est.map_grid = grid
+        self.inputs.touch()
+        if self._last_map is None and frame and self._state == "active":
+            self._publish_placeholder(grid, frame)  # Nav2 need not wait for people
+            self._last_map = (grid, frame)
+            self._cleared = True
 
     def _on_input(self, kind: str) -> None:
         self.stats.input_changed(time.monotonic())
@@ -295,6 +396,10 @@ class SocialCostmapNode(LifecycleNode):
         snap, result = made.snapshot, made.result
         self._map_pub.publish(costmap_to_occupancy_grid(
             result.costmap.capped(self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
+        if self.config.markers:
+            self._markers_pub.publish(scene_markers(
+                made.scene, snap.frame_id, snap.data_stamp_ns, snap.interactions is not None,
+                snap.robot))
         self._last_map = (made.grid, snap.frame_id)
         self._cleared = False
         if result.robot_score is not None:
@@ -334,17 +439,24 @@ class SocialCostmapNode(LifecycleNode):
         if self._last_map is not None:
             return
         cfg = self.config
-        frame = cfg.frame_id or (self.inputs.frame_id or "")
+        frame = cfg.target_frame or (self.inputs.frame_id or "")
         if not frame:
             self.get_logger().info("no placeholder map at activation: the frame is not known "
-                                   "until the first input (set frame_id to publish one at once)")
+                                   "until the first input (set global_frame to publish one at "
+                                   "once)")
             return
         robot = None
         try:
             robot = self.inputs.snapshot(0, 0.0, need_robot=True).robot
         except InputError:
             pass
-        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0)), frame)
+        est = self._estimation
+        map_grid = est.map_grid if est is not None else None
+        if cfg.grid_mode == "map" and map_grid is None:
+            self.get_logger().info("no placeholder map at activation: grid_mode 'map' waits "
+                                   "for the map topic (one is published when it arrives)")
+            return
+        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0), map_grid), frame)
 
     def _log_stats(self, now: float) -> None:
         if now - self._stats_at < STATS_PERIOD_S:
@@ -372,6 +484,12 @@ class SocialCostmapNode(LifecycleNode):
             frames, poses = poses_from_request(request)
         except AdapterError as exc:
             return fill_response(response, False, f"bad request: {exc}")
+        wired = self.robot_inputs
+        if wired is not None and len(poses):
+            try:
+                frames, poses = wired.poses(frames, pose_stamps_from_request(request), poses)
+            except FrameError as exc:
+                return fill_response(response, False, f"cannot transform the poses: {exc}")
         if len(poses) == 0:
             return fill_response(response, True, "no poses")
         est = self._estimation
@@ -410,6 +528,15 @@ class SocialCostmapNode(LifecycleNode):
                                      cfg.needs_robot)
             except InputError as exc:
                 self._no_map(exc)
+        wired, subs = self.robot_inputs, self._subs
+        if wired is not None and subs is not None and self._state == "active":
+            for kind, item in wired.expired():  # tracks that timed out without new messages
+                try:
+                    self.inputs.put(kind, item, self.get_clock().now().nanoseconds,
+                                    cfg.max_input_age_s)
+                except InputError:
+                    continue  # stale anyway: the snapshot says so
+                self._on_input(kind)
         accepted, rejected, arrivals = self._subs.counts() if self._subs else ({}, {}, {})
         kinds = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
         ages = {k: (now - arrivals[k]) if k in arrivals else None for k in kinds}
