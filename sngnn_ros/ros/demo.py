@@ -159,9 +159,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     player_cmd = [str(exes["scene_player"]), "--index", str(args.index), "--rate", str(args.rate)]
     if args.scene_file:
         player_cmd.insert(1, args.scene_file)
-    est_cmd = [str(exes["estimator"])]
-    if args.param:
-        est_cmd += ["--ros-args"] + [a for p in args.param for a in ("-p", p)]
+    # markers on, for config/sngnn.rviz; later -p arguments override it
+    est_cmd = [str(exes["estimator"]), "--ros-args", "-p", "markers:=true"]
+    est_cmd += [a for p in args.param for a in ("-p", p)]
 
     # rclpy and the messages only now: `--help` and the checks above need no ROS.
     import rclpy
