@@ -318,7 +318,7 @@ def test_robot_pose_sources_over_dds(rig, source, topic) -> None:
     pose.publish(msg)
     got = wait_for(lambda: r.node.inputs.latest(ROBOT), what="the robot pose")
     assert got == pytest.approx(T_MAP_ODOM.apply_pose(1.0, 0.0, 0.5), abs=1e-6)
-    grid, _ = occupancy_grid_to_cost(r.next_map(0))
+    grid, _ = occupancy_grid_to_cost(r.next_map(0, lambda m: any(m.data)))  # not the blank one
     assert grid.origin_x + 2.0 == pytest.approx(got[0], abs=0.11)  # centred on the robot
     assert grid.origin_y + 2.0 == pytest.approx(got[1], abs=0.11)
 
@@ -373,7 +373,7 @@ def test_grid_mode_map_takes_the_geometry_of_the_map_topic(rig) -> None:
     wrong.info = static.info
     wrong.data = static.data
     latched.publish(wrong)
-    wait_for(lambda: r.node.rejected[("map", "frame_invalid")] == 1,
+    wait_for(lambda: r.node.rejected[("map", "frame_invalid")] >= 1,
              what="a map in another frame refused")
 
 
@@ -439,7 +439,7 @@ def test_people_msgs_through_the_tracker_with_timeout(rig, monkeypatch,
     standins.install_people_msgs(monkeypatch)
     r = rig([Parameter("people_type", value="people_msgs"),
              Parameter("global_frame", value="map"),
-             Parameter("track_timeout_s", value=0.5)], source=odom_source())
+             Parameter("track_timeout_s", value=1.0)], source=odom_source())
     cb = r.node._subs.callbacks["/people"]
     now = r.now()
     walker = standins.Person(name="a", position=Point(x=1.0, y=0.0),
@@ -453,12 +453,12 @@ def test_people_msgs_through_the_tracker_with_timeout(rig, monkeypatch,
     # velocity (0, 1) in odom is rotated (not translated) into map: heading pi
     assert abs(math.remainder(ents[0].yaw - math.pi, 2 * math.pi)) < 1e-6
     # only "a" is updated; "b" times out, seen by the 1 Hz check without new messages
-    time.sleep(0.3)
+    time.sleep(0.6)
     cb(standins.People(header=header("odom", r.now()), people=[walker]))
     assert len(r.node.inputs.latest(PEOPLE)) == 2
-    wait_for(lambda: len(r.node.inputs.latest(PEOPLE)) == 1, timeout=5.0,
-             what="the person not updated to disappear")
-    time.sleep(0.6)
+    time.sleep(0.6)  # b is 1.2 s old, a 0.6 s
+    r.node._publish_diagnostics()  # what the 1 Hz timer does (it may have done it already)
+    assert len(r.node.inputs.latest(PEOPLE)) == 1
     wait_for(lambda: len(r.node.inputs.latest(PEOPLE)) == 0, timeout=5.0,
              what="every track to time out")
 

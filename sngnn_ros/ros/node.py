@@ -123,7 +123,7 @@ class SocialCostmapNode(LifecycleNode):
         try:
             self._params = NodeParameters(self, self._on_parameters)
         except ParameterError as exc:
-            self.destroy_node()
+            super().destroy_node()  # nothing of ours exists yet
             raise StartupError(str(exc)) from exc
         cfg = self.config
         self.inputs = SceneInputs(cfg.target_frame)
@@ -225,8 +225,10 @@ class SocialCostmapNode(LifecycleNode):
             ValueError: it needs transforms and there is no global_frame.
         """
         if cfg.needs_tf and not cfg.target_frame:
-            raise ValueError(f"robot_pose_source '{cfg.robot_pose_source}' / people_type "
-                             f"'{cfg.people_type}' need transforms: set global_frame")
+            what = " and ".join(w for w, needs in (
+                (f"robot_pose_source '{cfg.robot_pose_source}'", cfg.robot_pose_source == "tf"),
+                (f"people_type '{cfg.people_type}'", cfg.people_type == "hri")) if needs)
+            raise ValueError(f"{what} needs tf2 transforms into global_frame: set global_frame")
         source: TransformSource | None
         if self._transform_source_arg is _OPEN_TF2:
             source = open_transform_source(self, required=cfg.needs_tf)
