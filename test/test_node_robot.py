@@ -187,10 +187,10 @@ def test_inputs_in_another_frame_are_transformed_into_global_frame(rig, oracle) 
     room.publish(room_to_polygon(ROOM, "map", now))
     robot.publish(xyyaw_to_pose_stamped(0.2, 0.1, 0.3, "odom", now))
     people.publish(entities_to_pose_array((PERSON,), "/odom", now))
-    msg = r.next_map(0)
-    assert msg.header.frame_id == "map"
+    assert r.next_map(0).header.frame_id == "map"  # the blank first map or a real one
     x, y, yaw = T_MAP_ODOM.apply_pose(PERSON.x, PERSON.y, PERSON.yaw)
-    got = r.node.inputs.latest(PEOPLE)[0]
+    got = wait_for(lambda: r.node.inputs.latest(PEOPLE), what="the people")[0]
+    wait_for(lambda: r.node.inputs.latest(ROBOT), what="the robot pose")
     assert (got.x, got.y, got.yaw) == pytest.approx((x, y, yaw), abs=1e-6)
     rx, ry, ryaw = T_MAP_ODOM.apply_pose(0.2, 0.1, 0.3)
     assert r.node.inputs.latest(ROBOT) == pytest.approx((rx, ry, ryaw), abs=1e-6)
@@ -439,7 +439,7 @@ def test_people_msgs_through_the_tracker_with_timeout(rig, monkeypatch,
     standins.install_people_msgs(monkeypatch)
     r = rig([Parameter("people_type", value="people_msgs"),
              Parameter("global_frame", value="map"),
-             Parameter("track_timeout_s", value=1.0)], source=odom_source())
+             Parameter("track_timeout_s", value=2.0)], source=odom_source())
     cb = r.node._subs.callbacks["/people"]
     now = r.now()
     walker = standins.Person(name="a", position=Point(x=1.0, y=0.0),
@@ -453,10 +453,10 @@ def test_people_msgs_through_the_tracker_with_timeout(rig, monkeypatch,
     # velocity (0, 1) in odom is rotated (not translated) into map: heading pi
     assert abs(math.remainder(ents[0].yaw - math.pi, 2 * math.pi)) < 1e-6
     # only "a" is updated; "b" times out, seen by the 1 Hz check without new messages
-    time.sleep(0.6)
+    time.sleep(1.2)
     cb(standins.People(header=header("odom", r.now()), people=[walker]))
     assert len(r.node.inputs.latest(PEOPLE)) == 2
-    time.sleep(0.6)  # b is 1.2 s old, a 0.6 s
+    time.sleep(1.2)  # b is 2.4 s old, a 1.2 s
     r.node._publish_diagnostics()  # what the 1 Hz timer does (it may have done it already)
     assert len(r.node.inputs.latest(PEOPLE)) == 1
     wait_for(lambda: len(r.node.inputs.latest(PEOPLE)) == 0, timeout=5.0,
