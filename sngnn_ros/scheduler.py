@@ -120,7 +120,10 @@ class MapScheduler:
                             period: float = period) -> bool:
                 return (allowed and self._clock() - start > period and self._version() != v0)
 
-            finished = self._cycle(should_stop)
+            try:
+                finished = self._cycle(should_stop)
+            except Exception:  # noqa: BLE001 - the cycle reports its own errors; never die
+                finished = True
             self.cycles += 1
             if finished:
                 cancel_allowed = True

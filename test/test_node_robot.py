@@ -64,7 +64,8 @@ ROOM = np.array([(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])
 PERSON = Entity(0, 1.0, 0.4, math.pi)
 SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
-         Parameter("max_input_age_s", value=0.0)]
+         Parameter("max_input_age_s", value=0.0),
+         Parameter("evaluation", value="exact")]  # compared with the core's exact maps
 WAIT = 20.0
 T_MAP_ODOM = Transform2D(0.5, -0.5, math.pi / 2)
 

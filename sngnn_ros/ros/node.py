@@ -396,16 +396,22 @@ class SocialCostmapNode(LifecycleNode):
         if self._state != "active":
             return True  # deactivated while it was computed
         snap, result = made.snapshot, made.result
-        self._map_pub.publish(costmap_to_occupancy_grid(
-            result.costmap.capped(self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
-        if self.config.markers:
-            self._markers_pub.publish(scene_markers(
-                made.scene, snap.frame_id, snap.data_stamp_ns, snap.interactions is not None,
-                snap.robot))
+        try:
+            self._map_pub.publish(costmap_to_occupancy_grid(
+                result.costmap.capped(self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
+            if self.config.markers:
+                self._markers_pub.publish(scene_markers(
+                    made.scene, snap.frame_id, snap.data_stamp_ns, snap.interactions is not None,
+                    snap.robot))
+            if result.robot_score is not None:
+                self._compliance_pub.publish(Float32(data=result.robot_score))
+        except Exception as exc:  # noqa: BLE001 - e.g. the context shut down under Ctrl-C
+            if self.context.ok():
+                self._log("map/publish", f"costmap not published: {type(exc).__name__}: {exc}",
+                          level="error")
+            return True
         self._last_map = (made.grid, snap.frame_id)
         self._cleared = False
-        if result.robot_score is not None:
-            self._compliance_pub.publish(Float32(data=result.robot_score))
         now = time.monotonic()
         latency_s = (time.monotonic_ns() - snap.latest_arrival_ns) * 1e-9
         self.stats.map_done(now, result.compute_s, latency_s)
@@ -432,9 +438,14 @@ class SocialCostmapNode(LifecycleNode):
                                       "arrive")
 
     def _publish_placeholder(self, grid: GridGeometry, frame: str) -> None:
-        if self._state == "active" and frame:
+        if self._state != "active" or not frame:
+            return
+        try:
             self._map_pub.publish(costmap_to_occupancy_grid(
                 Costmap.uniform(grid, FREE), frame, self.get_clock().now().nanoseconds))
+        except Exception as exc:  # noqa: BLE001 - e.g. the context shut down under Ctrl-C
+            if self.context.ok():
+                self._log("map/publish", f"placeholder map not published: {exc}", level="error")
 
     def _first_placeholder(self) -> None:
         """At activation, before any map: one with no social cost, so Nav2 need not wait."""
