@@ -231,6 +231,23 @@ def test_stamps_fallback_and_errors_through_the_node(rig) -> None:
     wait_for(lambda: r.node.rejected[("people", "frame_lookup")] == 1, what="a lookup error")
     assert r.node.transformer.errors[("nowhere", "lookup")] == 1
     assert person_x() == pytest.approx(PERSON.x + 1.0)  # the rejected ones changed nothing
+    # /diagnostics carries the counts (inputs status)
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    msgs: list[Any] = []
+    r.client.create_subscription(DiagnosticArray, "/diagnostics", msgs.append, 10)
+    name = f"{r.node.get_fully_qualified_name().lstrip('/')}: inputs"
+
+    def tf_values() -> dict[str, str] | None:
+        for m in list(msgs):
+            for st in m.status:
+                if st.name == name:
+                    return {kv.key: kv.value for kv in st.values}
+        return None
+
+    values = wait_for(tf_values, what="the inputs status")
+    assert int(values["transforms from the latest instead of the stamp"]) == 1
+    assert int(values["transforms failed"]) >= 2
 
 
 def test_service_poses_in_another_frame_are_transformed(rig) -> None:

@@ -556,6 +556,12 @@ class SocialCostmapNode(LifecycleNode):
         used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
         model = self._estimation.describe() if self._estimation is not None else {}
         statuses = assess(now, self._state, cfg, self.stats, ages, rejected, model, used)
+        if self.transformer is not None:  # transforms into global_frame: how many fell back
+            tf = self.transformer.counts()
+            inputs = next(st for st in statuses if st.name == "inputs")
+            inputs.values["transforms failed"] = str(tf["errors"])
+            inputs.values["transforms from the latest instead of the stamp"] = str(
+                tf["fallbacks"])
         self._diag_pub.publish(statuses_to_diagnostic_array(
             statuses, self.get_fully_qualified_name().lstrip("/"),
             self.get_clock().now().nanoseconds))
