@@ -110,7 +110,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("executor", "single_threaded", "the rclpy executor of the estimator executable: "
               "'single_threaded' (measured cheapest per message) or 'multi_threaded' (2 threads)",
               choices=EXECUTORS, read_only=True),
-    ParamSpec("max_service_poses", 100_000, "most poses in one get_compliance request; a larger "
+    ParamSpec("max_service_poses", 20_000, "most poses in one get_compliance request; a larger "
               "one is refused at once", (1, 10_000_000)),
     # --- robot integration (issue 11): frames, trackers, robot pose, markers -------------
     ParamSpec("global_frame", "", "frame of the costmap and the scene; inputs in other frames "
@@ -183,7 +183,7 @@ class EstimatorConfig:
     max_objects: int = 50
     max_room_vertices: int = 100
     executor: str = "single_threaded"
-    max_service_poses: int = 100_000
+    max_service_poses: int = 20_000
     # robot integration (issue 11)
     global_frame: str = ""
     robot_base_frame: str = "base_link"
