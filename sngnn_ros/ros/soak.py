@@ -167,7 +167,8 @@ def _step(w: np.ndarray, dt: float) -> None:
         w[out, 2] = flip - w[out, 2]  # bounce off the wall
 
 
-def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: Any) -> None:
+def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: Any,
+                   stop: Any) -> None:
     """The load generator (runs in its own process; see the module docstring)."""
     import rclpy
     from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
@@ -216,7 +217,7 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     try:
         while True:
             now = time.monotonic()
-            if now - t0 > plan.seconds:
+            if now - t0 > plan.seconds or stop.is_set():
                 break
             if due["people"] <= now:
                 _step(walkers, now - last_step)
@@ -398,6 +399,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
     counts = ctx.Array("l", 2)
     started = ctx.Event()
     burst_stamp = ctx.Value("q", 0)
+    stop_pub = ctx.Event()
     pub = None
     try:
         if not observer.client.wait_for_service(timeout_sec=args.start_timeout):
@@ -407,14 +409,22 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         if not args.idle:
             plan = PublisherPlan(people=args.people, people_hz=args.rate,
                                  robot_hz=args.robot_rate if args.robot_rate is not None
-                                 else args.rate, frame=args.frame, seconds=total + 1.0,
+                                 else args.rate, frame=args.frame,
+                                 seconds=total + args.start_timeout + 5.0,  # ended below
                                  burst_people=args.burst,
                                  burst_after_s=args.warmup + BURST_AT * args.duration,
                                  objects=args.objects, room_vertices=args.room_vertices)
-            pub = ctx.Process(target=publisher_main, args=(plan, counts, started, burst_stamp),
-                              daemon=True)
+            pub = ctx.Process(target=publisher_main,
+                              args=(plan, counts, started, burst_stamp, stop_pub), daemon=True)
             pub.start()
             started.wait(timeout=30)
+            # the warm-up starts with the first map (start-up and discovery are not load)
+            deadline = time.monotonic() + args.start_timeout
+            while not observer.maps and time.monotonic() < deadline:
+                time.sleep(0.01)
+            if not observer.maps:
+                raise SystemExit(f"soak: no costmap within {args.start_timeout:g} s of the "
+                                 "first inputs")
         t_start = time.monotonic()
         warm_end = t_start + args.warmup
         end = t_start + total
@@ -471,6 +481,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         )
     finally:
         if pub is not None:
+            stop_pub.set()  # the load ends with the window
             pub.join(timeout=5)
             if pub.is_alive():
                 pub.terminate()
@@ -501,7 +512,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--duration", type=float, default=30.0,
                     help="measured window [s] (default 30)")
     ap.add_argument("--warmup", type=float, default=5.0,
-                    help="load before the window starts [s] (default 5)")
+                    help="load after the first map, before the window starts [s] (default 5)")
     ap.add_argument("--service-hz", type=float, default=0.0,
                     help="get_compliance calls (1 pose) per second (default 0: none)")
     ap.add_argument("--idle", action="store_true", help="publish nothing: an idle node's cost")
