@@ -14,7 +14,7 @@ sngnn_estimator:
     executor: "single_threaded" # rclpy executor: single_threaded (cheapest per message) | multi_threaded
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
-    max_input_age_s: 2.0      # ignore people/objects/robot_pose older than this [s]; 0 = no limit
+    max_input_age_s: 2.0      # ignore people/robot_pose older than this [s] (room, objects never age); 0 = no limit
     grid_mode: "robot"        # robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic
     grid_width_m: 8.0         # [m]
     grid_height_m: 8.0        # [m]

@@ -58,7 +58,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("rate_hz", 5.0, "maximum costmap rate [Hz]; a map is computed only when inputs "
               "changed", (0.1, 100.0)),
     ParamSpec("max_input_age_s", 2.0, "inputs with header.stamp older than this [s] are not used "
-              "(0 = no limit; a zero stamp never ages; the room never ages)", (0.0, 86400.0)),
+              "(0 = no limit; a zero stamp never ages; the room and objects never age)",
+              (0.0, 86400.0)),
     ParamSpec("grid_mode", "robot", "'robot': the grid is centred on the robot and follows it; "
               "'fixed': corner at fixed_origin_x/y; 'map': the geometry of the latched `map` "
               "topic's info (must be in global_frame)", choices=GRID_MODES),

@@ -117,9 +117,10 @@ class SceneInputs:
     ``frame_id=''`` the frame of the first accepted input is adopted and all
     later inputs must agree. Inputs are never transformed (no tf2).
 
-    Age rule (``max_age_ns`` > 0): people, objects and the robot pose whose
-    stamp is older than the limit on the node clock are not used; a zero
-    stamp never ages. The room never ages (it is map data, often latched).
+    Age rule (``max_age_ns`` > 0): people and the robot pose whose stamp is
+    older than the limit on the node clock are not used; a zero stamp never
+    ages. The room and the objects never age (map data, often published once,
+    latched; tracked objects leave through their tracker's timeout instead).
     Explicit interactions (no header) age from their arrival.
     """
 
@@ -181,7 +182,7 @@ class SceneInputs:
         """
         if kind not in KINDS:
             raise ValueError(f"unknown input kind {kind!r}")
-        if kind not in (ROOM, INTERACTIONS) and max_age_s > 0:
+        if kind not in (ROOM, OBJECTS, INTERACTIONS) and max_age_s > 0:
             age = self._age_s(item.stamp_ns, now_ns)
             if age > max_age_s:
                 raise InputError("stale", f"{kind} is {age:.2f} s old (max_input_age_s "
@@ -214,7 +215,7 @@ class SceneInputs:
         if missing:
             raise InputError("missing", "waiting for " + ", ".join(missing))
         if max_age_s > 0:
-            for k in (PEOPLE, OBJECTS, ROBOT):
+            for k in (PEOPLE, ROBOT):
                 if k not in slots:
                     continue
                 age = self._age_s(slots[k].stamp_ns, now_ns)

@@ -269,3 +269,18 @@ def test_render_ascii_orientation_markers_and_unknown() -> None:
     out = render_ascii(GridGeometry(0, 0, 0.1, 100, 40), big, max_cols=50)
     assert len(out[0]) == 50 and len(out) == 10
     assert sum(ch != SHADES[0] for ln in out for ch in ln) == 1
+
+
+def test_latched_objects_with_an_old_stamp_never_age_people_do() -> None:
+    """Objects are map data (often published once, latched): an old stamp must not stop maps."""
+    inp = SceneInputs("map")
+    now = 100_000_000_000
+    old = now - 60_000_000_000  # a minute old
+    room = np.array([(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])
+    inp.put(ROOM, Stamped(room, "map", old), now, max_age_s=2.0)
+    inp.put(OBJECTS, Stamped((Entity(0, 1.0, 1.0, 0.0),), "map", old), now, max_age_s=2.0)
+    inp.put(PEOPLE, Stamped((Entity(0, 0.5, 0.0, 0.0),), "map", now), now, max_age_s=2.0)
+    snap = inp.snapshot(now + 1_000_000_000, 2.0, need_robot=False)
+    assert len(snap.objects) == 1 and len(snap.people) == 1
+    with pytest.raises(InputError, match="people is .* old"):
+        inp.put(PEOPLE, Stamped((), "map", old), now, max_age_s=2.0)
