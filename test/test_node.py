@@ -42,7 +42,7 @@ from std_msgs.msg import Float32, Int32MultiArray  # noqa: E402
 from sngnn_ros.costmap import HeadingPolicy, compute_costmap  # noqa: E402
 from sngnn_ros.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.interactions import infer_interactions  # noqa: E402
-from sngnn_ros.pipeline import InteractionRef  # noqa: E402
+from sngnn_ros.pipeline import InputError, InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.scene import Entity, Interaction, Scene  # noqa: E402
 
@@ -521,14 +521,24 @@ def test_lifecycle_transitions_over_dds(ros: Ros, spinner: Spinner) -> None:
 
     assert transition(Transition.TRANSITION_CONFIGURE) and state() == "inactive"
     h = Harness(ros, ns, node, client)  # the service and subscriptions exist once configured
-    h.publish()
+
+    def received() -> bool:  # best effort: a message sent as discovery completes can be lost
+        try:
+            node.inputs.snapshot(0, 0.0, need_robot=True)
+            return True
+        except InputError:
+            h.publish()
+            return False
+
+    wait_for(received, what="the inputs, received while inactive")
     resp = h.call([(0.0, 0.0, 0.0)])
     assert not resp.success and "inactive" in resp.message
     time.sleep(1.0)
     assert h.maps == [] and node.maps_published == 0, "an inactive node published a map"
 
     assert transition(Transition.TRANSITION_ACTIVATE) and state() == "active"
-    h.next_map()  # the inputs received while inactive are mapped at once
+    # the inputs received while inactive are mapped at once (maps[0] may already be it)
+    h.next_map(0, where=lambda m: (occupancy_grid_to_cost(m)[1] > 0).any())
     assert h.call([(0.0, 0.0, 0.0)]).success
 
     assert transition(Transition.TRANSITION_DEACTIVATE) and state() == "inactive"
