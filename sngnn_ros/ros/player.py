@@ -40,7 +40,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Int32MultiArray
 
@@ -54,15 +53,10 @@ from sngnn_ros.msg_adapters import (
 from ..pipeline import InteractionRef
 from ..resources import ResourceError, default_scene_path
 from ..scene import LabelledScene, Scene, SceneError, read_socnav1
+from .qos import LATCHED_QOS, STREAM_QOS
 
 NODE_NAME = "scene_player"
 
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def interaction_refs(scene: Scene) -> tuple[InteractionRef, ...]:

@@ -172,23 +172,18 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     """The load generator (runs in its own process; see the module docstring)."""
     import rclpy
     from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from sngnn_ros.msg_adapters import make_header, room_to_polygon, xyyaw_to_pose_stamped
     from sngnn_ros.msg_adapters.geometry import yaw_to_quaternion
 
+    from .qos import LATCHED_QOS, STREAM_QOS
+
     rclpy.init(args=[])  # not sys.argv: the soak's own options are no ROS arguments
     node = rclpy.create_node("sngnn_soak_publisher")
-    latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    stream = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.VOLATILE)
-    room_pub = node.create_publisher(PolygonStamped, "room", latched)
-    objects_pub = node.create_publisher(PoseArray, "objects", latched)
-    people_pub = node.create_publisher(PoseArray, "people", stream)
-    robot_pub = node.create_publisher(PoseStamped, "robot_pose", stream)
+    room_pub = node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
+    objects_pub = node.create_publisher(PoseArray, "objects", LATCHED_QOS)
+    people_pub = node.create_publisher(PoseArray, "people", STREAM_QOS)
+    robot_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
     clock = node.get_clock()
 
     h = ROOM_HALF
