@@ -129,11 +129,8 @@ def bound_snapshot(snap: Snapshot, region: Region,
 def _without_far(scene: Scene, region: Region, radius: float) -> Scene:
     """The scene without the people and objects farther than `radius` from `region`
     (interactions with a dropped party dropped; ids kept)."""
-    def near(e: Entity) -> bool:
-        return float(region.distance(np.array([[e.x, e.y]]))[0]) <= radius
-
-    humans = tuple(e for e in scene.humans if near(e))
-    objects = tuple(e for e in scene.objects if near(e))
+    humans = tuple(scene.humans[i] for i in _keep(scene.humans, region, radius, 0)[0])
+    objects = tuple(scene.objects[i] for i in _keep(scene.objects, region, radius, 0)[0])
     ids = {e.id for e in humans + objects}
     inters = tuple(i for i in scene.interactions if i.a in ids and i.b in ids)
     return Scene(humans, objects, inters, scene.room)
