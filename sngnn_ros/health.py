@@ -53,14 +53,12 @@ class MapStats:
         self.maps = 0
         self.abandoned = 0
         self.problem: tuple[float, str, str] | None = None  # (time, kind, message) of the last
-        self.last_map_at: float | None = None
         self.dropped_total: dict[str, int] = {}
 
     def map_done(self, now: float, compute_s: float, latency_s: float) -> None:
         with self._lock:
             self._maps.append((now, compute_s, latency_s))
             self.maps += 1
-            self.last_map_at = now
             self.problem = None
 
     def dropped(self, counts: Mapping[str, int]) -> None:

@@ -5,7 +5,6 @@ room, robot pose, explicit interactions) with its frame and times, enforces
 the frame rule and the input age limit, and hands out consistent snapshots.
 `build_scene`, `grid_for` and `headings_for` turn a snapshot and an
 `EstimatorConfig` into the arguments of `sngnn_ros.costmap.compute_costmap`.
-`LatencyStats` summarises compute time and input-to-costmap latency.
 
 Times: ``stamp_ns`` are message stamps on the ROS clock ([ns], 0 = no
 stamp); ``arrival_ns`` are `time.monotonic_ns()` readings taken when a
@@ -15,10 +14,8 @@ message arrived, used for latency.
 from __future__ import annotations
 
 import math
-import statistics
 import threading
 import time
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Generic, TypeVar
@@ -34,7 +31,6 @@ from .scene import Entity, Interaction, Scene
 __all__ = [
     "InputError",
     "InteractionRef",
-    "LatencyStats",
     "SceneInputs",
     "Snapshot",
     "Stamped",
@@ -320,35 +316,3 @@ def headings_for(config: EstimatorConfig, robot: Sequence[float] | None) -> Head
             raise ValueError("heading_mode 'robot' needs the robot pose")
         return HeadingPolicy.fixed(robot[2])
     return HeadingPolicy.around(config.n_headings, config.heading_mode)  # type: ignore[arg-type]
-
-
-class LatencyStats:
-    """Rolling window of (compute time, input-to-costmap latency) [s] of recent maps."""
-
-    def __init__(self, window: int = 200) -> None:
-        self._compute: deque[float] = deque(maxlen=window)
-        self._latency: deque[float] = deque(maxlen=window)
-        self._lock = threading.Lock()
-        self.count = 0
-
-    def add(self, compute_s: float, latency_s: float) -> None:
-        with self._lock:
-            self._compute.append(compute_s)
-            self._latency.append(latency_s)
-            self.count += 1
-
-    @staticmethod
-    def _p(values: Sequence[float], q: float) -> float:
-        return float(np.percentile(np.asarray(values), q)) if values else math.nan
-
-    def summary(self) -> dict[str, float]:
-        """median/p95 of compute and latency [ms] over the window, and the map count."""
-        with self._lock:
-            c, lat = list(self._compute), list(self._latency)
-        return {
-            "maps": float(self.count),
-            "compute_median_ms": 1e3 * (statistics.median(c) if c else math.nan),
-            "compute_p95_ms": 1e3 * self._p(c, 95),
-            "latency_median_ms": 1e3 * (statistics.median(lat) if lat else math.nan),
-            "latency_p95_ms": 1e3 * self._p(lat, 95),
-        }

@@ -48,7 +48,6 @@ class MapScheduler:
         self._stopped = False
         self._last_start = -float("inf")
         self.abandoned = 0  # maps abandoned so far
-        self.cycles = 0  # cycles run so far (finished, failed or abandoned)
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -64,10 +63,6 @@ class MapScheduler:
             self._period = float(period_s)
             self._cond.notify()
 
-    @property
-    def period_s(self) -> float:
-        return self._period
-
     def activate(self) -> None:
         """Start making maps (a pending change is served at once)."""
         with self._cond:
@@ -80,10 +75,6 @@ class MapScheduler:
         with self._cond:
             self._active = False
             self._cond.notify()
-
-    @property
-    def active(self) -> bool:
-        return self._active
 
     def stop(self, timeout_s: float = 10.0) -> None:
         """End the thread (after the map in progress); idempotent."""
@@ -124,7 +115,6 @@ class MapScheduler:
                 finished = self._cycle(should_stop)
             except Exception:  # noqa: BLE001 - the cycle reports its own errors; never die
                 finished = True
-            self.cycles += 1
             if finished:
                 cancel_allowed = True
             else:

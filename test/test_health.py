@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
+import pytest
+
 from sngnn_ros.health import ERROR, OK, WARN, MapStats, assess
 from sngnn_ros.node_config import EstimatorConfig
 
@@ -66,3 +70,16 @@ def test_inactive_is_ok_stale_inputs_warn_and_a_dead_worker_is_an_error() -> Non
     assert levels(s, 1.0, ages=room_old)["inputs"].level == OK
     dead = levels(s, 1.0, model={"model": "m.pt", "alive": False})
     assert dead["model"].level == ERROR and dead["costmap"].level == ERROR
+
+
+def test_map_stats_summary_is_a_rolling_window_of_percentiles() -> None:
+    s = MapStats(window=3)
+    out = s.summary(0.0)
+    assert math.isnan(out["latency_p50_ms"]) and out["maps"] == 0
+    for k in range(5):
+        s.map_done(1.0 + k, 0.01 * k, 0.1 * k)
+    out = s.summary(5.5, period_s=0.1)
+    assert out["maps"] == 5  # counted for ever, percentiles over the last 3
+    assert out["latency_p50_ms"] == pytest.approx(300.0)
+    assert out["compute_p50_ms"] == pytest.approx(30.0)
+    assert out["map_rate_hz"] == pytest.approx(3 / 5.0)  # the window keeps 3 maps

@@ -17,7 +17,6 @@ from sngnn_ros.pipeline import (
     ROOM,
     InputError,
     InteractionRef,
-    LatencyStats,
     SceneInputs,
     Stamped,
     build_scene,
@@ -234,15 +233,6 @@ def test_headings_for() -> None:
     assert h.aggregate == "mean" and len(h.yaws) == 4
     with pytest.raises(ValueError):
         headings_for(EstimatorConfig(), None)
-
-
-def test_latency_stats() -> None:
-    s = LatencyStats(window=3)
-    assert math.isnan(s.summary()["latency_median_ms"])
-    for k in range(5):
-        s.add(0.01 * k, 0.1 * k)
-    out = s.summary()
-    assert out["maps"] == 5 and out["latency_median_ms"] == pytest.approx(300.0)
 
 
 # ------------------------------------------------------------------ demo drawing
