@@ -7,6 +7,7 @@ on how fast a machine is.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -103,7 +104,13 @@ def test_maps_start_at_least_one_period_apart(make) -> None:
         time.sleep(0.001)
     n = len(rec.starts)
     gaps = [b - a for a, b in zip(rec.starts, rec.starts[1:], strict=False)]
-    assert n >= 2 and min(gaps) >= period * 0.999, gaps
+    # The scheduler spaces the starts by its own clock; the cycle reads the time
+    # a moment later, after a thread switch that can take up to one interpreter
+    # switch interval while the 1 kHz loop holds the GIL. So one gap may look
+    # short by that much, but the rate over the window may not exceed 1/period.
+    jitter = 2 * sys.getswitchinterval()
+    assert n >= 2 and min(gaps) >= period - jitter, gaps
+    assert (rec.starts[-1] - rec.starts[0]) / (n - 1) >= period * 0.98, gaps
     assert n <= 0.6 / period + 2
 
 
