@@ -56,19 +56,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
-    if args.teacher:  # fail before the splits are featurised (train() checks it again)
-        from .model import CheckpointError
+    from .model import CheckpointError
 
+    for teacher in args.teacher or ():  # fail before the splits are featurised
         try:
-            load_teacher(args.teacher, mc.transform)
-        except (CheckpointError, ValueError) as exc:
+            load_teacher(teacher)
+        except CheckpointError as exc:
             print(f"sngnn train: --teacher: {exc}", file=sys.stderr)
             return 2
     try:
         tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
                          lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
                          mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
-                         threads=args.threads, teacher=args.teacher,
+                         threads=args.threads, teachers=tuple(args.teacher or ()),
                          teacher_weight=args.teacher_weight)
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
@@ -84,17 +84,26 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import evaluate_file
+    from .evaluate import Ensemble, evaluate_scenes
+    from .scene import read_socnav1
 
     try:
-        model = _model_arg(args.model)
-        result = evaluate_file(model, args.data)
+        models = [_model_arg(m) for m in (args.model or [None])]
+        scenes = read_socnav1(args.data)
+        if len(models) > 1:
+            models.append(Ensemble(models))
+        results = [dict(evaluate_scenes(m, scenes), data=args.data) for m in models]
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"sngnn evaluate: {exc}", file=sys.stderr)
         return 2
-    print(f"{result['model']}: MSE {result['mse']:.5f} over {result['n']} scenes of {args.data}")
+    for name, r in zip(args.model or ["shipped model"], results, strict=False):
+        print(f"{r['model']} ({name}): MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}")
+    if len(results) > 1:
+        r = results[-1]
+        print(f"{r['model']}: MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}")
     if args.json:
-        print(json.dumps(result))
+        print(json.dumps(results[0] if len(results) == 1 else
+                         {**results[-1], "members": results[:-1]}))
     return 0
 
 
@@ -142,6 +151,37 @@ def cmd_search(args: argparse.Namespace) -> int:
         print(f"sngnn search: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .search import compare
+    from .search.markdown import write_between
+
+    data = _default_data_dir()
+    dev = Path(args.dev or data / "socnav_dev.json")
+    try:
+        rows = compare.select_rows(args.rows, args.optional)
+    except ValueError as exc:
+        print(f"sngnn compare: {exc}", file=sys.stderr)
+        return 2
+    failures = 0
+    if not args.table_only:
+        train = Path(args.train or data / "socnav_training.json")
+        for p in (train, dev):
+            if not p.is_file():
+                print(f"sngnn compare: data file not found: {p} (use --train/--dev or "
+                      "SNGNN_DATA)", file=sys.stderr)
+                return 2
+        seeds = compare.SEEDS[: args.seeds] if args.seeds <= len(compare.SEEDS) \
+            else tuple(range(1, args.seeds + 1))
+        failures = compare.run_plan(rows, seeds, args.results, args.runs, jobs=args.jobs,
+                                    train_args=["--train", str(train), "--dev", str(dev)])
+        compare.measure_costs(rows, args.results, dev)  # after training: the machine is idle
+    text = compare.table(rows, args.results)
+    print(text)
+    if args.out:
+        write_between(args.out, text + "\n", compare.BEGIN, compare.END)
+    return 1 if failures else 0
 
 
 def cmd_table(args: argparse.Namespace) -> int:
@@ -403,10 +443,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--no-mirror", action="store_true", help="skip the mirror augmentation")
     t.add_argument("--threads", type=int, default=2,
                    help="torch threads (results are reproducible for a given thread count)")
-    t.add_argument("--teacher", help="distil from this checkpoint: train on its scores of the "
-                   "training graphs instead of the human labels (see the model card)")
+    t.add_argument("--teacher", nargs="+", action="extend", metavar="CHECKPOINT",
+                   help="distil from these checkpoints (any architecture or transform): train "
+                   "on their mean score of the training graphs instead of the human labels "
+                   "(see the model card)")
     t.add_argument("--teacher-weight", type=float, default=1.0,
-                   help="with --teacher: target = w x teacher + (1 - w) x label (default 1)")
+                   help="with --teacher: target = w x teachers' mean + (1 - w) x label "
+                   "(default 1)")
     t.set_defaults(func=cmd_train)
 
     from .search.defaults import (
@@ -450,6 +493,27 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-v", "--verbose", action="store_true", help="print every epoch")
     s.set_defaults(func=cmd_search)
 
+    from .search.compare import DEFAULT_RESULTS, DEFAULT_RUNS
+
+    c = sub.add_parser("compare", help="the paper's Table 1 at the full training budget: every "
+                       "architecture trained with the teacher's recipe, several seeds "
+                       "(resumable), then its cost per pose")
+    c.add_argument("--rows", default="all",
+                   help="'all' or comma-separated rows such as gat_t1,rgcn_t2")
+    c.add_argument("--optional", action="store_true",
+                   help="with --rows all: also gat on transform 2 and ggnn on transform 1")
+    c.add_argument("--seeds", type=int, default=3, help="seeds per row (1, 2, 3, ...)")
+    c.add_argument("--jobs", type=int, default=2,
+                   help="single-thread trainings run side by side (default: 2, one per core)")
+    c.add_argument("--results", default=DEFAULT_RESULTS, help="the record (JSON lines)")
+    c.add_argument("--runs", default=DEFAULT_RUNS, help="checkpoints, cards and logs of the runs")
+    c.add_argument("--table-only", action="store_true",
+                   help="only render the table from the record")
+    c.add_argument("--out", help="markdown file to put the table in (between its markers)")
+    c.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")
+    c.add_argument("--dev", help="development split")
+    c.set_defaults(func=cmd_compare)
+
     tb = sub.add_parser("table", help="markdown table of a search's results (from its study)")
     tb.add_argument("--storage", default=DEFAULT_STORAGE, help="Optuna storage URL")
     tb.add_argument("--study", default=DEFAULT_STUDY, help="search name")
@@ -462,7 +526,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("evaluate", help="MSE (0..1 scale) of a model over a SocNav1 file")
     e.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
-    e.add_argument("--model", help="checkpoint path (default: the shipped model) or 'proxemics'")
+    e.add_argument("--model", nargs="+", action="extend",
+                   help="checkpoint path (default: the shipped model) or 'proxemics'; several: "
+                   "each, then the mean of their scores (an ensemble)")
     e.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     e.set_defaults(func=cmd_evaluate)
 

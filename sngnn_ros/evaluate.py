@@ -28,6 +28,19 @@ def predict_scenes(model: ComplianceEstimator | SceneScorer, scenes: list[Labell
     return np.asarray(model.predict_scenes(scenes), dtype=np.float64)
 
 
+class Ensemble:
+    """The mean score of several models (e.g. teachers of different seeds, as distilled from)."""
+
+    def __init__(self, members: list[ComplianceEstimator | SceneScorer]) -> None:
+        if not members:
+            raise ValueError("an ensemble needs at least one model")
+        self.members = list(members)
+        self.name = f"mean of {len(members)} models"
+
+    def predict_scenes(self, scenes: list[LabelledScene]) -> np.ndarray:
+        return np.mean([predict_scenes(m, scenes) for m in self.members], axis=0)
+
+
 def model_name(model: ComplianceEstimator | SceneScorer) -> str:
     if isinstance(model, ComplianceEstimator):
         cfg = model.config

@@ -33,18 +33,8 @@ def write_model_card(
     host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     teacher = info.get("teacher")
-    rebuild = "Rebuilding it needs the teacher file named by `--teacher`. " if teacher else ""
-    mix = "" if not teacher or tc["teacher_weight"] == 1 else \
-        f" plus {1 - tc['teacher_weight']:g} × the human labels"
-    distilled = "" if not teacher else f"""
-Distilled: the training targets were not the human labels but
-{tc['teacher_weight']:g} × the scores of the teacher `{Path(teacher['path']).name}`{mix} on the same
-training graphs (teacher: sha256 `{teacher['sha256'][:16]}…`, dev MSE
-{teacher['dev_mse']:.5f}, MSE against the training labels {teacher['train_mse_vs_labels']:.5f}).
-This lets a narrower network, cheaper per costmap, keep the teacher's
-accuracy. The teacher was trained on the human labels by the same command
-without `--teacher`; its own card lies beside it. Neither used the test split.
-"""
+    distilled = _distilled(teacher, tc["teacher_weight"]) if teacher else ""
+    rebuild = "Rebuilding it needs the teacher files named by `--teacher`. " if teacher else ""
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
 A graph neural network (`{arch}`) that scores how socially acceptable it is
@@ -132,3 +122,27 @@ SocNav1 is simulated single-room scenes labelled by a small group of people;
 it says nothing about crowds, children, corridors or cultural differences.
 """, encoding="utf-8")
     return card
+
+
+def _distilled(teacher: dict[str, Any], weight: float) -> str:
+    """The card's paragraph on distillation: the teachers, their figures, the target."""
+    members = teacher.get("members") or [teacher]  # a single-teacher record predates ensembles
+    mix = "" if weight == 1 else f" plus {1 - weight:g} × the human labels"
+    rows = "\n".join(
+        f"| `{Path(m['path']).name}` | {m.get('arch', 'gat')} | {m.get('transform', 1)} "
+        f"| `{m['sha256'][:16]}…` | {m['dev_mse']:.5f} |" for m in members)
+    what = "the teacher" if len(members) == 1 else f"the mean of {len(members)} teachers"
+    return f"""
+Distilled: the training targets were not the human labels but
+{weight:g} × the scores of {what}{mix} on the same training graphs:
+
+| teacher | architecture | transform | sha256 | dev MSE |
+| --- | --- | --- | --- | --- |
+{rows}
+
+Their mean scores the dev split at MSE {teacher['dev_mse']:.5f} and the training
+labels at {teacher['train_mse_vs_labels']:.5f}. This lets a narrower network, cheaper
+per costmap, keep the teachers' accuracy. Each teacher was trained on the human
+labels by `sngnn train` without `--teacher`; its own card lies beside it. None
+used the test split.
+"""

@@ -34,27 +34,57 @@ class TrainConfig:
     threads: int = 2  # torch intra-op threads
     ema: float = 0.998  # decay of the exponential moving average of the weights (0 = off);
     # the averaged weights are what is evaluated on dev and kept
-    teacher: str | None = None  # checkpoint to distil from: its predictions become the targets
-    teacher_weight: float = 1.0  # target = w * teacher + (1 - w) * human label
+    teachers: tuple[str, ...] = ()  # checkpoints to distil from: their mean score is the target
+    teacher_weight: float = 1.0  # target = w * teachers' mean + (1 - w) * human label
 
     def __post_init__(self) -> None:
+        if isinstance(self.teachers, str | Path):  # one path given as such
+            object.__setattr__(self, "teachers", (str(self.teachers),))
+        object.__setattr__(self, "teachers", tuple(str(t) for t in self.teachers))
         if not 0.0 <= self.teacher_weight <= 1.0:
             raise ValueError("teacher_weight must be in 0..1")
 
 
-def load_teacher(path: str | Path, transform: int) -> GAT:
-    """The checkpoint to distil from, checked to read graphs of `transform`.
+def load_teacher(path: str | Path) -> torch.nn.Module:
+    """A checkpoint to distil from (any architecture, either transform).
 
     Built outside the seeded RNG stream, so that a student's initialisation and
     shuffling are the same with or without a teacher. Raises `CheckpointError`
-    for an unreadable file and `ValueError` for a transform mismatch.
+    for an unreadable file.
     """
     with torch.random.fork_rng(devices=[]):
         teacher, _ = load_checkpoint(path)
-    if teacher.config.transform != transform:
-        raise ValueError(f"{path} was trained on transform {teacher.config.transform}, "
-                         f"this model uses transform {transform}")
     return teacher
+
+
+def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
+                   dev_scenes: list[LabelledScene], sets: dict[int, tuple[GraphSet, GraphSet]],
+                   ) -> tuple[torch.Tensor, dict[str, Any]]:
+    """The teachers' mean score of every training graph, and what the card says of them.
+
+    Each teacher reads the scenes through its own transform (`sets` caches the
+    (train, dev) graph sets per transform, in the same scene order), so an
+    ensemble may mix architectures and transforms. Its dev MSE is that of the
+    mean prediction.
+    """
+    train_preds, dev_preds, members = [], [], []
+    for path in paths:
+        teacher = load_teacher(path)
+        t = teacher.config.transform
+        if t not in sets:
+            sets[t] = (GraphSet(train_scenes, t), GraphSet(dev_scenes, t))
+        tr, dev = sets[t]
+        train_preds.append(predict(teacher, tr))
+        dev_preds.append(predict(teacher, dev))
+        members.append({"path": str(path), "sha256": file_sha256(Path(path)),
+                        "arch": getattr(teacher, "ARCH", "gat"), "transform": t,
+                        "dev_mse": float(np.mean((dev_preds[-1] - dev.y.numpy()) ** 2))})
+    labels_tr, labels_dev = next(iter(sets.values()))[0].y.numpy(), \
+        next(iter(sets.values()))[1].y.numpy()
+    soft, soft_dev = np.mean(train_preds, axis=0), np.mean(dev_preds, axis=0)
+    info = {"members": members, "dev_mse": float(np.mean((soft_dev - labels_dev) ** 2)),
+            "train_mse_vs_labels": float(np.mean((soft - labels_tr) ** 2))}
+    return torch.from_numpy(soft.astype(np.float32)), info
 
 
 def predict(model: GAT, data: GraphSet, batch_size: int = 512) -> np.ndarray:
@@ -91,16 +121,13 @@ def train(
     print(f"train: {len(tr)} graphs (mirror={cfg.mirror}), dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
-    if cfg.teacher:  # distillation: fit the teacher's scores of the same (mirrored) graphs
-        teacher = load_teacher(cfg.teacher, model_config.transform)
-        soft = torch.from_numpy(predict(teacher, tr))
-        teacher_info = {"path": str(cfg.teacher), "sha256": file_sha256(Path(cfg.teacher)),
-                        "dev_mse": mse(teacher, dev),
-                        "train_mse_vs_labels": float(torch.mean((soft - tr.y) ** 2))}
+    if cfg.teachers:  # distillation: fit the teachers' mean score of the same (mirrored) graphs
+        sets = {model_config.transform: (tr, dev)}
+        soft, teacher_info = teacher_scores(cfg.teachers, scenes, dev_scenes, sets)
         tr.y = cfg.teacher_weight * soft + (1.0 - cfg.teacher_weight) * tr.y
-        print(f"distilling from {cfg.teacher} (dev MSE {teacher_info['dev_mse']:.5f}), "
-              f"target = {cfg.teacher_weight} x teacher + {1 - cfg.teacher_weight:g} x label",
-              file=log, flush=True)
+        print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
+              f"{teacher_info['dev_mse']:.5f}), target = {cfg.teacher_weight} x teachers + "
+              f"{1 - cfg.teacher_weight:g} x label", file=log, flush=True)
 
     model = build_model(model_config)
     mean, std = tr.feature_stats()

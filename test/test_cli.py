@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from sngnn_ros.cli import main
+from sngnn_ros.cli import _model_arg, main
 from sngnn_ros.engine import ComplianceEstimator
 from sngnn_ros.evaluate import evaluate_file
 from sngnn_ros.model import load_checkpoint
@@ -78,15 +78,15 @@ def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fi
     teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
     labels = np.array([ls.score for ls in fixture_scenes])
     final_train_mse = {}
-    for name, kw in (("labels", {}), ("teacher", {"teacher": str(teacher)}),
-                     ("half", {"teacher": str(teacher), "teacher_weight": 0.5})):
+    for name, kw in (("labels", {}), ("teacher", {"teachers": (str(teacher),)}),
+                     ("half", {"teachers": (str(teacher),), "teacher_weight": 0.5})):
         cfg = TrainConfig(epochs=15, batch_size=16, lr=5e-3, threads=1, ema=0.0, seed=3,
                           patience=100, **kw)
         _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
                         log=io.StringIO())
         final_train_mse[name] = info["history"][-1]["train_mse"]
         if kw:
-            assert info["teacher"]["path"] == str(teacher)
+            assert [m["path"] for m in info["teacher"]["members"]] == [str(teacher)]
             assert info["teacher"]["train_mse_vs_labels"] == pytest.approx(
                 np.mean((labels - 0.15) ** 2), rel=1e-4)
     # a constant target is learnt almost exactly; the labels (and half of them) are not
@@ -100,7 +100,43 @@ def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fi
     card = out.with_suffix(".md").read_text()
     assert "Distilled" in card and "`teacher.pt`" in card and "--teacher" in card
     _, meta = load_checkpoint(out)
-    assert meta["teacher"]["path"] == str(teacher)
+    assert [m["path"] for m in meta["teacher"]["members"]] == [str(teacher)]
+
+
+def test_an_ensemble_of_teachers_of_either_transform_gives_their_mean(tmp_path, fixture_path,
+                                                                      fixture_scenes):
+    """Several --teacher files: the target is their mean score, each read on its own transform
+    (a GCN on transform 2 may teach a GAT on transform 1); the card lists every member."""
+    import io
+
+    from sngnn_ros.archs import make_config
+    from sngnn_ros.model import GATConfig, build_model, save_checkpoint
+    from sngnn_ros.train import TrainConfig, train
+
+    low = constant_teacher(tmp_path / "low.pt", 0.2)
+    gcn = build_model(make_config("gcn", hidden=4, layers=2, transform=2))
+    with torch.no_grad():
+        for p in gcn.parameters():
+            p.zero_()
+        gcn.layers[-1].bias.fill_(0.6)  # scores every graph 0.6 whatever its features
+    save_checkpoint(gcn, tmp_path / "gcn.pt", {"test": "constant gcn teacher"})
+    labels = np.array([ls.score for ls in fixture_scenes])
+    cfg = TrainConfig(epochs=1, batch_size=16, threads=1, ema=0.0, seed=3,
+                      teachers=(str(low), str(tmp_path / "gcn.pt")))
+    _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
+                    log=io.StringIO())
+    t = info["teacher"]
+    assert [m["transform"] for m in t["members"]] == [1, 2]
+    assert [m["arch"] for m in t["members"]] == ["gat", "gcn"]
+    assert t["train_mse_vs_labels"] == pytest.approx(np.mean((labels - 0.4) ** 2), rel=1e-4)
+    assert t["members"][1]["dev_mse"] == pytest.approx(np.mean((labels - 0.6) ** 2), rel=1e-4)
+
+    out = tmp_path / "student.pt"
+    assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+                 str(out), "--epochs", "1", "--hidden", "8", "--layers", "3", "--teacher",
+                 str(low), str(tmp_path / "gcn.pt")]) == 0
+    card = out.with_suffix(".md").read_text()
+    assert "the mean of 2 teachers" in card and "`low.pt`" in card and "`gcn.pt` | gcn | 2" in card
 
 
 def test_teacher_does_not_change_the_students_seeded_stream(tmp_path, fixture_scenes):
@@ -113,7 +149,7 @@ def test_teacher_does_not_change_the_students_seeded_stream(tmp_path, fixture_sc
 
     teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
     models = []
-    for kw in ({}, {"teacher": str(teacher), "teacher_weight": 0.0}):
+    for kw in ({}, {"teachers": (str(teacher),), "teacher_weight": 0.0}):
         cfg = TrainConfig(epochs=2, batch_size=16, threads=1, seed=5, **kw)
         model, _ = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
                          log=io.StringIO())
@@ -130,8 +166,8 @@ def test_bad_teacher_is_refused(tmp_path, fixture_path, capsys):
     assert main([*args, "--teacher", str(corrupt)]) == 2
     assert "--teacher" in capsys.readouterr().err
     teacher = constant_teacher(tmp_path / "c.pt", 0.5)
-    assert main([*args, "--teacher", str(teacher), "--transform", "2"]) == 2
-    assert "transform" in capsys.readouterr().err
+    assert main([*args, "--teacher", str(teacher), str(corrupt)]) == 2  # one bad member
+    assert "--teacher" in capsys.readouterr().err
     assert main([*args, "--teacher", str(teacher), "--teacher-weight", "1.5"]) == 2
     assert not (tmp_path / "m.pt").exists()
 
@@ -149,6 +185,22 @@ def test_evaluate_proxemics(fixture_path, capsys):
     assert main(["evaluate", "--data", str(fixture_path), "--model", "proxemics", "--json"]) == 0
     res = last_json(capsys.readouterr().out)
     assert res["model"] == "proxemics" and res["n"] == 60
+
+
+def test_evaluate_an_ensemble(tiny_run, fixture_path, fixture_scenes, capsys):
+    """Several --model: each is scored, then the mean of their predictions."""
+    from sngnn_ros.evaluate import predict_scenes
+
+    assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
+                 "proxemics", "--json"]) == 0
+    res = last_json(capsys.readouterr().out)
+    assert [m["model"] for m in res["members"]][1] == "proxemics"
+    members = [ComplianceEstimator.load(tiny_run[0]), _model_arg("proxemics")]
+    mean = np.mean([predict_scenes(m, fixture_scenes) for m in members], axis=0)
+    labels = np.array([ls.score for ls in fixture_scenes])
+    assert res["model"] == "mean of 2 models" and res["n"] == 60
+    assert res["mse"] == pytest.approx(float(np.mean((mean - labels) ** 2)), rel=1e-6)
+    assert res["mse"] != pytest.approx(res["members"][0]["mse"], rel=1e-3)
 
 
 def test_evaluate_errors(tmp_path, fixture_path, capsys):

@@ -54,9 +54,9 @@ def test_distilled_training_repeats_bit_for_bit(fixture_scenes, tmp_path):
     teacher, _ = _run(fixture_scenes, threads=1)
     path = tmp_path / "teacher.pt"
     save_checkpoint(teacher, path, {})
-    (m1, i1), (m2, _) = (_run(fixture_scenes, threads=1, teacher=str(path)) for _ in range(2))
+    (m1, i1), (m2, _) = (_run(fixture_scenes, threads=1, teachers=(str(path),)) for _ in range(2))
     assert _same_weights(m1, m2) == []
-    assert i1["teacher"]["sha256"] and i1["best_dev_mse"] > 0
+    assert i1["teacher"]["members"][0]["sha256"] and i1["best_dev_mse"] > 0
 
 
 def test_the_record_names_the_cpu(fixture_path, tmp_path):

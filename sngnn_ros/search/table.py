@@ -16,6 +16,7 @@ import optuna
 from optuna.trial import TrialState
 
 from ..host import describe_host
+from .markdown import MARK_BEGIN, MARK_END, write_between  # noqa: F401  (re-exported)
 from .pruners import compare
 from .study import (
     ALL_ARCHS,
@@ -37,7 +38,6 @@ PAPER_MSE: dict[tuple[str, int], float] = {
     ("gat", 1): 0.01701, ("gcn", 1): 0.02283, ("rgcn", 2): 0.02827, ("ggnn", 2): 0.02718,
 }  # fmt: skip
 PAPER_RGCN_GAT_RANGE = (0.0182, 0.0224)  # its RGCN‖GAT variants, per cell unknown to us
-MARK_BEGIN, MARK_END = "<!-- sngnn table: begin -->", "<!-- sngnn table: end -->"
 PRUNE_BEGIN = "<!-- sngnn table --pruners: begin -->"
 PRUNE_END = "<!-- sngnn table --pruners: end -->"
 STATES = {TrialState.COMPLETE: "complete", TrialState.PRUNED: "pruned", TrialState.FAIL: "failed"}
@@ -181,21 +181,6 @@ def render_pruners(rows: Iterable[dict[str, Any]], budget_fraction: float = 1 / 
                 f"{c.epochs} / {budget} | {c.best:.5f} | {c.all_epochs} "
                 f"({1 - c.all_epochs / full:.0%}) | {c.all_best:.5f} |")
     return "\n".join(lines) + "\n"
-
-
-def write_between(out: str | Path, text: str, begin: str = MARK_BEGIN,
-                  end: str = MARK_END) -> None:
-    """Put `text` between the markers of file `out` (a new file: just the block)."""
-    out = Path(out)
-    block = f"{begin}\n{text}{end}"
-    old = out.read_text() if out.is_file() else ""
-    if begin in old and end in old:
-        pattern = re.escape(begin) + ".*?" + re.escape(end)
-        new = re.sub(pattern, lambda _: block, old, count=1, flags=re.S)
-    else:
-        new = (old.rstrip() + "\n\n" if old else "# Architecture comparison\n\n") + block + "\n"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(new)
 
 
 # ----------------------------------------------------------------------- the old record
