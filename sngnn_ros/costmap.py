@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .adaptive import AdaptiveSettings, EvaluationCancelled, adaptive_compliance
 from .engine import ComplianceEstimator, ScenePlan
-from .scene import Scene, SceneError, points_in_polygon
+from .scene import Scene, SceneError
 
 UNKNOWN = -1
 LETHAL = 100
@@ -70,6 +70,29 @@ class GridGeometry:
         rows = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
         xx, yy = np.meshgrid(cols, rows)
         return np.stack([xx.ravel(), yy.ravel()], axis=1)
+
+    def inside(self, poly: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(height * width,) which cell centres lie inside the closed polygon (M, 2).
+
+        The even-odd rule of `scene.points_in_polygon`, cell for cell, by scanlines:
+        one row of centres shares its y, so the edge crossings are found once per
+        row (O(rows × edges)) and each centre counts the crossings right of it
+        with a sorted search, instead of testing every cell against every edge.
+        """
+        ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
+        xs = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
+        x0, y0, x1, y1 = poly[:-1, 0], poly[:-1, 1], poly[1:, 0], poly[1:, 1]
+        py = ys[:, None]
+        crosses = (y0 > py) != (y1 > py)  # (rows, edges)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xi = np.where(crosses, x0 + (py - y0) * (x1 - x0) / (y1 - y0), np.inf)
+        xi.sort(axis=1)
+        n_cross = crosses.sum(axis=1)
+        out = np.empty((self.height, self.width), dtype=bool)
+        for r in range(self.height):  # crossings right of x: n - #(crossings <= x)
+            right = n_cross[r] - np.searchsorted(xi[r, : n_cross[r]], xs, side="right")
+            out[r] = (right % 2) == 1
+        return out.ravel()
 
     def cell_of(self, x: float, y: float) -> tuple[int, int] | None:
         """(row, col) of the cell holding (x, y), or None when outside the grid."""
@@ -197,8 +220,7 @@ def compute_costmap(
     if evaluation not in EVALUATIONS:
         raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {evaluation!r}")
     plan = plan if plan is not None else estimator.plan(scene)
-    centres = grid.cell_centres()
-    inside = points_in_polygon(centres, scene.room)
+    inside = grid.inside(scene.room)
     shape = (grid.height, grid.width)
     scored = None
     if evaluation == "adaptive":
@@ -208,7 +230,7 @@ def compute_costmap(
         comp = res.compliance.ravel()
         scored, n_poses = res.scored, res.n_poses
     else:
-        pts = centres[inside]
+        pts = grid.cell_centres()[inside]
         comp = np.full(grid.n_cells, np.nan, dtype=np.float32)
         if len(pts):
             per_heading = []

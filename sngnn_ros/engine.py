@@ -65,6 +65,7 @@ DEFAULT_CHUNK = 1024  # most poses per pass
 # so a 16-node scene runs 800 poses at a time and a 45-node one about 280
 CHUNK_ROWS = 12_800
 MIN_CHUNK = 32
+MIN_SPLIT = 64  # fewer poses per worker than this are not worth a thread hand-off
 BACKENDS = ("auto", "c", "torch")
 _KERNEL_ACT = {"elu": 1, "relu": 2}  # the kernel's codes; 0 = no activation
 FEATURIZE_CHUNKS = 8  # chunks featurised together
@@ -423,7 +424,9 @@ class ComplianceEstimator:
         rows = plan.layers[0].n_in if plan.layers else plan.topology.n_nodes
         size = min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows))  # chunk >= 1
         n_chunks = -(-n_poses // size)
-        if self.workers > 1 and n_chunks > 1:
+        if self.workers > 1 and (n_chunks > 1 or n_poses >= self.workers * MIN_SPLIT):
+            # a pass that fits one chunk is still split when each worker gets MIN_SPLIT
+            # poses: the adaptive evaluation's refinement passes are a few hundred poses
             n_chunks = -(-n_chunks // self.workers) * self.workers
         return max(1, -(-n_poses // max(1, n_chunks)))
 

@@ -24,7 +24,7 @@ from .costmap import GridGeometry, HeadingPolicy, compute_costmap
 from .engine import ComplianceEstimator
 from .evaluate import model_name
 from .proxemics import ProxemicsModel
-from .scene import LabelledScene, SceneError, from_socnav1, points_in_polygon
+from .scene import LabelledScene, SceneError, from_socnav1
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -109,7 +109,7 @@ def compliance_grid(
         comp = compute_costmap(scorer, sc, grid, policy).compliance
     else:
         centres = grid.cell_centres()
-        inside = points_in_polygon(centres, sc.room)
+        inside = grid.inside(sc.room)
         flat = np.full(grid.n_cells, np.nan, dtype=np.float32)
         per = [scorer.score(sc, np.column_stack([centres[inside], np.full(inside.sum(), y)]))
                for y in policy.yaws]

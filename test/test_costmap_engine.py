@@ -65,6 +65,25 @@ def test_centred_grid():
     assert g.origin_x == pytest.approx(-2.0) and g.origin_y == pytest.approx(1.0)
 
 
+def test_grid_room_mask_is_the_even_odd_rule_cell_for_cell() -> None:
+    """GridGeometry.inside (scanlines) agrees with points_in_polygon on every cell centre:
+    convex and concave rooms, many vertices, vertices and edges exactly on cell centres."""
+    from sngnn_ros.scene import points_in_polygon
+
+    rng = np.random.default_rng(4)
+    g = GridGeometry.centred(0.0, 0.0, 8.0, 6.0, 0.1)
+    rooms = [np.array([(-2.05, -1.05), (2.05, -1.05), (2.05, 1.05), (-2.05, 1.05)]),
+             np.array([(-3, -2), (3, -2), (3, 2), (0, 0), (-3, 2)], dtype=float),  # concave
+             np.array([(-0.05, -5), (0.05, 5), (4.05, 0.05)])]  # on centres, beyond the grid
+    for n in (7, 40, 100):  # star-shaped, strongly concave rooms
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(0.5, 4.0, n)
+        rooms.append(np.column_stack([rad * np.cos(ang), rad * np.sin(ang)]))
+    for room in rooms:
+        closed = np.vstack([room, room[:1]])
+        want = points_in_polygon(g.cell_centres(), closed)
+        assert np.array_equal(g.inside(closed), want)
+        assert 0 < want.sum() < g.n_cells
 @pytest.mark.parametrize("kw", [dict(resolution=0.0), dict(width=0), dict(origin_x=math.nan)])
 def test_bad_grid_rejected(kw):
     args = dict(origin_x=0.0, origin_y=0.0, resolution=0.1, width=10, height=10) | kw
@@ -279,4 +298,9 @@ def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
                 assert size * rows <= max(engine.CHUNK_ROWS, engine.MIN_CHUNK * rows)
                 if workers > 1 and n_chunks > 1:
                     assert n_chunks % workers == 0, (n_poses, workers, size)
+                # a pass of a few hundred poses is shared by the workers, a tiny one is not
+                if workers > 1 and n_poses >= workers * engine.MIN_SPLIT:
+                    assert n_chunks >= workers, (n_poses, workers, size)
+                if n_poses < engine.MIN_SPLIT * 2 and size * rows <= engine.CHUNK_ROWS:
+                    assert n_chunks == 1, (n_poses, workers, size)
     assert ComplianceEstimator(shipped.model, chunk=7).chunk_size(small, 6400) <= 7
