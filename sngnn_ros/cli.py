@@ -69,7 +69,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                          lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
                          mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
                          threads=args.threads, teachers=tuple(args.teacher or ()),
-                         teacher_weight=args.teacher_weight)
+                         teacher_weight=args.teacher_weight, augment=args.augment,
+                         augment_m=args.augment_m, augment_deg=args.augment_deg)
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
@@ -450,6 +451,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--teacher-weight", type=float, default=1.0,
                    help="with --teacher: target = w x teachers' mean + (1 - w) x label "
                    "(default 1)")
+    t.add_argument("--augment", type=int, default=0, metavar="K",
+                   help="with --teacher: K extra copies of every training scene with the robot "
+                   "displaced (up to --augment-m and --augment-deg), scored by the teachers")
+    t.add_argument("--augment-m", type=float, default=0.3)
+    t.add_argument("--augment-deg", type=float, default=15.0)
     t.set_defaults(func=cmd_train)
 
     from .search.defaults import (

@@ -26,9 +26,14 @@ def write_model_card(
         f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
     )
     arch = getattr(est.model, "ARCH", "gat")
-    n_train = info["train_graphs"] // (2 if tc["mirror"] else 1)
+    copies = 1 + tc.get("augment", 0)
+    n_train = info["train_graphs"] // copies // (2 if tc["mirror"] else 1)
     scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
                    else f"{n_train} scenes, no mirror augmentation")
+    if copies > 1:
+        scenes_line += (f", and {copies - 1} unlabelled copies of each with the robot displaced "
+                        f"by up to {tc['augment_m']:g} m and {tc['augment_deg']:g}°, scored by "
+                        "the teachers")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"

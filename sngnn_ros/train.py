@@ -36,6 +36,11 @@ class TrainConfig:
     # the averaged weights are what is evaluated on dev and kept
     teachers: tuple[str, ...] = ()  # checkpoints to distil from: their mean score is the target
     teacher_weight: float = 1.0  # target = w * teachers' mean + (1 - w) * human label
+    # with teachers: this many extra copies of every (mirrored) training scene with the robot
+    # displaced by up to augment_m [m] and augment_deg [deg], scored by the teachers only
+    augment: int = 0
+    augment_m: float = 0.3
+    augment_deg: float = 15.0
 
     def __post_init__(self) -> None:
         if isinstance(self.teachers, str | Path):  # one path given as such
@@ -43,6 +48,40 @@ class TrainConfig:
         object.__setattr__(self, "teachers", tuple(str(t) for t in self.teachers))
         if not 0.0 <= self.teacher_weight <= 1.0:
             raise ValueError("teacher_weight must be in 0..1")
+        if self.augment < 0 or self.augment_m < 0 or self.augment_deg < 0:
+            raise ValueError("augment, augment_m and augment_deg must be >= 0")
+        if self.augment and not self.teachers:
+            raise ValueError("augment needs teachers: displaced scenes have no human label")
+
+
+def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg: float,
+              seed: int) -> list[LabelledScene]:
+    """`copies` unlabelled versions of every scene with the robot moved off its origin.
+
+    The robot goes to a uniform random pose within `radius_m` and ±`max_deg` of
+    where it stood (kept inside the room), and the scene is re-expressed in its
+    new frame — the poses a costmap asks about, near the labelled one. Seeded by
+    its own generator, so the training stream is the same with or without it.
+    """
+    from .scene import points_in_polygon
+
+    rng = np.random.default_rng([seed, 0xA06])
+    out = []
+    for k in range(copies):
+        for ls in scenes:
+            room = np.vstack([ls.scene.room, ls.scene.room[:1]])
+            for _ in range(20):  # a pose inside the room (the origin is, in SocNav1)
+                r, a = radius_m * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+                x, y = r * math.cos(a), r * math.sin(a)
+                if points_in_polygon(np.array([[x, y]]), room)[0]:
+                    break
+            else:
+                x = y = 0.0
+            yaw = math.radians(rng.uniform(-max_deg, max_deg))
+            c, s = math.cos(-yaw), math.sin(-yaw)  # the inverse of the robot's pose
+            moved = ls.scene.transformed(-(c * x - s * y), -(s * x + c * y), -yaw)
+            out.append(LabelledScene(f"{ls.identifier}+{k}", moved, math.nan))
+    return out
 
 
 def load_teacher(path: str | Path) -> torch.nn.Module:
@@ -83,7 +122,7 @@ def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
         next(iter(sets.values()))[1].y.numpy()
     soft, soft_dev = np.mean(train_preds, axis=0), np.mean(dev_preds, axis=0)
     info = {"members": members, "dev_mse": float(np.mean((soft_dev - labels_dev) ** 2)),
-            "train_mse_vs_labels": float(np.mean((soft - labels_tr) ** 2))}
+            "train_mse_vs_labels": float(np.nanmean((soft - labels_tr) ** 2))}  # labelled ones
     return torch.from_numpy(soft.astype(np.float32)), info
 
 
@@ -116,15 +155,20 @@ def train(
     rng = np.random.default_rng(cfg.seed)
     t0 = time.monotonic()
     scenes = list(train_scenes) + ([mirror(s) for s in train_scenes] if cfg.mirror else [])
+    n_labelled = len(scenes)
+    if cfg.augment:
+        scenes += displaced(scenes, cfg.augment, cfg.augment_m, cfg.augment_deg, cfg.seed)
     tr = GraphSet(scenes, model_config.transform)
     dev = GraphSet(dev_scenes, model_config.transform)
-    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}), dev: {len(dev)} graphs, "
+    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {len(tr) - n_labelled} displaced), "
+          f"dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
     if cfg.teachers:  # distillation: fit the teachers' mean score of the same (mirrored) graphs
         sets = {model_config.transform: (tr, dev)}
         soft, teacher_info = teacher_scores(cfg.teachers, scenes, dev_scenes, sets)
         tr.y = cfg.teacher_weight * soft + (1.0 - cfg.teacher_weight) * tr.y
+        tr.y[n_labelled:] = soft[n_labelled:]  # displaced copies: the teachers' scores only
         print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
               f"{teacher_info['dev_mse']:.5f}), target = {cfg.teacher_weight} x teachers + "
               f"{1 - cfg.teacher_weight:g} x label", file=log, flush=True)

@@ -249,3 +249,46 @@ def test_shipped_model_dev_mse(socnav_dir, shipped_model_path):
     assert res["n"] == 556
     card = (shipped_model_path.parent / "MODEL_CARD.md").read_text()
     assert f"**{res['mse']:.5f}**" in card
+
+
+def test_displaced_copies_move_the_robot_a_little_and_keep_the_scene(fixture_scenes):
+    """--augment: each copy is the same scene seen from a robot pose near the labelled one."""
+    from sngnn_ros.train import displaced
+
+    base = fixture_scenes[:6]
+    out = displaced(base, 2, 0.3, 15.0, seed=1)
+    assert len(out) == 12 and all(math.isnan(ls.score) for ls in out)
+    assert [(a.scene.humans, a.scene.room.tolist()) for a in out] == \
+        [(b.scene.humans, b.scene.room.tolist()) for b in displaced(base, 2, 0.3, 15.0, seed=1)]
+    moved_any = False
+    for k, ls in enumerate(out):
+        orig = base[k % len(base)].scene
+        for e0, e1 in zip(orig.humans, ls.scene.humans, strict=True):
+            # the robot moved by at most 0.3 m: every distance to it changes by at most that
+            assert abs(math.hypot(e0.x, e0.y) - math.hypot(e1.x, e1.y)) <= 0.3 + 1e-9
+            moved_any |= abs(e0.x - e1.x) > 1e-6
+        # a rigid motion: the room keeps its shape (side lengths)
+        sides = lambda r: np.hypot(*np.diff(np.vstack([r, r[:1]]), axis=0).T)  # noqa: E731
+        assert np.allclose(sides(orig.room), sides(ls.scene.room))
+    assert moved_any
+    other = displaced(base, 1, 0.3, 15.0, seed=2)
+    assert other[0].scene.room.tolist() != out[0].scene.room.tolist()
+
+
+def test_augmented_distillation_fits_the_teacher_on_the_displaced_copies(tmp_path,
+                                                                         fixture_scenes):
+    import io
+
+    from sngnn_ros.model import GATConfig
+    from sngnn_ros.train import TrainConfig, train
+
+    with pytest.raises(ValueError, match="needs teachers"):
+        TrainConfig(augment=1)
+    teacher = constant_teacher(tmp_path / "t.pt", 0.15)
+    cfg = TrainConfig(epochs=1, batch_size=16, threads=1, ema=0.0, seed=3,
+                      teachers=(str(teacher),), augment=2)
+    _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=3), cfg,
+                    log=io.StringIO())
+    assert info["train_graphs"] == 2 * 3 * len(fixture_scenes)  # mirrored, then 2 copies each
+    assert math.isfinite(info["teacher"]["train_mse_vs_labels"])
+    assert math.isfinite(info["history"][0]["train_mse"])
