@@ -33,7 +33,6 @@ sngnn_estimator:
     # --- inference ----------------------------------------------------------
     evaluation: "adaptive"    # adaptive: network where the map varies, interpolated elsewhere | exact: every cell
     adaptive_tolerance: 2.0   # [cost units] adaptive: deviation from linear interpolated instead of refined
-    adaptive_heading_margin: 0.0   # [cost units] adaptive, heading_mode min: headings scored at refined cells (0 = all)
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)
     # --- limits (docs/node.md, "Limits") -------------------------------------
     relevance_radius_m: 6.0   # leave out people/objects farther than this from the grid [m]; 0 = keep all

@@ -39,15 +39,6 @@ map holds (the same poses, the same aggregate); the others hold interpolated
 compliance. Points outside the room (block corners beyond the wall) are
 scored like any pose, since the network accepts any pose; they serve only as
 interpolation support and are never published.
-
-With several headings and the "min" aggregate, `heading_margin` > 0 shares
-more across headings: a point refined from a block is scored only at the
-headings that were within the margin of the worst at one of the block's
-corners (the worst heading turns slowly across a block). The top level, the
-cells at entities and a whole-room fallback still score every heading; a
-pruned point's value is the worst of the headings it was scored at, so it can
-only be too optimistic where the worst heading changed inside a block — the
-accuracy report (`sngnn accuracy`) measures that against the exact map.
 """
 
 from __future__ import annotations
@@ -92,11 +83,6 @@ class AdaptiveSettings:
         entity_cell_m: cells whose centre is within this [m] of a human or an
             object are always scored (the network is irregular right at an
             entity, where its bearing is undefined); 0 = off.
-        heading_margin: with several headings and the "min" aggregate: a point
-            refined from a block is scored only at the headings that were within
-            this [cost units] of the worst heading at one of the block's
-            corners (the worst heading changes slowly across a block); 0 = every
-            heading at every point (then scored cells equal the exact map's).
     """
 
     tolerance: float = 2.0
@@ -104,7 +90,6 @@ class AdaptiveSettings:
     fine_tolerance: float = 1.0
     coarse_m: float = 1.6
     entity_cell_m: float = 0.15
-    heading_margin: float = 0.0
 
     @classmethod
     def for_tolerance(cls, tolerance: float, **kwargs) -> AdaptiveSettings:
@@ -116,7 +101,7 @@ class AdaptiveSettings:
 
     def __post_init__(self) -> None:
         vals = (self.tolerance, self.max_range, self.fine_tolerance, self.coarse_m,
-                self.entity_cell_m, self.heading_margin)
+                self.entity_cell_m)
         if not all(math.isfinite(v) and v >= 0 for v in vals):
             raise ValueError(f"adaptive settings must be finite and >= 0, got {vals}")
         if self.coarse_m <= 0:
@@ -134,7 +119,7 @@ class _Lattice:
 
     def __init__(self, estimator: ComplianceEstimator, plan: ScenePlan,
                  origin: tuple[float, float], resolution: float, shape: tuple[int, int],
-                 yaws: Sequence[float], aggregate: str, heading_margin: float = 0.0):
+                 yaws: Sequence[float], aggregate: str):
         self.est, self.plan = estimator, plan
         self.origin, self.res = origin, resolution
         self.rows, self.cols = shape
@@ -143,14 +128,10 @@ class _Lattice:
         self.values = np.full(shape, np.nan, dtype=np.float32)  # heading aggregate
         self.scored = np.zeros(shape, dtype=bool)
         self.n_poses = 0
-        # heading pruning (min over several headings only): every heading's score per point
-        self.margin = heading_margin / 100.0 if aggregate == "min" and len(self.yaws) > 1 else 0.0
-        self.per_heading = (np.full((self.rows * self.cols, len(self.yaws)), np.nan, np.float32)
-                            if self.margin > 0 else None)
 
     @property
     def n_points(self) -> int:
-        """Points scored so far (all headings, or as many poses' worth with pruning)."""
+        """Points scored so far."""
         return self.n_poses // len(self.yaws)
 
     def _new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -161,53 +142,21 @@ class _Lattice:
         """How many of the points (r, c) are not scored yet."""
         return len(self._new(r, c))
 
-    def near_worst(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.bool_]:
-        """(len(r), headings): the headings within the margin of each scored point's worst."""
-        ph = self.per_heading[r * self.cols + c]
-        unscored = np.isnan(ph).all(axis=1)
-        ph[unscored] = 0.0  # (a copy) every heading of a point not scored yet
-        with np.errstate(invalid="ignore"):
-            return ph <= np.nanmin(ph, axis=1, keepdims=True) + self.margin
-
-    def score(self, r: NDArray[np.int64], c: NDArray[np.int64],
-              headings: NDArray[np.bool_] | None = None) -> None:
-        """Score the points (r, c) not scored yet in one pass: every heading, or with heading
-        pruning on, those of `headings` ((len(r), n_headings); a point listed twice gets the
-        union)."""
+    def score(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> None:
+        """Score the points (r, c) not scored yet, every heading, in one pass."""
         flat = self._new(r, c)
         if len(flat) == 0:
             return
-        n_y = len(self.yaws)
-        if self.per_heading is None or headings is None:
-            mask = np.ones((len(flat), n_y), dtype=bool)
-        else:
-            mask = np.zeros((len(flat), n_y), dtype=bool)
-            pos = np.searchsorted(flat, r * self.cols + c)
-            hit = (pos < len(flat)) & (flat[np.minimum(pos, len(flat) - 1)] == r * self.cols + c)
-            np.logical_or.at(mask, pos[hit], headings[hit])
         rr, cc = np.divmod(flat, self.cols)
         x = self.origin[0] + (cc + 0.5) * self.res
         y = self.origin[1] + (rr + 0.5) * self.res
-        pt, hd = np.nonzero(mask.T)[::-1]  # heading-major: (point, heading) of every pose
-        poses = np.column_stack([x[pt], y[pt], self.yaws[hd]])
-        out = self.est.score_plan(self.plan, poses)
-        grid = np.full((len(flat), n_y), np.nan, dtype=np.float32)
-        grid[pt, hd] = out
-        if self.per_heading is not None:
-            self.per_heading[flat] = grid
-        agg = np.nanmin(grid, axis=1) if self.aggregate == "min" else grid.mean(1)
+        n_y = len(self.yaws)
+        poses = np.column_stack([np.tile(x, n_y), np.tile(y, n_y), np.repeat(self.yaws, len(x))])
+        out = self.est.score_plan(self.plan, poses).reshape(n_y, len(x))
+        agg = out.min(0) if self.aggregate == "min" else out.mean(0)
         self.values.ravel()[flat] = agg
         self.scored.ravel()[flat] = True
         self.n_poses += len(poses)
-
-    def block_headings(self, r0: NDArray[np.int64], c0: NDArray[np.int64],
-                       s: int) -> NDArray[np.bool_] | None:
-        """(blocks, headings): what the new points of each block (corners r0, c0, size s) are
-        scored at — the union of its corners' near-worst headings; None without pruning."""
-        if self.per_heading is None:
-            return None
-        return (self.near_worst(r0, c0) | self.near_worst(r0, c0 + s)
-                | self.near_worst(r0 + s, c0) | self.near_worst(r0 + s, c0 + s))
 
 
 def _fill_bilinear(field: NDArray[np.float32], vals: NDArray[np.float32], r0: NDArray[np.int64],
@@ -240,13 +189,11 @@ def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
     bilinearly (its four edge midpoints interpolated); the others get their
     edge midpoints scored, so that every cell is exact.
     """
-    hd = lat.block_headings(r0, c0, 2)
     if tolerance <= 0:  # every cell, in one pass
         lat.score(np.concatenate([r0 + 1, r0, r0 + 1, r0 + 1, r0 + 2]),
-                  np.concatenate([c0 + 1, c0 + 1, c0, c0 + 2, c0 + 1]),
-                  None if hd is None else np.tile(hd, (5, 1)))
+                  np.concatenate([c0 + 1, c0 + 1, c0, c0 + 2, c0 + 1]))
         return
-    lat.score(r0 + 1, c0 + 1, hd)
+    lat.score(r0 + 1, c0 + 1)
     v = np.stack([lat.values[r0, c0], lat.values[r0, c0 + 2], lat.values[r0 + 2, c0],
                   lat.values[r0 + 2, c0 + 2], lat.values[r0 + 1, c0 + 1]]).astype(np.float64)
     rough = 100.0 * np.abs(v[4] - v[:4].mean(0)) > tolerance
@@ -254,8 +201,7 @@ def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
         rough |= 100.0 * (v.max(0) - v.min(0)) > max_range
     _fill_bilinear(field, lat.values, r0[~rough], c0[~rough], 2, block)
     r, c = r0[rough], c0[rough]
-    lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]),
-              None if hd is None else np.tile(hd[rough], (4, 1)))
+    lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]))
 
 
 @dataclass(frozen=True)
@@ -301,8 +247,7 @@ def adaptive_compliance(
     big = top_stride(resolution, settings.coarse_m)
     hn = -(-max(h - 1, 1) // big) * big + 1
     wn = -(-max(w - 1, 1) // big) * big + 1
-    lat = _Lattice(estimator, plan, origin, resolution, (hn, wn), yaws, aggregate,
-                   settings.heading_margin)
+    lat = _Lattice(estimator, plan, origin, resolution, (hn, wn), yaws, aggregate)
     pad = np.zeros((hn, wn), dtype=bool)
     pad[:h, :w] = inside
     # integral image: cells inside the room in any node rectangle, O(1) per block
@@ -335,8 +280,7 @@ def adaptive_compliance(
         if half == 1:
             _finest(lat, field, block, r0, c0, settings.fine_tolerance, settings.max_range)
             break
-        hd = lat.block_headings(r0, c0, s)  # block-major, as rr and cc
-        lat.score(rr.ravel(), cc.ravel(), None if hd is None else np.repeat(hd, 9, axis=0))
+        lat.score(rr.ravel(), cc.ravel())
         v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
         pred = np.empty_like(v)
         pred[:, ::2, ::2] = v[:, ::2, ::2]

@@ -228,8 +228,7 @@ def cmd_table(args: argparse.Namespace) -> int:
 def _adaptive_settings(args: argparse.Namespace):
     from .adaptive import AdaptiveSettings
 
-    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m,
-                                          heading_margin=args.heading_margin)
+    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -411,10 +410,6 @@ def _adaptive_args(p: argparse.ArgumentParser) -> None:
                    "the finest level's threshold and the range limit scale with it)")
     p.add_argument("--coarse-m", type=float, default=d.coarse_m,
                    help=f"adaptive: coarsest block size [m] (default {d.coarse_m:g})")
-    p.add_argument("--heading-margin", type=float, default=d.heading_margin,
-                   help="adaptive, worst of several headings: refined points are scored only "
-                   "at the headings within this [cost units] of the worst at their block's "
-                   f"corners (default {d.heading_margin:g}; 0 = every heading)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -177,8 +177,7 @@ class Estimation:
         prep = self._scene(snap, grid_region(grid))
         job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
                      cfg.outside_room_cost, snap.robot, cfg.evaluation,
-                     AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance,
-                                                    heading_margin=cfg.adaptive_heading_margin))
+                     AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance))
         return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
                        grid)
 

@@ -93,10 +93,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "linear [cost units 0..100] that is interpolated instead of refined (0 = score "
               "every cell; AdaptiveSettings.for_tolerance)",
               (0.0, 50.0)),
-    ParamSpec("adaptive_heading_margin", 0.0, "evaluation adaptive with heading_mode min: "
-              "refined cells are scored only at the headings within this [cost units] of the "
-              "worst at their block's corners (0 = every heading at every scored cell)",
-              (0.0, 100.0)),
     ParamSpec("chunk", 1024, "most candidate poses per inference pass (bounds memory; scenes "
               "with many nodes use fewer)", (1, 1_000_000)),
     ParamSpec("autostart", True, "configure and activate at start-up (false: wait for a "
@@ -180,7 +176,6 @@ class EstimatorConfig:
     interaction_facing_deg: float = FACING_DEG
     evaluation: str = "adaptive"
     adaptive_tolerance: float = 2.0
-    adaptive_heading_margin: float = 0.0
     chunk: int = 1024
     autostart: bool = True
     inference_process: bool = True

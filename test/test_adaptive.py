@@ -59,39 +59,6 @@ def test_scored_cells_equal_the_exact_map(est, fixture_scenes, headings):
     assert interpolated > 0
 
 
-def test_heading_pruning_scores_fewer_poses_and_a_wide_margin_changes_nothing(est,
-                                                                              fixture_scenes):
-    """heading_margin: refined points are scored at the corners' near-worst headings only.
-    A margin wider than the whole cost range keeps every heading (the same map, pose for
-    pose); a narrow one scores fewer poses, and a pruned cell can only come out less
-    costly than the exact worst (a min over fewer headings)."""
-    heads = HeadingPolicy.around(8, "min")
-    pruned_any = False
-    for ls in fixture_scenes[::15]:
-        grid = GridGeometry.centred(0.0, 0.0, 6.0, 6.0, 0.1)
-        plan = est.plan(ls.scene)
-        maps = {m: compute_costmap(est, ls.scene, grid, heads, plan=plan, evaluation="adaptive",
-                                   adaptive=AdaptiveSettings(heading_margin=m))
-                for m in (0.0, 101.0, 5.0)}
-        np.testing.assert_array_equal(maps[101.0].cost, maps[0.0].cost)
-        assert maps[101.0].n_poses == maps[0.0].n_poses
-        exact = compute_costmap(est, ls.scene, grid, heads, plan=plan)
-        s = maps[5.0].scored
-        assert (maps[5.0].compliance[s] >= exact.compliance[s] - 1e-6).all()
-        assert maps[5.0].n_poses <= maps[0.0].n_poses
-        pruned_any |= maps[5.0].n_poses < maps[0.0].n_poses
-        d = np.abs(maps[5.0].cost[exact.inside].astype(int) - exact.cost[exact.inside])
-        assert d.max(initial=0) <= 10, d.max()
-    assert pruned_any
-    # with one heading, or the mean, there is nothing to prune
-    ls = fixture_scenes[0]
-    grid = GridGeometry.centred(0.0, 0.0, 4.0, 4.0, 0.1)
-    for pol in (HeadingPolicy.fixed(0.3), HeadingPolicy.around(4, "mean")):
-        a, b = (compute_costmap(est, ls.scene, grid, pol, evaluation="adaptive",
-                                adaptive=AdaptiveSettings(heading_margin=m)) for m in (0.0, 5.0))
-        np.testing.assert_array_equal(a.cost, b.cost)
-
-
 def test_zero_tolerance_is_the_exact_map(est, fixture_scenes):
     """With tolerance 0 every block splits down to single cells: every cell is scored."""
     ls = fixture_scenes[5]
@@ -155,9 +122,8 @@ def test_node_parameter_matches_the_core():
     assert node_config.EVALUATIONS == costmap.EVALUATIONS
     cfg = node_config.EstimatorConfig()
     assert cfg.evaluation in costmap.EVALUATIONS
-    st = AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance,
-                                        heading_margin=cfg.adaptive_heading_margin)
-    assert st == AdaptiveSettings(), "the node's defaults give the default settings"
+    st = AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance)
+    assert st == AdaptiveSettings(), "the node's default tolerance gives the default settings"
     assert node_config.validate({"evaluation": "fast"})
     assert node_config.validate({"adaptive_tolerance": -1.0})
 
