@@ -60,9 +60,10 @@ derived from it.
   stopping and model selection only;
 - the test split was not used.
 {distilled}
-Model selection: the size, activation and seed were chosen by their dev MSE
-among a few short runs; early stopping keeps the epoch with the best dev MSE.
-Nothing else is fitted to the dev split.
+Model selection: the size, activation, training options and seed were chosen
+by their dev MSE among a few runs (the README's "The model" lists them);
+early stopping keeps the epoch with the best dev MSE. Nothing else is fitted
+to the dev split.
 
 ## Command
 
@@ -137,6 +138,7 @@ def _distilled(teacher: dict[str, Any], weight: float) -> str:
         f"| `{Path(m['path']).name}` | {m.get('arch', 'gat')} | {m.get('transform', 1)} "
         f"| `{m['sha256'][:16]}…` | {m['dev_mse']:.5f} |" for m in members)
     what = "the teacher" if len(members) == 1 else f"the mean of {len(members)} teachers"
+    subject = "It" if len(members) == 1 else "Their mean"
     return f"""
 Distilled: the training targets were not the human labels but
 {weight:g} × the scores of {what}{mix} on the same training graphs:
@@ -145,7 +147,7 @@ Distilled: the training targets were not the human labels but
 | --- | --- | --- | --- | --- |
 {rows}
 
-Their mean scores the dev split at MSE {teacher['dev_mse']:.5f} and the training
+{subject} scores the dev split at MSE {teacher['dev_mse']:.5f} and the training
 labels at {teacher['train_mse_vs_labels']:.5f}. This lets a narrower network, cheaper
 per costmap, keep the teachers' accuracy. Each teacher was trained on the human
 labels by `sngnn train` without `--teacher`; its own card lies beside it. None
