@@ -173,8 +173,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 print(f"sngnn compare: data file not found: {p} (use --train/--dev or "
                       "SNGNN_DATA)", file=sys.stderr)
                 return 2
-        seeds = compare.SEEDS[: args.seeds] if args.seeds <= len(compare.SEEDS) \
-            else tuple(range(1, args.seeds + 1))
+        seeds = range(1, args.seeds + 1)  # seed 1 is the shipped teacher's
         failures = compare.run_plan(rows, seeds, args.results, args.runs, jobs=args.jobs,
                                     train_args=["--train", str(train), "--dev", str(dev)])
         compare.measure_costs(rows, args.results, dev)  # after training: the machine is idle

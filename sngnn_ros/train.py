@@ -43,9 +43,9 @@ class TrainConfig:
     augment_deg: float = 15.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.teachers, str | Path):  # one path given as such
-            object.__setattr__(self, "teachers", (str(self.teachers),))
-        object.__setattr__(self, "teachers", tuple(str(t) for t in self.teachers))
+        one = isinstance(self.teachers, str | Path)  # one path given as such
+        object.__setattr__(self, "teachers",
+                           tuple(str(t) for t in ((self.teachers,) if one else self.teachers)))
         if not 0.0 <= self.teacher_weight <= 1.0:
             raise ValueError("teacher_weight must be in 0..1")
         if self.augment < 0 or self.augment_m < 0 or self.augment_deg < 0:
@@ -69,7 +69,7 @@ def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg
     out = []
     for k in range(copies):
         for ls in scenes:
-            room = np.vstack([ls.scene.room, ls.scene.room[:1]])
+            room = ls.scene.room  # closed on construction
             for _ in range(20):  # a pose inside the room (the origin is, in SocNav1)
                 r, a = radius_m * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
                 x, y = r * math.cos(a), r * math.sin(a)
@@ -118,8 +118,8 @@ def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
         members.append({"path": str(path), "sha256": file_sha256(Path(path)),
                         "arch": getattr(teacher, "ARCH", "gat"), "transform": t,
                         "dev_mse": float(np.mean((dev_preds[-1] - dev.y.numpy()) ** 2))})
-    labels_tr, labels_dev = next(iter(sets.values()))[0].y.numpy(), \
-        next(iter(sets.values()))[1].y.numpy()
+    labels_tr = np.array([ls.score for ls in train_scenes])  # NaN for displaced copies
+    labels_dev = np.array([ls.score for ls in dev_scenes])
     soft, soft_dev = np.mean(train_preds, axis=0), np.mean(dev_preds, axis=0)
     info = {"members": members, "dev_mse": float(np.mean((soft_dev - labels_dev) ** 2)),
             "train_mse_vs_labels": float(np.nanmean((soft - labels_tr) ** 2))}  # labelled ones

@@ -35,7 +35,6 @@ from typing import Any, TextIO
 
 DEFAULT_RESULTS = "docs/architectures_full.jsonl"
 DEFAULT_RUNS = "runs/compare"
-SEEDS = (1, 2, 3)  # seed 1 is the shipped teacher's
 BEGIN, END = "<!-- sngnn compare: begin -->", "<!-- sngnn compare: end -->"
 
 
@@ -158,9 +157,8 @@ def run_plan(rows: list[Row], seeds: Iterable[int], results: str | Path, runs: s
     print(f"sngnn compare: {len(done)} runs recorded, {len(todo)} to go, {jobs} at a time",
           file=log, flush=True)
 
-    def finish(row: Row, seed: int, ckpt: Path, rc: int) -> None:
+    def finish(row: Row, seed: int, ckpt: Path, rec: dict[str, Any] | None, rc: int) -> None:
         nonlocal failures
-        rec = _run_record(row, seed, ckpt, extra) if rc == 0 else None
         if rec is None:
             failures += 1
             print(f"  {row.name} seed {seed}: FAILED (exit {rc}; see {ckpt.with_suffix('.log')})",
@@ -175,8 +173,9 @@ def run_plan(rows: list[Row], seeds: Iterable[int], results: str | Path, runs: s
         while todo and len(running) < jobs:
             row, seed = todo.pop(0)
             ckpt = runs / f"{row.name}_s{seed}.pt"
-            if ckpt.is_file() and _run_record(row, seed, ckpt, extra) is not None:
-                finish(row, seed, ckpt, 0)  # finished before the driver was stopped
+            adopted = _run_record(row, seed, ckpt, extra)  # None: no such finished run
+            if adopted is not None:
+                finish(row, seed, ckpt, adopted, 0)  # finished before the driver was stopped
                 continue
             logf = ckpt.with_suffix(".log").open("w")
             cmd = [sys.executable, "-m", "sngnn_ros.cli", *row.train_args(seed, ckpt), *extra]
@@ -189,7 +188,9 @@ def run_plan(rows: list[Row], seeds: Iterable[int], results: str | Path, runs: s
             if proc.poll() is not None:
                 logf.close()
                 running.remove(item)
-                finish(row, seed, ckpt, proc.returncode)
+                rc = proc.returncode
+                finish(row, seed, ckpt, _run_record(row, seed, ckpt, extra) if rc == 0 else None,
+                       rc)
     return failures
 
 
@@ -201,8 +202,9 @@ def typical_scene(dev: str | Path) -> Any:
     return pick_scenes(read_socnav1(dev))[0]
 
 
-def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> float:
-    """Best-of-`repeats` µs per pose of an 8 m × 8 m map at 0.1 m (6,400 poses)."""
+def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> tuple[float, int]:
+    """Best-of-`repeats` µs per pose of an 8 m × 8 m map at 0.1 m (6,400 poses), and the
+    engine's worker threads (its default: one per core, at most 4)."""
     import numpy as np
     import torch
 
@@ -221,7 +223,7 @@ def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> float:
         t = time.perf_counter()
         est.score_plan(plan, poses)
         best = min(best, time.perf_counter() - t)
-    return best / len(poses) * 1e6
+    return best / len(poses) * 1e6, est.workers
 
 
 def measure_costs(rows: list[Row], results: str | Path, dev: str | Path,
@@ -235,9 +237,9 @@ def measure_costs(rows: list[Row], results: str | Path, dev: str | Path,
         return
     label, scene = typical_scene(dev)
     for row in missing:
-        us = cost_us_per_pose(row, scene.scene)
-        _append(results, {"kind": "cost", "row": row.name, "us_per_pose": us,
-                          "scene": label, "poses": 6400, "host": host_info(2)})
+        us, workers = cost_us_per_pose(row, scene.scene)
+        _append(results, {"kind": "cost", "row": row.name, "us_per_pose": us, "workers": workers,
+                          "scene": label, "poses": 6400, "host": host_info(1)})
         print(f"  {row.name}: {us:.2f} µs per pose ({label}, 6,400 poses)", file=log, flush=True)
 
 
@@ -271,11 +273,12 @@ def table(rows: list[Row], results: str | Path) -> str:
         hosts.update(describe_host(r["host"]) for r in runs)
         minutes += sum(r["minutes"] for r in runs)
         n_runs += len(runs)
-    cost_host = {describe_host(c["host"]) for c in costs.values()}
+    cost_host = {f"{describe_host(c['host'])} per worker, {c['workers']} worker threads"
+                 for c in costs.values()}
     lines += ["", f"Budget: {n_runs} runs, {minutes:.0f} min of training in all (single-thread "
               "runs, two side by side on 2 cores: about half that in wall-clock time).",
               "Training host: " + "; ".join(sorted(hosts)) + ".",
-              "Cost host: " + "; ".join(sorted(cost_host)) + " (engine defaults, 2 workers)."
+              "Cost host: " + "; ".join(sorted(cost_host)) + " (the engine's defaults)."
               if cost_host else "Cost: not measured yet."]
     return "\n".join(lines)
 
