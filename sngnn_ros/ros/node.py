@@ -38,7 +38,6 @@ from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import (
-    ExternalShutdownException,
     MultiThreadedExecutor,
     SingleThreadedExecutor,
 )
@@ -80,6 +79,7 @@ from ..resources import ResourceError, default_model_path
 from ..scene import SceneError
 from ..scheduler import MapScheduler
 from ..scorer import Cancelled, ScorerError
+from .entry import run_node
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
 from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS
@@ -583,23 +583,13 @@ def make_executor(kind: str) -> Any:
 def main(args: list[str] | None = None) -> int:
     """Entry point of the `estimator` executable; returns the exit status."""
     rclpy.init(args=args)
-    node = None
-    status = 0
-    try:
-        node = SocialCostmapNode()
+
+    def spin(node: SocialCostmapNode) -> None:
         executor = make_executor(node.config.executor)
         executor.add_node(node)
         executor.spin()
-    except StartupError as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+
+    return run_node(NODE_NAME, SocialCostmapNode, spin, (StartupError,))
 
 
 if __name__ == "__main__":

@@ -38,7 +38,6 @@ import rclpy
 from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import Int32MultiArray
@@ -53,6 +52,7 @@ from sngnn_ros.msg_adapters import (
 from ..pipeline import InteractionRef
 from ..resources import ResourceError, default_scene_path
 from ..scene import LabelledScene, Scene, SceneError, read_socnav1
+from .entry import run_node
 from .qos import LATCHED_QOS, STREAM_QOS
 
 NODE_NAME = "scene_player"
@@ -162,21 +162,8 @@ def main(args: list[str] | None = None) -> int:
     argv = sys.argv if args is None else args
     defaults = _parse(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
-    node = None
-    status = 0
-    try:
-        node = ScenePlayer(defaults)
-        rclpy.spin(node)
-    except (SceneError, ResourceError, OSError, ParameterException) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return run_node(NODE_NAME, lambda: ScenePlayer(defaults), rclpy.spin,
+                    (SceneError, ResourceError, OSError, ParameterException))
 
 
 if __name__ == "__main__":
