@@ -177,6 +177,7 @@ class ComplianceEstimator:
         if self.workers < 1:
             raise ValueError("workers must be >= 1")
         self._pool: ThreadPoolExecutor | None = None
+        self._solo: ThreadPoolExecutor | None = None
         self._pool_lock = threading.Lock()
         # the shared-topology fast path is specific to the GAT; other architectures
         # run through their own edge-list forward on a disjoint union of the P graphs
@@ -410,8 +411,16 @@ class ComplianceEstimator:
                     h.index_copy_(0, g.dst, agg)
         return h[0, :, 0]
 
-    def _executor(self) -> ThreadPoolExecutor:
+    def _executor(self, solo: bool = False) -> ThreadPoolExecutor:
+        """The pool of `workers` threads for split passes, or (`solo`) the one thread
+        for passes of one chunk; every thread of both runs torch on one thread."""
         with self._pool_lock:
+            if solo:
+                if self._solo is None:
+                    self._solo = ThreadPoolExecutor(1, thread_name_prefix="sngnn-engine-solo",
+                                                    initializer=torch.set_num_threads,
+                                                    initargs=(1,))
+                return self._solo
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="sngnn-engine",
                                                 initializer=torch.set_num_threads,
@@ -447,7 +456,11 @@ class ComplianceEstimator:
 
         With `workers` > 1, chunks run on a pool of threads with one torch thread
         each (on 2 cores this beats torch's own two-thread ops: the tensors of a
-        chunk are too small for intra-op threading to pay off).
+        chunk are too small for intra-op threading to pay off). A pass of one
+        chunk runs on one more such thread, never in the caller's: there torch's
+        intra-op threads wait for a core that another process holds, which on a
+        loaded 2-core machine made maps of many small refinement passes about
+        twice as slow at the 95th percentile (measured in docs/node.md).
         """
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
@@ -459,6 +472,9 @@ class ComplianceEstimator:
                                             min(s + chunk, n_p), chunk) for s in starts]
             for job in jobs:
                 job.result()
+        elif self.workers > 1 and n_p:
+            self._executor(solo=True).submit(self._score_range, plan, poses, result, 0, n_p,
+                                             chunk).result()
         else:
             block = chunk * FEATURIZE_CHUNKS  # several chunks per NumPy call
             for b0 in range(0, n_p, block):

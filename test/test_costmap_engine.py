@@ -283,6 +283,37 @@ def test_worker_pool_matches_sequential_and_is_thread_safe(shipped, fixture_scen
         ComplianceEstimator(shipped.model, workers=0)
 
 
+def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,
+                                                             monkeypatch):
+    """With workers > 1 no pass runs in the caller's thread, whose torch intra-op threads
+    (2 here) stall when another process holds a core; the engine's threads run torch on
+    one thread. The scores are the same as the caller's thread would give."""
+    import threading
+
+    import torch
+
+    sc = fixture_scenes[4].scene
+    est = ComplianceEstimator(shipped.model, workers=2)
+    plan = est.plan(sc)
+    seen: list[tuple[str, int]] = []
+    forward = est._forward
+
+    def spy(*args, **kwargs):
+        seen.append((threading.current_thread().name, torch.get_num_threads()))
+        return forward(*args, **kwargs)
+
+    monkeypatch.setattr(est, "_forward", spy)
+    poses = np.array([[0.5, 0.2, 0.1], [1.0, -1.0, 2.0], [-2.0, 0.5, -1.0]])
+    for n in (1, 3, 100, 600):  # one pose (the service), small and split passes
+        seen.clear()
+        got = est.score_plan(plan, np.resize(poses, (n, 3)))
+        assert seen and all(name.startswith("sngnn-engine") and threads == 1
+                            for name, threads in seen), (n, seen)
+        ref = ComplianceEstimator(shipped.model, workers=1).score_plan(plan,
+                                                                       np.resize(poses, (n, 3)))
+        np.testing.assert_allclose(got, ref, atol=1e-6)
+
+
 def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
     """Passes hold at most `chunk` poses and ~CHUNK_ROWS pose-rows; workers get equal shares."""
     sizes = sorted(fixture_scenes, key=lambda ls: len(ls.scene.room) + len(ls.scene.humans))
