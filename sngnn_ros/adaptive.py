@@ -135,8 +135,11 @@ class _Lattice:
         return self.n_poses // len(self.yaws)
 
     def _new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.int64]:
-        flat = np.unique(r * self.cols + c)
-        return flat[~self.scored.ravel()[flat]]
+        """Flat indices (ascending, each once) of the points (r, c) not scored yet."""
+        mark = np.zeros(self.rows * self.cols, dtype=bool)
+        mark[r * self.cols + c] = True
+        mark &= ~self.scored.ravel()
+        return np.flatnonzero(mark)
 
     def n_new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> int:
         """How many of the points (r, c) are not scored yet."""
@@ -173,10 +176,11 @@ def _fill_bilinear(field: NDArray[np.float32], vals: NDArray[np.float32], r0: ND
     wr, wc = u[None, :, None], u[None, None, :]
     interp = (v00 * (1 - wr) * (1 - wc) + v01 * (1 - wr) * wc
               + v10 * wr * (1 - wc) + v11 * wr * wc)
-    rr = r0[:, None, None] + np.arange(s + 1)[None, :, None]
-    cc = c0[:, None, None] + np.arange(s + 1)[None, None, :]
-    field[rr, cc] = interp
-    block[rr, cc] = s
+    cols = field.shape[1]
+    flat = ((r0 * cols + c0)[:, None, None] + (np.arange(s + 1) * cols)[None, :, None]
+            + np.arange(s + 1)[None, None, :]).ravel()
+    field.ravel()[flat] = interp.ravel()
+    block.ravel()[flat] = s
 
 
 def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],

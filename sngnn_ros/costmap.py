@@ -76,8 +76,9 @@ class GridGeometry:
 
         The even-odd rule of `scene.points_in_polygon`, cell for cell, by scanlines:
         one row of centres shares its y, so the edge crossings are found once per
-        row (O(rows × edges)) and each centre counts the crossings right of it
-        with a sorted search, instead of testing every cell against every edge.
+        row (O(rows × edges)) and each centre counts the crossings left of it
+        (O(cells × most crossings of a row): 2 for a convex room), instead of
+        testing every cell against every edge.
         """
         ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
         xs = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
@@ -86,13 +87,12 @@ class GridGeometry:
         crosses = (y0 > py) != (y1 > py)  # (rows, edges)
         with np.errstate(divide="ignore", invalid="ignore"):
             xi = np.where(crosses, x0 + (py - y0) * (x1 - x0) / (y1 - y0), np.inf)
-        xi.sort(axis=1)
         n_cross = crosses.sum(axis=1)
-        out = np.empty((self.height, self.width), dtype=bool)
-        for r in range(self.height):  # crossings right of x: n - #(crossings <= x)
-            right = n_cross[r] - np.searchsorted(xi[r, : n_cross[r]], xs, side="right")
-            out[r] = (right % 2) == 1
-        return out.ravel()
+        k = int(n_cross.max()) if len(n_cross) else 0
+        xi = np.sort(xi, axis=1)[:, :k]  # each row's crossings, then inf
+        # crossings right of x: n - #(crossings <= x); inside when that is odd
+        left = (xi[:, :, None] <= xs[None, None, :]).sum(axis=1)
+        return ((n_cross[:, None] - left) % 2 == 1).ravel()
 
     def cell_of(self, x: float, y: float) -> tuple[int, int] | None:
         """(row, col) of the cell holding (x, y), or None when outside the grid."""
