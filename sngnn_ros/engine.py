@@ -460,7 +460,8 @@ class ComplianceEstimator:
         chunk runs on one more such thread, never in the caller's: there torch's
         intra-op threads wait for a core that another process holds, which on a
         loaded 2-core machine made maps of many small refinement passes about
-        twice as slow at the 95th percentile (measured in docs/node.md).
+        twice as slow at the 95th percentile (`tools/soak_scene_maps.py --hog 1`,
+        docs/node.md).
         """
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
