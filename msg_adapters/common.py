@@ -1,6 +1,6 @@
 """Shared pieces of the message adapters: the error type, stamps and headers.
 
-`Stamped` (value + frame + stamp) is defined in the ROS-free `sngnn_ros.pipeline`
+`Stamped` (value + frame + stamp) is defined in the ROS-free `sngnn_ros.estimator.pipeline`
 and re-exported here.
 """
 
@@ -11,7 +11,7 @@ import math
 from builtin_interfaces.msg import Time
 from std_msgs.msg import Header
 
-from sngnn_ros.pipeline import Stamped
+from sngnn_ros.estimator.pipeline import Stamped
 
 __all__ = ["AdapterError", "Stamped", "header_of", "make_header", "ns_to_stamp", "stamp_to_ns"]
 

@@ -1,4 +1,4 @@
-"""vision_msgs/Detection3DArray -> `sngnn_ros.tracks.Observation`s (vision_msgs imported by
+"""vision_msgs/Detection3DArray -> `estimator.tracks.Observation`s (vision_msgs imported by
 the caller).
 
 Fields read (vision_msgs 4.x, Jazzy): ``Detection3DArray.header`` (the frame of
@@ -11,7 +11,7 @@ A detection is kept when one of its hypotheses has a class in `classes` (any
 class when `classes` is empty) with ``score >= min_score``. People's boxes say
 nothing about the way they face, so the yaw is left unknown unless
 ``yaw_from_box`` (objects: a table's box is aligned with the table). Velocity is
-not in the message: `sngnn_ros.tracks.Tracker` estimates it from successive
+not in the message: `sngnn_ros.estimator.tracks.Tracker` estimates it from successive
 positions of the same ``id`` (``velocity_from_positions``).
 """
 
@@ -20,8 +20,8 @@ from __future__ import annotations
 from collections.abc import Collection
 from typing import Any
 
-from sngnn_ros.frames import normalize_frame
-from sngnn_ros.tracks import Observation
+from sngnn_ros.estimator.frames import normalize_frame
+from sngnn_ros.estimator.tracks import Observation
 
 from .common import AdapterError, Stamped, finite, header_of
 from .geometry import quaternion_to_yaw

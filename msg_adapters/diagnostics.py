@@ -1,4 +1,4 @@
-"""`sngnn_ros.health.Status` -> diagnostic_msgs/DiagnosticArray (what /diagnostics carries)."""
+"""`sngnn_ros.estimator.health.Status` -> diagnostic_msgs/DiagnosticArray (/diagnostics)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from sngnn_ros.health import Status
+from sngnn_ros.estimator.health import Status
 
 from .common import make_header
 

@@ -23,7 +23,7 @@ from geometry_msgs.msg import (
 )
 from numpy.typing import NDArray
 
-from sngnn_ros.scene import Entity, polygon_area
+from sngnn_ros.core.scene import Entity, polygon_area
 
 from .common import AdapterError, Stamped, finite, header_of, make_header
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from sngnn_ros.frames import FrameError, FrameTransformer, normalize_frame
-from sngnn_ros.tracks import Observation
+from sngnn_ros.estimator.frames import FrameError, FrameTransformer, normalize_frame
+from sngnn_ros.estimator.tracks import Observation
 
 from .common import AdapterError, Stamped, stamp_to_ns
 

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 
 from std_msgs.msg import Int32MultiArray
 
-from sngnn_ros.pipeline import InteractionRef
+from sngnn_ros.estimator.pipeline import InteractionRef
 
 from .common import AdapterError
 

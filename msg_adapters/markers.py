@@ -1,6 +1,6 @@
 """What the node believes, as visualization_msgs/MarkerArray for RViz.
 
-`scene_markers` draws one `sngnn_ros.scene.Scene` (already in ``frame_id``,
+`scene_markers` draws one `sngnn_ros.core.scene.Scene` (already in ``frame_id``,
 normally ``global_frame``): people as cylinders with an arrow for the
 direction each faces, objects as cubes, interactions as lines (given ones in
 green, inferred ones in orange: `GIVEN_COLOUR` / `INFERRED_COLOUR`), the
@@ -24,7 +24,7 @@ from geometry_msgs.msg import Point, Pose, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from sngnn_ros.scene import Scene
+from sngnn_ros.core.scene import Scene
 
 from .common import make_header
 from .geometry import yaw_to_quaternion

@@ -1,4 +1,4 @@
-"""`sngnn_ros.costmap.Costmap` <-> nav_msgs/OccupancyGrid: the one place the layout is decided.
+"""`sngnn_ros.core.costmap.Costmap` <-> nav_msgs/OccupancyGrid: the one place the layout is decided.
 
 Layout (nav_msgs/OccupancyGrid, as map_server and Nav2 read it):
 row-major ``data[row * width + col]``, row 0 at the lowest y; ``info.origin``
@@ -16,7 +16,7 @@ from geometry_msgs.msg import Point, Pose, Quaternion
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from numpy.typing import NDArray
 
-from sngnn_ros.costmap import Costmap, GridGeometry
+from sngnn_ros.core.costmap import Costmap, GridGeometry
 
 from .common import AdapterError, make_header, ns_to_stamp
 

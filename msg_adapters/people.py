@@ -1,10 +1,10 @@
-"""people_msgs/People -> `sngnn_ros.tracks.Observation`s (people_msgs is imported by the caller).
+"""people_msgs/People -> `estimator.tracks.Observation`s (people_msgs is imported by the caller).
 
 Fields read (people_msgs, wg-perception/people): ``People.header``,
 ``People.people[k]``: ``name`` (the track id), ``position`` (geometry_msgs/Point,
 [m]), ``velocity`` (geometry_msgs/Point, [m/s], in the header's frame),
 ``reliability``, ``tagnames`` / ``tags`` (not used). There is no orientation:
-the tracker picks the heading (`sngnn_ros.tracks`). Some simulators put the
+the tracker picks the heading (`sngnn_ros.estimator.tracks`). Some simulators put the
 yaw [rad] in ``position.z``; ``yaw_from_z=True`` reads it from there.
 A person with an empty ``name`` is not tracked across messages.
 """
@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sngnn_ros.frames import normalize_frame
-from sngnn_ros.tracks import Observation
+from sngnn_ros.estimator.frames import normalize_frame
+from sngnn_ros.estimator.tracks import Observation
 
 from .common import AdapterError, Stamped, finite, header_of
 

@@ -6,10 +6,10 @@ Python module of its message (imported only when the entry is used: the node
 calls `InputType.message_type()` at start-up, and a missing package is a
 `MessagePackageMissing` error naming it) and its adapter.
 
-People / objects entries turn a message into `sngnn_ros.tracks.Observation`s
+People / objects entries turn a message into `sngnn_ros.estimator.tracks.Observation`s
 in ``global_frame`` with `observations_in_frame` (adapt, then the one safe
-lookup of `sngnn_ros.frames`, then move positions, yaws and velocities), ready
-for `sngnn_ros.tracks.Tracker.update`:
+lookup of `sngnn_ros.estimator.frames`, then move positions, yaws and velocities), ready
+for `sngnn_ros.estimator.tracks.Tracker.update`:
 
 ==============  =====================================  =====================================
 value           message (package)                      notes
@@ -41,8 +41,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from sngnn_ros.frames import FrameError, FrameTransformer, LookupResult, normalize_frame
-from sngnn_ros.tracks import Observation, transform_observations
+from sngnn_ros.estimator.frames import FrameError, FrameTransformer, LookupResult, normalize_frame
+from sngnn_ros.estimator.tracks import Observation, transform_observations
 
 from .common import Stamped
 from .detection3d import detections_to_observations

@@ -13,7 +13,7 @@ from __future__ import annotations
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 
-from sngnn_ros.frames import normalize_frame
+from sngnn_ros.estimator.frames import normalize_frame
 
 from .common import Stamped, header_of
 from .geometry import pose_to_xyyaw

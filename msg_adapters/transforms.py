@@ -1,4 +1,4 @@
-"""geometry_msgs/TransformStamped <-> `sngnn_ros.frames.Transform2D`.
+"""geometry_msgs/TransformStamped <-> `sngnn_ros.estimator.frames.Transform2D`.
 
 ``TransformStamped``: ``header`` (``frame_id`` = the parent / target frame,
 ``stamp``), ``child_frame_id`` (the source frame), ``transform.translation``
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from geometry_msgs.msg import Quaternion, Transform, TransformStamped, Vector3
 
-from sngnn_ros.frames import Transform2D, normalize_frame
+from sngnn_ros.estimator.frames import Transform2D, normalize_frame
 
 from .common import AdapterError, make_header, stamp_to_ns
 from .geometry import yaw_to_quaternion

@@ -28,18 +28,18 @@ def _default_data_dir() -> Path:
 def _model_arg(value: str | None):
     """Load the model named on the command line ('proxemics' = the model-based baseline)."""
     if value == "proxemics":
-        from .proxemics import ProxemicsModel
+        from .core.proxemics import ProxemicsModel
 
         return ProxemicsModel.load_default()
-    from .engine import ComplianceEstimator
+    from .core.engine import ComplianceEstimator
 
     return ComplianceEstimator.load(value)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from .archs import make_config, paper_transform
-    from .model_card import write_model_card
-    from .train import TrainConfig, load_teacher, train_files
+    from .core.archs import make_config, paper_transform
+    from .offline.model_card import write_model_card
+    from .offline.train import TrainConfig, load_teacher, train_files
 
     data = _default_data_dir()
     train_path = Path(args.train or data / "socnav_training.json")
@@ -56,7 +56,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
-    from .model import CheckpointError
+    from .core.model import CheckpointError
 
     for teacher in args.teacher or ():  # fail before the splits are featurised
         try:
@@ -85,8 +85,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from .evaluate import Ensemble, evaluate_scenes
-    from .scene import read_socnav1
+    from .core.scene import read_socnav1
+    from .offline.evaluate import Ensemble, evaluate_scenes
 
     try:
         models = [_model_arg(m) for m in (args.model or [None])]
@@ -109,12 +109,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_search(args: argparse.Namespace) -> int:
-    from .scene import read_socnav1
-    from .search.defaults import NEEDS_OPTUNA
+    from .core.scene import read_socnav1
+    from .offline.search.defaults import NEEDS_OPTUNA
 
     try:
-        from .search.study import ALL_ARCHS, SearchConfig, run_search
-        from .search.table import import_jsonl
+        from .offline.search.study import ALL_ARCHS, SearchConfig, run_search
+        from .offline.search.table import import_jsonl
     except ModuleNotFoundError as exc:
         if exc.name != "optuna":
             raise
@@ -155,8 +155,8 @@ def cmd_search(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .search import compare
-    from .search.markdown import write_between
+    from .offline.search import compare
+    from .offline.search.markdown import write_between
 
     data = _default_data_dir()
     dev = Path(args.dev or data / "socnav_dev.json")
@@ -185,10 +185,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .search.defaults import NEEDS_OPTUNA
+    from .offline.search.defaults import NEEDS_OPTUNA
 
     try:
-        from .search.table import (
+        from .offline.search.table import (
             PRUNE_BEGIN,
             PRUNE_END,
             import_jsonl,
@@ -225,13 +225,13 @@ def cmd_table(args: argparse.Namespace) -> int:
 
 
 def _adaptive_settings(args: argparse.Namespace):
-    from .adaptive import AdaptiveSettings
+    from .core.adaptive import AdaptiveSettings
 
     return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import run_adaptive_bench, run_bench
+    from .offline.bench import run_adaptive_bench, run_bench
 
     if args.adaptive:
         result = run_adaptive_bench(model_path=args.model, data=args.data, repeats=args.repeats,
@@ -250,8 +250,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_accuracy(args: argparse.Namespace) -> int:
-    from .accuracy import DEFAULT_KINDS, MapKind, measure, merge_reports, report
-    from .scene import read_socnav1
+    from .core.scene import read_socnav1
+    from .offline.accuracy import DEFAULT_KINDS, MapKind, measure, merge_reports, report
 
     try:
         if args.merge:
@@ -276,7 +276,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
                               (m.split(":") for m in args.maps))
             import torch
 
-            from .engine import ComplianceEstimator
+            from .core.engine import ComplianceEstimator
 
             torch.set_num_threads(2)
             est = ComplianceEstimator.load(args.model)
@@ -293,7 +293,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 
 def cmd_heatmap(args: argparse.Namespace) -> int:
-    from .heatmap import draw_heatmap
+    from .offline.heatmap import draw_heatmap
 
     try:
         out = draw_heatmap(args.scene, args.output, index=args.index, model=args.model,
@@ -308,9 +308,9 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
 def cmd_interactions(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from .evaluate import evaluate_scenes
-    from .interactions import link_agreement, with_inferred_interactions
-    from .scene import read_socnav1
+    from .core.interactions import link_agreement, with_inferred_interactions
+    from .core.scene import read_socnav1
+    from .offline.evaluate import evaluate_scenes
 
     rule = {"hh_distance": args.hh_distance, "ho_distance": args.ho_distance,
             "facing_angle": math.radians(args.facing_deg)}
@@ -345,8 +345,8 @@ def cmd_interactions(args: argparse.Namespace) -> int:
 
 
 def cmd_bounds(args: argparse.Namespace) -> int:
-    from .bounds import radius_effect
-    from .scene import read_socnav1
+    from .core.scene import read_socnav1
+    from .estimator.bounds import radius_effect
 
     try:
         scenes = [ls.scene for ls in read_socnav1(args.data)]
@@ -378,9 +378,9 @@ def cmd_soak(args: argparse.Namespace) -> int:
 
 
 def cmd_orientation(args: argparse.Namespace) -> int:
-    from .evaluate import model_name
-    from .orientation import orientation_study
-    from .scene import read_socnav1
+    from .core.scene import read_socnav1
+    from .offline.evaluate import model_name
+    from .offline.orientation import orientation_study
 
     try:
         scenes = read_socnav1(args.data)
@@ -401,7 +401,7 @@ def cmd_orientation(args: argparse.Namespace) -> int:
         print(json.dumps({"data": str(args.data), "model": str(name), "rows": rows}))
     return 0
 def _adaptive_args(p: argparse.ArgumentParser) -> None:
-    from .adaptive import AdaptiveSettings
+    from .core.adaptive import AdaptiveSettings
 
     d = AdaptiveSettings()
     p.add_argument("--tolerance", type=float, default=d.tolerance,
@@ -457,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--augment-deg", type=float, default=15.0)
     t.set_defaults(func=cmd_train)
 
-    from .search.defaults import (
+    from .offline.search.defaults import (
         DEFAULT_PRUNER,
         DEFAULT_STORAGE,
         DEFAULT_STUDY,
@@ -498,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-v", "--verbose", action="store_true", help="print every epoch")
     s.set_defaults(func=cmd_search)
 
-    from .search.compare import DEFAULT_RESULTS, DEFAULT_RUNS
+    from .offline.search.compare import DEFAULT_RESULTS, DEFAULT_RUNS
 
     c = sub.add_parser("compare", help="the paper's Table 1 at the full training budget: every "
                        "architecture trained with the teacher's recipe, several seeds "
@@ -587,7 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("interactions", help="how well the geometric interaction rule (the "
                        "node's, when no interactions are published) recovers SocNav1's links")
     i.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
-    from .interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+    from .core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 
     i.add_argument("--hh-distance", type=float, default=HH_DISTANCE,
                    help=f"[m] (node default {HH_DISTANCE:g})")
@@ -616,7 +616,8 @@ def build_parser() -> argparse.ArgumentParser:
                         add_help=False)
     sk.set_defaults(func=cmd_soak)
     o = sub.add_parser("orientation", help="what an unknown facing direction costs: MSE with "
-                       "every human's yaw replaced by each candidate default (sngnn_ros.tracks)")
+                       "every human's yaw replaced by each candidate default "
+                       "(sngnn_ros.estimator.tracks)")
     o.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
     o.add_argument("--model", help="checkpoint (default: the shipped model) or 'proxemics'")
     o.add_argument("--seeds", type=int, default=5, help="draws for the 'random' row (0 = skip)")

@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 import sngnn_ros
-from sngnn_ros.resources import DEFAULT_MODEL, ResourceError, find_resource
-from sngnn_ros.scene import LabelledScene, read_socnav1
+from sngnn_ros.core.resources import DEFAULT_MODEL, ResourceError, find_resource
+from sngnn_ros.core.scene import LabelledScene, read_socnav1
 
 # ============================================================ source-tree runs (node / adapters)
 _REPO = Path(__file__).resolve().parents[1]

@@ -8,16 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from sngnn_ros.accuracy import MapKind, MapStats, measure, merge_reports, report
-from sngnn_ros.adaptive import (
+from sngnn_ros.core.adaptive import (
     AdaptiveSettings,
     EvaluationCancelled,
     adaptive_compliance,
     top_stride,
 )
-from sngnn_ros.costmap import GridGeometry, HeadingPolicy, compute_costmap
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.scene import Entity, Interaction, Scene, points_in_polygon
+from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.scene import Entity, Interaction, Scene, points_in_polygon
+from sngnn_ros.offline.accuracy import MapKind, MapStats, measure, merge_reports, report
 
 BOUND = 2  # cost units: the "within 2 of the exact map"
 SQUARE = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)]
@@ -117,7 +117,8 @@ def test_should_stop_cancels_between_passes(est, fixture_scenes):
 
 
 def test_node_parameter_matches_the_core():
-    from sngnn_ros import costmap, node_config
+    from sngnn_ros.core import costmap
+    from sngnn_ros.estimator import node_config
 
     assert node_config.EVALUATIONS == costmap.EVALUATIONS
     cfg = node_config.EstimatorConfig()

@@ -1,4 +1,4 @@
-"""The comparison architectures (`sngnn_ros.archs`): layers against PyTorch Geometric with
+"""The comparison architectures (`sngnn_ros.core.archs`): layers against PyTorch Geometric with
 the same weights, and every registered model through checkpoints, the costmap engine and
 one epoch of training on the SocNav1 fixture.
 """
@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import torch
 
-from sngnn_ros.archs import ARCHS, ArchConfig, GCNLayer, GGNNLayer, RGCNLayer, make_config
-from sngnn_ros.data import GraphSet
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.graph import EDGE_TYPES, build_topology, featurize
-from sngnn_ros.model import ARCHITECTURES, build_model, load_checkpoint, save_checkpoint
-from sngnn_ros.scene import LabelledScene, mirror, points_in_polygon
-from sngnn_ros.train import TrainConfig, train
+from sngnn_ros.core.archs import ARCHS, ArchConfig, GCNLayer, GGNNLayer, RGCNLayer, make_config
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.graph import EDGE_TYPES, build_topology, featurize
+from sngnn_ros.core.model import ARCHITECTURES, build_model, load_checkpoint, save_checkpoint
+from sngnn_ros.core.scene import LabelledScene, mirror, points_in_polygon
+from sngnn_ros.offline.data import GraphSet
+from sngnn_ros.offline.train import TrainConfig, train
 
 pyg_nn = pytest.importorskip("torch_geometric.nn", reason="needs torch-geometric (test extra)")
 

@@ -1,4 +1,4 @@
-"""`sngnn_ros.bounds`: what is left out of a scene before it is planned, and its measured effect."""
+"""`sngnn_ros.estimator.bounds`: what is left out of a scene before planning, and its effect."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from sngnn_ros.bounds import Bounds, Region, bound_snapshot, radius_effect
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.pipeline import InputError, InteractionRef, Snapshot
-from sngnn_ros.scene import Entity
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.scene import Entity
+from sngnn_ros.estimator.bounds import Bounds, Region, bound_snapshot, radius_effect
+from sngnn_ros.estimator.pipeline import InputError, InteractionRef, Snapshot
 
 ROOM = np.array([(-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)])
 GRID = Region(-4.0, -4.0, 4.0, 4.0)

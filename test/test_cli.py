@@ -14,9 +14,9 @@ import pytest
 import torch
 
 from sngnn_ros.cli import _model_arg, main
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.evaluate import evaluate_file
-from sngnn_ros.model import load_checkpoint
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.model import load_checkpoint
+from sngnn_ros.offline.evaluate import evaluate_file
 
 
 def last_json(out: str) -> dict:
@@ -57,7 +57,7 @@ def test_training_is_reproducible(tiny_run):
 
 def constant_teacher(path: Path, value: float) -> Path:
     """A GAT checkpoint that scores every graph `value` (output layer: no weights, bias only)."""
-    from sngnn_ros.model import GAT, GATConfig, save_checkpoint
+    from sngnn_ros.core.model import GAT, GATConfig, save_checkpoint
 
     model = GAT(GATConfig(hidden=4, layers=2))
     with torch.no_grad():
@@ -72,8 +72,8 @@ def test_distillation_fits_the_teacher_not_the_labels(tmp_path, fixture_path, fi
     labels), optionally mixed with the labels; dev selection still uses the human labels."""
     import io
 
-    from sngnn_ros.model import GATConfig
-    from sngnn_ros.train import TrainConfig, train
+    from sngnn_ros.core.model import GATConfig
+    from sngnn_ros.offline.train import TrainConfig, train
 
     teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
     labels = np.array([ls.score for ls in fixture_scenes])
@@ -109,9 +109,9 @@ def test_an_ensemble_of_teachers_of_either_transform_gives_their_mean(tmp_path, 
     (a GCN on transform 2 may teach a GAT on transform 1); the card lists every member."""
     import io
 
-    from sngnn_ros.archs import make_config
-    from sngnn_ros.model import GATConfig, build_model, save_checkpoint
-    from sngnn_ros.train import TrainConfig, train
+    from sngnn_ros.core.archs import make_config
+    from sngnn_ros.core.model import GATConfig, build_model, save_checkpoint
+    from sngnn_ros.offline.train import TrainConfig, train
 
     low = constant_teacher(tmp_path / "low.pt", 0.2)
     gcn = build_model(make_config("gcn", hidden=4, layers=2, transform=2))
@@ -144,8 +144,8 @@ def test_teacher_does_not_change_the_students_seeded_stream(tmp_path, fixture_sc
     bit-identical to one trained without a teacher (same init, same shuffling)."""
     import io
 
-    from sngnn_ros.model import GATConfig
-    from sngnn_ros.train import TrainConfig, train
+    from sngnn_ros.core.model import GATConfig
+    from sngnn_ros.offline.train import TrainConfig, train
 
     teacher = constant_teacher(tmp_path / "teacher.pt", 0.15)
     models = []
@@ -189,7 +189,7 @@ def test_evaluate_proxemics(fixture_path, capsys):
 
 def test_evaluate_an_ensemble(tiny_run, fixture_path, fixture_scenes, capsys):
     """Several --model: each is scored, then the mean of their predictions."""
-    from sngnn_ros.evaluate import predict_scenes
+    from sngnn_ros.offline.evaluate import predict_scenes
 
     assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
                  "proxemics", "--json"]) == 0
@@ -253,7 +253,7 @@ def test_shipped_model_dev_mse(socnav_dir, shipped_model_path):
 
 def test_displaced_copies_move_the_robot_a_little_and_keep_the_scene(fixture_scenes):
     """--augment: each copy is the same scene seen from a robot pose near the labelled one."""
-    from sngnn_ros.train import displaced
+    from sngnn_ros.offline.train import displaced
 
     base = fixture_scenes[:6]
     out = displaced(base, 2, 0.3, 15.0, seed=1)
@@ -279,8 +279,8 @@ def test_augmented_distillation_fits_the_teacher_on_the_displaced_copies(tmp_pat
                                                                          fixture_scenes):
     import io
 
-    from sngnn_ros.model import GATConfig
-    from sngnn_ros.train import TrainConfig, train
+    from sngnn_ros.core.model import GATConfig
+    from sngnn_ros.offline.train import TrainConfig, train
 
     with pytest.raises(ValueError, match="needs teachers"):
         TrainConfig(augment=1)

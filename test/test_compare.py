@@ -11,7 +11,7 @@ import shutil
 
 import pytest
 
-from sngnn_ros.search.compare import (
+from sngnn_ros.offline.search.compare import (
     PLAN,
     Row,
     measure_costs,

@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 import torch
 
-from sngnn_ros import engine
-from sngnn_ros.costmap import (
+from sngnn_ros.core import engine
+from sngnn_ros.core.costmap import (
     UNKNOWN,
     GridGeometry,
     HeadingPolicy,
     compliance_to_cost,
     compute_costmap,
 )
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.model import GAT, CheckpointError, GATConfig, load_checkpoint, save_checkpoint
-from sngnn_ros.scene import Entity, Scene, SceneError
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.model import GAT, CheckpointError, GATConfig, load_checkpoint, save_checkpoint
+from sngnn_ros.core.scene import Entity, Scene, SceneError
 
 ROOM = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)]
 # the engine's two ways of running a layer's attention step (see engine.py)
@@ -68,7 +68,7 @@ def test_centred_grid():
 def test_grid_room_mask_is_the_even_odd_rule_cell_for_cell() -> None:
     """GridGeometry.inside (scanlines) agrees with points_in_polygon on every cell centre:
     convex and concave rooms, many vertices, vertices and edges exactly on cell centres."""
-    from sngnn_ros.scene import points_in_polygon
+    from sngnn_ros.core.scene import points_in_polygon
 
     rng = np.random.default_rng(4)
     g = GridGeometry.centred(0.0, 0.0, 8.0, 6.0, 0.1)
@@ -142,7 +142,7 @@ def test_backend_auto_uses_the_kernel_when_built(shipped):
 
 
 def test_engine_at_origin_matches_batched_evaluation(shipped, fixture_scenes):
-    from sngnn_ros.evaluate import predict_scenes
+    from sngnn_ros.offline.evaluate import predict_scenes
 
     per_scene = np.array([shipped.score(ls.scene, np.zeros((1, 3)))[0] for ls in fixture_scenes])
     np.testing.assert_allclose(per_scene, predict_scenes(shipped, fixture_scenes), atol=1e-5)

@@ -1,4 +1,4 @@
-"""sngnn_ros.frames: planar transforms, the in-memory source and the safe lookup (no ROS)."""
+"""sngnn_ros.estimator.frames: planar transforms, the in-memory source, the safe lookup (no ROS)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sngnn_ros.frames import (
+from sngnn_ros.estimator.frames import (
     FrameError,
     FrameTransformer,
     InMemoryTransformSource,

@@ -15,7 +15,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from sngnn_ros import engine
+from sngnn_ros.core import engine
 
 kernel = engine._gat_kernel
 pytestmark = pytest.mark.skipif(kernel is None, reason="sngnn_ros._gat_kernel not built")

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 import torch
 
-from sngnn_ros.data import GraphSet
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.graph import build_topology, featurize
-from sngnn_ros.model import GAT, GATConfig, GATLayer
-from sngnn_ros.scene import LabelledScene, points_in_polygon
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.graph import build_topology, featurize
+from sngnn_ros.core.model import GAT, GATConfig, GATLayer
+from sngnn_ros.core.scene import LabelledScene, points_in_polygon
+from sngnn_ros.offline.data import GraphSet
 
 pyg_nn = pytest.importorskip("torch_geometric.nn", reason="needs torch-geometric (test extra)")
 

@@ -1,4 +1,4 @@
-"""`sngnn_ros.health`: the levels /diagnostics reports, from made-up histories."""
+"""`sngnn_ros.estimator.health`: the levels /diagnostics reports, from made-up histories."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from sngnn_ros.health import ERROR, OK, WARN, MapStats, assess
-from sngnn_ros.node_config import EstimatorConfig
+from sngnn_ros.estimator.health import ERROR, OK, WARN, MapStats, assess
+from sngnn_ros.estimator.node_config import EstimatorConfig
 
 CFG = EstimatorConfig(rate_hz=10.0, max_input_age_s=2.0)
 USED = ("people", "objects", "room", "robot_pose")

@@ -10,9 +10,14 @@ import numpy as np
 import pytest
 
 from sngnn_ros.cli import main as sngnn
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.heatmap import SceneIndexError, compliance_grid, draw_heatmap, read_scene_line
-from sngnn_ros.proxemics import ProxemicsModel
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.proxemics import ProxemicsModel
+from sngnn_ros.offline.heatmap import (
+    SceneIndexError,
+    compliance_grid,
+    draw_heatmap,
+    read_scene_line,
+)
 
 LONE_HUMAN = 22  # fixture line: dev scene 00851 A, one human 1.4 m in front of the robot
 

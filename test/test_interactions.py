@@ -1,4 +1,4 @@
-"""The geometric interaction rule (sngnn_ros.interactions), no ROS."""
+"""The geometric interaction rule (sngnn_ros.core.interactions), no ROS."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from sngnn_ros.interactions import (
+from sngnn_ros.core.interactions import (
     FACING_DEG,
     HH_DISTANCE,
     HO_DISTANCE,
@@ -18,7 +18,7 @@ from sngnn_ros.interactions import (
     link_agreement,
     with_inferred_interactions,
 )
-from sngnn_ros.scene import Entity, Interaction, Scene
+from sngnn_ros.core.scene import Entity, Interaction, Scene
 
 
 def pair(d: float, yaw_a: float = 0.0, yaw_b: float = math.pi) -> tuple[Entity, Entity]:

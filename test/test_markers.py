@@ -16,7 +16,7 @@ from sngnn_ros.msg_adapters.markers import (
 )
 from visualization_msgs.msg import Marker, MarkerArray
 
-from sngnn_ros.scene import Entity, Interaction, Scene
+from sngnn_ros.core.scene import Entity, Interaction, Scene
 
 REPO = Path(__file__).resolve().parents[1]
 ROOM = np.array([[-3.0, -3.0], [3.0, -3.0], [3.0, 3.0], [-3.0, 3.0]])

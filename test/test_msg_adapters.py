@@ -30,9 +30,9 @@ from sngnn_ros.msg_adapters import (
 )
 from std_msgs.msg import Int32MultiArray
 
-from sngnn_ros.costmap import Costmap, GridGeometry
-from sngnn_ros.pipeline import InteractionRef
-from sngnn_ros.scene import Entity, from_socnav1
+from sngnn_ros.core.costmap import Costmap, GridGeometry
+from sngnn_ros.core.scene import Entity, from_socnav1
+from sngnn_ros.estimator.pipeline import InteractionRef
 
 # ------------------------------------------------------------------ yaw / quaternion
 
@@ -264,8 +264,8 @@ def test_service_request_and_response() -> None:
 
 
 def test_player_turns_socnav1_links_into_index_pairs() -> None:
+    from sngnn_ros.core.scene import Interaction, Scene
     from sngnn_ros.ros.player import interaction_refs
-    from sngnn_ros.scene import Interaction, Scene
 
     humans = tuple(Entity(i, float(i), 0.0, 0.0) for i in (1, 3, 4, 5))
     objects = (Entity(2, 0.0, 1.0, 0.0),)

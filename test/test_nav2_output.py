@@ -9,7 +9,7 @@ from nav_msgs.msg import MapMetaData
 from sngnn_ros.msg_adapters import AdapterError, costmap_to_occupancy_grid
 from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info, occupancy_grid_to_cost
 
-from sngnn_ros.costmap import Costmap, GridGeometry
+from sngnn_ros.core.costmap import Costmap, GridGeometry
 
 GRID = GridGeometry(-1.0, 2.0, 0.5, 4, 3)
 

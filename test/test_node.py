@@ -39,12 +39,12 @@ from sngnn_ros.msg_adapters import (  # noqa: E402
 )
 from std_msgs.msg import Float32, Int32MultiArray  # noqa: E402
 
-from sngnn_ros.costmap import HeadingPolicy, compute_costmap  # noqa: E402
-from sngnn_ros.engine import ComplianceEstimator  # noqa: E402
-from sngnn_ros.interactions import infer_interactions  # noqa: E402
-from sngnn_ros.pipeline import InputError, InteractionRef  # noqa: E402
+from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap  # noqa: E402
+from sngnn_ros.core.engine import ComplianceEstimator  # noqa: E402
+from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
+from sngnn_ros.core.scene import Entity, Interaction, Scene  # noqa: E402
+from sngnn_ros.estimator.pipeline import InputError, InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
-from sngnn_ros.scene import Entity, Interaction, Scene  # noqa: E402
 
 srv = pytest.importorskip("sngnn_interfaces.srv")
 
@@ -678,7 +678,7 @@ def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) ->
 
 
 def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) -> None:
-    from sngnn_ros.adaptive import AdaptiveSettings
+    from sngnn_ros.core.adaptive import AdaptiveSettings
 
     h = make([Parameter("evaluation", value="adaptive"), Parameter("resolution", value=0.05),
               Parameter("adaptive_tolerance", value=2.0)])

@@ -3,7 +3,7 @@ sources, tracker message types, grid_mode map and markers.
 
 DDS tests for the installed types (PoseArray, PoseWithCovarianceStamped, Odometry,
 OccupancyGrid, MarkerArray); the transform source is the in-memory one
-(`sngnn_ros.frames.InMemoryTransformSource`) passed to the node; tf2_ros is not
+(`sngnn_ros.estimator.frames.InMemoryTransformSource`) passed to the node; tf2_ros is not
 installed here, which the "no tf2" tests rely on. The message types that are not on
 PyPI (people_msgs, hri_msgs, vision_msgs) are stand-ins (test/standins.py) fed to the
 node's own subscription callbacks without DDS.
@@ -48,13 +48,13 @@ from sngnn_ros.msg_adapters import (  # noqa: E402
 from std_msgs.msg import Empty, Header  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from sngnn_ros.costmap import HeadingPolicy, compute_costmap  # noqa: E402
-from sngnn_ros.engine import ComplianceEstimator  # noqa: E402
-from sngnn_ros.frames import InMemoryTransformSource, Transform2D  # noqa: E402
-from sngnn_ros.interactions import infer_interactions  # noqa: E402
-from sngnn_ros.pipeline import INTERACTIONS, PEOPLE, ROBOT, InteractionRef  # noqa: E402
+from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap  # noqa: E402
+from sngnn_ros.core.engine import ComplianceEstimator  # noqa: E402
+from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
+from sngnn_ros.core.scene import Entity, Scene  # noqa: E402
+from sngnn_ros.estimator.frames import InMemoryTransformSource, Transform2D  # noqa: E402
+from sngnn_ros.estimator.pipeline import INTERACTIONS, PEOPLE, ROBOT, InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
-from sngnn_ros.scene import Entity, Scene  # noqa: E402
 
 srv = pytest.importorskip("sngnn_interfaces.srv")
 

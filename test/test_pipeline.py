@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sngnn_ros.node_config import PARAMETERS, EstimatorConfig, validate
-from sngnn_ros.pipeline import (
+from sngnn_ros.core.scene import Entity, Interaction, SceneError
+from sngnn_ros.estimator.node_config import PARAMETERS, EstimatorConfig, validate
+from sngnn_ros.estimator.pipeline import (
     INTERACTIONS,
     OBJECTS,
     PEOPLE,
@@ -23,7 +24,6 @@ from sngnn_ros.pipeline import (
     grid_for,
     headings_for,
 )
-from sngnn_ros.scene import Entity, Interaction, SceneError
 
 REPO = Path(__file__).resolve().parents[1]
 SEC = 1_000_000_000
@@ -239,7 +239,7 @@ def test_headings_for() -> None:
 
 
 def test_render_ascii_orientation_markers_and_unknown() -> None:
-    from sngnn_ros.costmap import GridGeometry
+    from sngnn_ros.core.costmap import GridGeometry
     from sngnn_ros.ros.demo import ROBOT_CHARS, SHADES, UNKNOWN_CHAR, render_ascii
 
     grid = GridGeometry(0.0, 0.0, 1.0, width=4, height=4)

@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-from sngnn_ros.evaluate import evaluate_scenes
-from sngnn_ros.proxemics import (
+from sngnn_ros.core.proxemics import (
     ProxemicsError,
     ProxemicsModel,
     ProxemicsParams,
     main,
     person_cost,
 )
-from sngnn_ros.scene import Entity, Interaction, Scene, read_socnav1
+from sngnn_ros.core.scene import Entity, Interaction, Scene, read_socnav1
+from sngnn_ros.offline.evaluate import evaluate_scenes
 
 ROOM = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)]
 

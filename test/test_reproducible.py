@@ -15,10 +15,10 @@ import io
 import pytest
 import torch
 
-from sngnn_ros.host import cpu_model, describe_host, host_info
-from sngnn_ros.model import GATConfig, load_checkpoint, save_checkpoint
-from sngnn_ros.model_card import write_model_card
-from sngnn_ros.train import TrainConfig, train, train_files
+from sngnn_ros.core.model import GATConfig, load_checkpoint, save_checkpoint
+from sngnn_ros.offline.host import cpu_model, describe_host, host_info
+from sngnn_ros.offline.model_card import write_model_card
+from sngnn_ros.offline.train import TrainConfig, train, train_files
 
 MODEL = GATConfig(hidden=8, heads=2, layers=3)
 

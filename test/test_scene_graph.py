@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from sngnn_ros.graph import (
+from sngnn_ros.core.graph import (
     EDGE_TYPES,
     FEATURES,
     HUMAN,
@@ -21,7 +21,7 @@ from sngnn_ros.graph import (
     build_topology,
     featurize,
 )
-from sngnn_ros.scene import (
+from sngnn_ros.core.scene import (
     Entity,
     Interaction,
     Scene,

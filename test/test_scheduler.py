@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import pytest
 
-from sngnn_ros.scheduler import MapScheduler
+from sngnn_ros.estimator.scheduler import MapScheduler
 
 WAIT = 20.0
 

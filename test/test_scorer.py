@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sngnn_ros.costmap import GridGeometry, HeadingPolicy, compute_costmap
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.scene import Entity, Interaction, Scene
-from sngnn_ros.scorer import (
+from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.scene import Entity, Interaction, Scene
+from sngnn_ros.estimator.scorer import (
     Cancelled,
     LocalScorer,
     MapJob,

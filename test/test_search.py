@@ -18,10 +18,10 @@ import pytest
 
 optuna = pytest.importorskip("optuna", reason="needs Optuna (the `search` extra)")
 
-from sngnn_ros.search import study as search_mod  # noqa: E402
-from sngnn_ros.search.defaults import DEFAULT_PRUNER, PRUNER_NAMES  # noqa: E402
-from sngnn_ros.search.pruners import PRUNERS, make_pruner, replay  # noqa: E402
-from sngnn_ros.search.study import (  # noqa: E402
+from sngnn_ros.offline.search import study as search_mod  # noqa: E402
+from sngnn_ros.offline.search.defaults import DEFAULT_PRUNER, PRUNER_NAMES  # noqa: E402
+from sngnn_ros.offline.search.pruners import PRUNERS, make_pruner, replay  # noqa: E402
+from sngnn_ros.offline.search.study import (  # noqa: E402
     SPACES,
     SearchConfig,
     distributions,
@@ -30,7 +30,7 @@ from sngnn_ros.search.study import (  # noqa: E402
     study_name,
     trial_configs,
 )
-from sngnn_ros.search.table import (  # noqa: E402
+from sngnn_ros.offline.search.table import (  # noqa: E402
     MARK_BEGIN,
     MARK_END,
     PRUNE_BEGIN,

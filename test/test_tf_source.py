@@ -15,7 +15,7 @@ from sngnn_ros.msg_adapters.transforms import (
 )
 from std_msgs.msg import Header
 
-from sngnn_ros.frames import FrameError, FrameTransformer, Transform2D
+from sngnn_ros.estimator.frames import FrameError, FrameTransformer, Transform2D
 from sngnn_ros.ros import tf_source
 from sngnn_ros.ros.tf_source import (
     Tf2TransformSource,

@@ -47,8 +47,13 @@ from sngnn_ros.msg_adapters.registry import (
 from sngnn_ros.msg_adapters.robot_pose import odometry_to_xyyaw, pose_with_covariance_to_xyyaw
 from std_msgs.msg import Header
 
-from sngnn_ros.frames import FrameError, FrameTransformer, InMemoryTransformSource, Transform2D
-from sngnn_ros.tracks import Groups, Observation, Tracker, TrackerConfig
+from sngnn_ros.estimator.frames import (
+    FrameError,
+    FrameTransformer,
+    InMemoryTransformSource,
+    Transform2D,
+)
+from sngnn_ros.estimator.tracks import Groups, Observation, Tracker, TrackerConfig
 
 S = 1_000_000_000
 

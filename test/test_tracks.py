@@ -1,4 +1,4 @@
-"""sngnn_ros.tracks (heading rule, velocities, timeouts) and sngnn_ros.orientation (no ROS)."""
+"""estimator.tracks (heading rule, velocities, timeouts) and offline.orientation (no ROS)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,7 @@ import math
 
 import pytest
 
-from sngnn_ros.evaluate import evaluate_scenes
-from sngnn_ros.orientation import orientation_study, with_headings
-from sngnn_ros.tracks import (
+from sngnn_ros.estimator.tracks import (
     DEFAULT_HEADING,
     HEADING_DEFAULTS,
     Observation,
@@ -16,6 +14,8 @@ from sngnn_ros.tracks import (
     TrackerConfig,
     default_heading,
 )
+from sngnn_ros.offline.evaluate import evaluate_scenes
+from sngnn_ros.offline.orientation import orientation_study, with_headings
 
 S = 1_000_000_000
 ROBOT = (0.0, 0.0, 0.5)  # x, y, yaw
@@ -193,7 +193,7 @@ def test_with_headings_replaces_only_human_yaws(fixture_scenes) -> None:
 
 
 def test_orientation_study_rows(fixture_scenes, shipped_model_path) -> None:
-    from sngnn_ros.engine import ComplianceEstimator
+    from sngnn_ros.core.engine import ComplianceEstimator
 
     model = ComplianceEstimator.load(shipped_model_path)
     scenes = fixture_scenes[:20]

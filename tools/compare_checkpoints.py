@@ -15,9 +15,9 @@ import json
 
 import torch
 
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.evaluate import evaluate_file
-from sngnn_ros.model import file_sha256, load_checkpoint
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.model import file_sha256, load_checkpoint
+from sngnn_ros.offline.evaluate import evaluate_file
 
 
 def main() -> int:

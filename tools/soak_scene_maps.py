@@ -3,7 +3,7 @@
 The scene is the soak publisher's: 8 people walking in a 12 m room (seed 0),
 2 objects, the robot on a 1 m circle; each map is the node's default (8 m at
 0.05 m around the robot, adaptive, the robot's heading), made like the
-inference process makes it (`sngnn_ros.scorer`). Prints p50 / p95 / max of
+inference process makes it (`sngnn_ros.estimator.scorer`). Prints p50 / p95 / max of
 the compute time per map.
 
     .venv/bin/python tools/soak_scene_maps.py                 # back to back
@@ -22,13 +22,13 @@ import time
 
 import numpy as np
 
-from sngnn_ros.adaptive import AdaptiveSettings
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.node_config import EstimatorConfig
-from sngnn_ros.pipeline import Snapshot, build_scene, grid_for, headings_for
+from sngnn_ros.core.adaptive import AdaptiveSettings
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.scene import Entity
+from sngnn_ros.estimator.node_config import EstimatorConfig
+from sngnn_ros.estimator.pipeline import Snapshot, build_scene, grid_for, headings_for
+from sngnn_ros.estimator.scorer import MapJob, _make_map, _PlanCache
 from sngnn_ros.ros.soak import ROOM_HALF, _step, _walkers
-from sngnn_ros.scene import Entity
-from sngnn_ros.scorer import MapJob, _make_map, _PlanCache
 
 SPIN = "while True: pass"
 

@@ -2,7 +2,7 @@
  * sngnn_ros._gat_kernel: the attention, aggregation and activation step of one
  * GAT layer over many poses of one scene, fused into a single pass.
  *
- * The engine (sngnn_ros/engine.py) computes each layer's projections with a
+ * The engine (sngnn_ros/core/engine.py) computes each layer's projections with a
  * matmul, node-major: zc[n_in][P][S], S = H*C + 2H, each row holding
  * [z (+ bias) | a_src . z | a_dst . z] for one node at one pose. For every
  * output row r (0 <= r < n_out) with in-neighbour rows nbr[indptr[r]..indptr[r+1])
@@ -233,7 +233,7 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_gat_kernel",
-    "Fused GAT attention/aggregation/activation for sngnn_ros.engine.", -1, methods,
+    "Fused GAT attention/aggregation/activation for sngnn_ros.core.engine.", -1, methods,
     NULL, NULL, NULL, NULL,
 };
 

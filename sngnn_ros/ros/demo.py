@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ..costmap import GridGeometry
+from ..core.costmap import GridGeometry
 
 SHADES = " .:-=+*#%@"  # cost 0 .. 100
 UNKNOWN_CHAR = "?"

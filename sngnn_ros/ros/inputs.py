@@ -3,7 +3,7 @@
 A callback does three things and nothing else: adapt the message (in
 `sngnn_ros.msg_adapters`), store the result as the latest input of its kind,
 and tell the map scheduler that inputs changed. All the work of making a map
-happens elsewhere (`sngnn_ros.scheduler`, `sngnn_ros.scorer`), so a high
+happens elsewhere (`sngnn_ros.estimator.scheduler`, `sngnn_ros.estimator.scorer`), so a high
 input rate costs one cheap callback per message, never a map.
 """
 
@@ -20,9 +20,9 @@ from rclpy.node import Node
 
 from sngnn_ros.msg_adapters import AdapterError
 
-from ..frames import FrameError
-from ..node_config import EstimatorConfig
-from ..pipeline import InputError, SceneInputs
+from ..estimator.frames import FrameError
+from ..estimator.node_config import EstimatorConfig
+from ..estimator.pipeline import InputError, SceneInputs
 from .qos import INPUT_QOS, LATCHED_INPUT_QOS
 from .throttle import ThrottledLog
 

@@ -9,13 +9,13 @@ A managed (lifecycle) node, as Nav2 expects, that composes small parts:
 - `sngnn_ros.ros.wiring.RobotInputs`: the configured people/objects types,
   robot pose source and tf2 transforms into ``global_frame`` (trackers for
   people_msgs, hri, detection3d);
-- `sngnn_ros.scheduler.MapScheduler`: a thread that makes a map whenever the
+- `sngnn_ros.estimator.scheduler.MapScheduler`: a thread that makes a map whenever the
   inputs changed, at most ``rate_hz`` times a second, and drops maps that
   newer inputs overtook;
-- `sngnn_ros.estimation.Estimation`: bounded scenes from the latest inputs,
-  and the network (`sngnn_ros.scorer`), in a worker process of its own by
+- `sngnn_ros.estimator.estimation.Estimation`: bounded scenes from the latest inputs,
+  and the network (`sngnn_ros.estimator.scorer`), in a worker process of its own by
   default, so that message handling can never starve inference;
-- `sngnn_ros.health`: the statuses published on ``/diagnostics`` at 1 Hz.
+- `sngnn_ros.estimator.health`: the statuses published on ``/diagnostics`` at 1 Hz.
 
 Lifecycle: ``configure`` loads the model (starts the worker process) and
 creates the subscriptions, publishers and the `get_compliance` service;
@@ -60,12 +60,14 @@ from sngnn_ros.msg_adapters.markers import scene_markers
 from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info
 from sngnn_ros.msg_adapters.registry import MessagePackageMissing
 
-from ..costmap import FREE, Costmap, GridGeometry
-from ..estimation import Estimation
-from ..frames import FrameError, FrameTransformer, TransformSource, normalize_frame
-from ..health import MapStats, assess
-from ..node_config import MAX_CELLS, EstimatorConfig
-from ..pipeline import (
+from ..core.costmap import FREE, Costmap, GridGeometry
+from ..core.resources import ResourceError, default_model_path
+from ..core.scene import SceneError
+from ..estimator.estimation import Estimation
+from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
+from ..estimator.health import MapStats, assess
+from ..estimator.node_config import MAX_CELLS, EstimatorConfig
+from ..estimator.pipeline import (
     INTERACTIONS,
     OBJECTS,
     PEOPLE,
@@ -75,10 +77,8 @@ from ..pipeline import (
     SceneInputs,
     grid_for,
 )
-from ..resources import ResourceError, default_model_path
-from ..scene import SceneError
-from ..scheduler import MapScheduler
-from ..scorer import Cancelled, ScorerError
+from ..estimator.scheduler import MapScheduler
+from ..estimator.scorer import Cancelled, ScorerError
 from .entry import run_node
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
@@ -107,7 +107,7 @@ class SocialCostmapNode(LifecycleNode):
     Args:
         transform_source: where transforms come from: by default tf2_ros when it
             can be imported (else none: single-frame behaviour); tests pass a
-            `sngnn_ros.frames.InMemoryTransformSource`, or None for "no tf2".
+            `sngnn_ros.estimator.frames.InMemoryTransformSource`, or None for "no tf2".
         kwargs: for rclpy's node (context, namespace, parameter_overrides, ...).
 
     Raises:

@@ -23,7 +23,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ..node_config import PARAMETERS, EstimatorConfig, ParamSpec, validate
+from ..estimator.node_config import PARAMETERS, EstimatorConfig, ParamSpec, validate
 
 __all__ = ["NodeParameters", "ParameterError", "descriptor"]
 

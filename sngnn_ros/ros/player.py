@@ -11,7 +11,7 @@ the ROS parameters of the same names (``scene_file``, ``index``, ``rate_hz``,
 ``frame_id``, ``offset_x``/``offset_y``/``offset_yaw``,
 ``publish_interactions``), which ``--ros-args -p`` overrides.
 
-SocNav1 numbers are converted by `sngnn_ros.scene.read_socnav1` (robot frame,
+SocNav1 numbers are converted by `sngnn_ros.core.scene.read_socnav1` (robot frame,
 REP 103, metres). The robot sits at the origin of that frame facing +x; the
 offset pose moves the whole scene, robot included, so that it can be played
 as map-frame inputs away from the origin. Published at ``rate_hz`` with fresh
@@ -49,9 +49,9 @@ from sngnn_ros.msg_adapters import (
     xyyaw_to_pose_stamped,
 )
 
-from ..pipeline import InteractionRef
-from ..resources import ResourceError, default_scene_path
-from ..scene import LabelledScene, Scene, SceneError, read_socnav1
+from ..core.resources import ResourceError, default_scene_path
+from ..core.scene import LabelledScene, Scene, SceneError, read_socnav1
+from ..estimator.pipeline import InteractionRef
 from .entry import run_node
 from .qos import LATCHED_QOS, STREAM_QOS
 

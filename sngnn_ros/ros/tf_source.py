@@ -1,4 +1,4 @@
-"""A `sngnn_ros.frames.TransformSource` over tf2_ros, imported only when it is used.
+"""A `sngnn_ros.estimator.frames.TransformSource` over tf2_ros, imported only when it is used.
 
 tf2_ros is not on PyPI (so not in a wheel-based venv) but every ROS 2 install
 has it. This module imports it lazily and uses only its public API:
@@ -25,7 +25,7 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.time import Time
 
-from sngnn_ros.frames import FrameError, Transform2D, normalize_frame
+from sngnn_ros.estimator.frames import FrameError, Transform2D, normalize_frame
 from sngnn_ros.msg_adapters import AdapterError
 from sngnn_ros.msg_adapters.transforms import transform_stamped_to_2d
 
@@ -60,7 +60,7 @@ class Tf2TransformSource:
         node: the rclpy node the listener subscribes with (``/tf``, ``/tf_static``).
         cache_s: how much history the buffer keeps [s] (tf2's default 10 s).
         timeout_s: how long one lookup may wait for data [s]; 0 = never block
-            (callbacks stay fast; `sngnn_ros.frames.safe_lookup` falls back to
+            (callbacks stay fast; `sngnn_ros.estimator.frames.safe_lookup` falls back to
             the latest transform instead of waiting).
         spin_thread: give the listener its own thread (see tf2_ros).
         buffer: an existing ``tf2_ros.Buffer`` to use instead (no listener is made).

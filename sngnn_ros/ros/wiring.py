@@ -4,9 +4,9 @@
 ``robot_pose_source``, ``global_frame`` (and the adapter options) into the
 per-message functions the node subscribes with (`InputSubscriptions.add`):
 each adapts one message (`sngnn_ros.msg_adapters.registry`), moves it into
-``global_frame`` at its stamp (`sngnn_ros.frames.FrameTransformer`, the
+``global_frame`` at its stamp (`sngnn_ros.estimator.frames.FrameTransformer`, the
 fall-back rule of `safe_lookup`), and, for trackers (people_msgs, hri,
-detection3d), merges it into a `sngnn_ros.tracks.Tracker` and returns the
+detection3d), merges it into a `sngnn_ros.estimator.tracks.Tracker` and returns the
 current tracks. Work per message is proportional to the message (and the
 tracks it updates), never to the map.
 
@@ -39,11 +39,11 @@ from sngnn_ros.msg_adapters.registry import (
     robot_pose_source,
 )
 
-from ..frames import FrameError, FrameTransformer, normalize_frame
-from ..node_config import EstimatorConfig
-from ..pipeline import INTERACTIONS, ROBOT, InteractionRef, SceneInputs
-from ..scene import Entity
-from ..tracks import Groups, Tracker, TrackerConfig
+from ..core.scene import Entity
+from ..estimator.frames import FrameError, FrameTransformer, normalize_frame
+from ..estimator.node_config import EstimatorConfig
+from ..estimator.pipeline import INTERACTIONS, ROBOT, InteractionRef, SceneInputs
+from ..estimator.tracks import Groups, Tracker, TrackerConfig
 
 __all__ = ["RobotInputs", "split_classes"]
 

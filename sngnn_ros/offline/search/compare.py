@@ -68,7 +68,7 @@ class Row:
                 "--out", str(out)]
 
     def model_config(self) -> Any:
-        from ..archs import make_config
+        from ...core.archs import make_config
 
         return make_config(self.arch, hidden=self.hidden, heads=self.heads, layers=self.layers,
                            transform=self.transform)
@@ -117,7 +117,7 @@ def _append(path: str | Path, rec: dict[str, Any]) -> None:
 
 def _run_record(row: Row, seed: int, ckpt: Path, extra: Sequence[str]) -> dict[str, Any] | None:
     """The record of a finished run from its checkpoint, or None when it is not this run's."""
-    from ..model import CheckpointError, file_sha256, load_checkpoint
+    from ...core.model import CheckpointError, file_sha256, load_checkpoint
 
     try:
         model, meta = load_checkpoint(ckpt)
@@ -196,8 +196,8 @@ def run_plan(rows: list[Row], seeds: Iterable[int], results: str | Path, runs: s
 
 # ------------------------------------------------------------------ cost per map
 def typical_scene(dev: str | Path) -> Any:
+    from ...core.scene import read_socnav1
     from ..bench import pick_scenes
-    from ..scene import read_socnav1
 
     return pick_scenes(read_socnav1(dev))[0]
 
@@ -208,9 +208,9 @@ def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> tuple[float, int
     import numpy as np
     import torch
 
-    from ..costmap import GridGeometry
-    from ..engine import ComplianceEstimator
-    from ..model import build_model
+    from ...core.costmap import GridGeometry
+    from ...core.engine import ComplianceEstimator
+    from ...core.model import build_model
 
     torch.manual_seed(0)
     est = ComplianceEstimator(build_model(row.model_config()).eval())

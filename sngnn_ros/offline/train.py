@@ -15,10 +15,10 @@ from typing import Any, TextIO
 import numpy as np
 import torch
 
+from ..core.model import GAT, GATConfig, build_model, file_sha256, load_checkpoint, save_checkpoint
+from ..core.scene import LabelledScene, mirror, read_socnav1
 from .data import GraphSet
 from .host import host_info
-from .model import GAT, GATConfig, build_model, file_sha256, load_checkpoint, save_checkpoint
-from .scene import LabelledScene, mirror, read_socnav1
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg
     new frame — the poses a costmap asks about, near the labelled one. Seeded by
     its own generator, so the training stream is the same with or without it.
     """
-    from .scene import points_in_polygon
+    from ..core.scene import points_in_polygon
 
     rng = np.random.default_rng([seed, 0xA06])
     out = []

@@ -20,11 +20,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .costmap import GridGeometry, HeadingPolicy, compute_costmap
-from .engine import ComplianceEstimator
+from ..core.costmap import GridGeometry, HeadingPolicy, compute_costmap
+from ..core.engine import ComplianceEstimator
+from ..core.proxemics import ProxemicsModel
+from ..core.scene import LabelledScene, SceneError, from_socnav1
 from .evaluate import model_name
-from .proxemics import ProxemicsModel
-from .scene import LabelledScene, SceneError, from_socnav1
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -13,7 +13,7 @@ and the ratios stay meaningful):
 - a large fp32 matmul, as the machine's arithmetic ceiling.
 
 `sngnn bench --adaptive` (`run_adaptive_bench`) instead times whole costmaps,
-exact against adaptive (`sngnn_ros.adaptive`), for the maps of issue 12.
+exact against adaptive (`sngnn_ros.core.adaptive`), for the maps of issue 12.
 
 GFLOP/s counts the multiply-adds of the pruned forward the engine actually
 runs (weight matmuls + attention-weighted sums), so it is an efficiency
@@ -32,17 +32,17 @@ from typing import Any
 import numpy as np
 import torch
 
-from .costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
-from .engine import ComplianceEstimator, ScenePlan, union_edges, union_features
-from .graph import TYPE_COLUMNS
-from .resources import default_scene_path
-from .scene import Entity, LabelledScene, Scene, read_socnav1
+from ..core.costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
+from ..core.engine import ComplianceEstimator, ScenePlan, union_edges, union_features
+from ..core.graph import TYPE_COLUMNS
+from ..core.resources import default_scene_path
+from ..core.scene import Entity, LabelledScene, Scene, read_socnav1
 
 
 def backend_name(est: ComplianceEstimator) -> str:
     """'c kernel (avx512f)' or 'torch ops': what runs each layer's attention step."""
     if est.backend == "c":
-        from .engine import _gat_kernel
+        from ..core.engine import _gat_kernel
 
         return f"c kernel ({_gat_kernel.isa()})"
     return "torch ops"
@@ -138,9 +138,9 @@ def hwm():  # peak resident set of this process [KiB] (VmHWM: not inherited acro
             return float(line.split()[1])
 
 torch.set_num_threads(int(sys.argv[4]))
-from sngnn_ros.engine import ComplianceEstimator
-from sngnn_ros.scene import read_socnav1
-from sngnn_ros.bench import _poses_in_room
+from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.scene import read_socnav1
+from sngnn_ros.offline.bench import _poses_in_room
 est = ComplianceEstimator.load(sys.argv[1] or None)
 ls = read_socnav1(sys.argv[2])[int(sys.argv[3])]
 poses = _poses_in_room(ls, int(sys.argv[5]), np.random.default_rng(0))

@@ -62,7 +62,7 @@ class MapStats:
             self.problem = None
 
     def dropped(self, counts: Mapping[str, int]) -> None:
-        """Entities left out of a scene by the caps (`sngnn_ros.bounds`)."""
+        """Entities left out of a scene by the caps (`sngnn_ros.estimator.bounds`)."""
         with self._lock:
             for k, n in counts.items():
                 self.dropped_total[k] = self.dropped_total.get(k, 0) + n

@@ -30,7 +30,7 @@ def _share_dirs() -> list[Path]:
         if prefix:
             dirs.append(Path(prefix) / "share" / PACKAGE)
     dirs.append(Path(sys.prefix) / "share" / PACKAGE)  # pip install into a venv
-    dirs.append(Path(__file__).resolve().parent.parent)  # a source checkout
+    dirs.append(Path(__file__).resolve().parents[2])  # a source checkout: sngnn_ros/core/..
     seen, out = set(), []
     for d in dirs:
         if d not in seen:

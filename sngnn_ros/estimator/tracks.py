@@ -36,8 +36,8 @@ import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
+from ..core.scene import Entity
 from .frames import Transform2D
-from .scene import Entity
 
 __all__ = [
     "DEFAULT_HEADING",

@@ -4,7 +4,7 @@
 room, robot pose, explicit interactions) with its frame and times, enforces
 the frame rule and the input age limit, and hands out consistent snapshots.
 `build_scene`, `grid_for` and `headings_for` turn a snapshot and an
-`EstimatorConfig` into the arguments of `sngnn_ros.costmap.compute_costmap`.
+`EstimatorConfig` into the arguments of `sngnn_ros.core.costmap.compute_costmap`.
 
 Times: ``stamp_ns`` are message stamps on the ROS clock ([ns], 0 = no
 stamp); ``arrival_ns`` are `time.monotonic_ns()` readings taken when a
@@ -23,10 +23,10 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from .costmap import GridGeometry, HeadingPolicy
-from .interactions import infer_interactions
+from ..core.costmap import GridGeometry, HeadingPolicy
+from ..core.interactions import infer_interactions
+from ..core.scene import Entity, Interaction, Scene
 from .node_config import EstimatorConfig
-from .scene import Entity, Interaction, Scene
 
 __all__ = [
     "InputError",

@@ -22,7 +22,7 @@ refined by a pattern search, numpy only.
 
 Command line::
 
-    python -m sngnn_ros.proxemics fit --train socnav_training.json --out models/proxemics.json
+    python -m sngnn_ros.core.proxemics fit --train socnav_training.json --out models/proxemics.json
 """
 
 from __future__ import annotations
@@ -361,7 +361,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         print(f"proxemics fit: {exc}", file=sys.stderr)
         return 2
     model.meta["fit"]["train_data"] = Path(args.train).name
-    model.meta["fit"]["command"] = "python -m sngnn_ros.proxemics " + " ".join(
+    model.meta["fit"]["command"] = "python -m sngnn_ros.core.proxemics " + " ".join(
         shlex.quote(a) for a in sys.argv[1:]
     )
     fit = model.meta["fit"]
@@ -379,7 +379,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m sngnn_ros.proxemics",
+    p = argparse.ArgumentParser(prog="python -m sngnn_ros.core.proxemics",
                                 description="Gaussian personal-space baseline (SocNav1).")
     sub = p.add_subparsers(dest="command", required=True)
     f = sub.add_parser("fit", help="fit the parameters on a training split and write JSON")

@@ -38,10 +38,10 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from .adaptive import AdaptiveSettings, EvaluationCancelled
-from .costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
-from .engine import ComplianceEstimator, ScenePlan
-from .scene import Scene
+from ..core.adaptive import AdaptiveSettings, EvaluationCancelled
+from ..core.costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
+from ..core.engine import ComplianceEstimator, ScenePlan
+from ..core.scene import Scene
 
 __all__ = [
     "Cancelled",
@@ -81,7 +81,7 @@ class MapJob:
     headings: HeadingPolicy
     outside: int
     robot: tuple[float, float, float] | None = None
-    evaluation: str = "exact"  # or "adaptive" (sngnn_ros.adaptive)
+    evaluation: str = "exact"  # or "adaptive" (sngnn_ros.core.adaptive)
     adaptive: AdaptiveSettings | None = None
 
 

@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from .costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
-from .engine import ComplianceEstimator
-from .scene import LabelledScene
+from ..core.costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
+from ..core.engine import ComplianceEstimator
+from ..core.scene import LabelledScene
 
 WORST_KEPT = 5
 

@@ -2,7 +2,7 @@
 
 Every layer here works on a batch of graphs given as one disjoint union: node
 features ``x`` (n, F) and directed edges ``src -> dst`` (E,) with self-loops
-already in the list (both transforms of `sngnn_ros.graph` add them), plus, for
+already in the list (both transforms of `sngnn_ros.core.graph` add them), plus, for
 the relational layers, an ``edge_type`` (E,) per edge. The graph is always an
 argument of ``forward``; no layer stores it.
 
@@ -15,7 +15,7 @@ Models (``ARCH`` = registry name; `ArchConfig.arch` picks one)::
     rgcn_gat_interleaved  RGCN, GAT, RGCN, GAT, ... (L in all), one width
     rgcn_gat_decreasing   as stacked, widths decreasing linearly to the 1-unit output
 
-(``gat`` is `sngnn_ros.model.GAT`.) Any of them runs on either transform
+(``gat`` is `sngnn_ros.core.model.GAT`.) Any of them runs on either transform
 (`ArchConfig.transform`). Transform 1 has no edge labels (``edge_type`` is -1
 everywhere): relational layers then see one relation, i.e. every edge is
 relation 0 — RGCN becomes a mean-aggregating GCN with a root weight and GG-NN
@@ -25,7 +25,7 @@ Hidden layers are followed by ELU (or ReLU); the last layer has one unit and
 the output is that unit at each graph's robot node, raw (not clamped), on the
 0..1 compliance scale. Inputs are standardised first with the training set's
 feature mean and std (buffers ``feat_mean``/``feat_std``, set by
-`sngnn_ros.train.train` and saved in the checkpoint).
+`sngnn_ros.offline.train.train` and saved in the checkpoint).
 """
 
 from __future__ import annotations

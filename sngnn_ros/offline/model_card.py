@@ -6,10 +6,10 @@ import datetime as _dt
 from pathlib import Path
 from typing import Any
 
-from .engine import ComplianceEstimator
+from ..core.engine import ComplianceEstimator
+from ..core.model import file_sha256
 from .evaluate import evaluate_file
 from .host import describe_host, host_info
-from .model import file_sha256
 
 
 def write_model_card(

@@ -14,9 +14,9 @@ every architecture and transform, on every machine and after every restart.
 `sampler="tpe"` lets Optuna's TPE sampler propose each study's trials from its
 own results instead (same ranges; not paired, for extending a search).
 
-Each trial trains with `sngnn_ros.train.train` (mirror augmentation, dev
+Each trial trains with `sngnn_ros.offline.train.train` (mirror augmentation, dev
 selection, capped at a few epochs and minutes), reports its dev MSE after every
-epoch, and the study's pruner may stop it there (`sngnn_ros.search.pruners`).
+epoch, and the study's pruner may stop it there (`sngnn_ros.offline.search.pruners`).
 
 The sampled `hidden` is the width of a hidden layer for every architecture: a
 GAT layer of `heads` heads gets hidden // heads units per head (the GAT config
@@ -44,9 +44,9 @@ import optuna
 import sqlalchemy.exc
 from optuna.trial import TrialState
 
-from ..archs import ARCHS, make_config
+from ...core.archs import ARCHS, make_config
+from ...core.scene import LabelledScene
 from ..host import host_info
-from ..scene import LabelledScene
 from ..train import TrainConfig, train
 from .defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, SAMPLERS
 from .pruners import PRUNERS, make_pruner

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from .interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 
 __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -23,7 +23,7 @@ PEOPLE_TYPES = ("pose_array", "people_msgs", "hri", "detection3d")
 OBJECT_TYPES = ("pose_array", "detection3d")
 HEADING_MODES = ("robot", "min", "mean")
 EXECUTORS = ("single_threaded", "multi_threaded")
-EVALUATIONS = ("exact", "adaptive")  # sngnn_ros.costmap.EVALUATIONS (kept import-free of torch)
+EVALUATIONS = ("exact", "adaptive")  # core.costmap.EVALUATIONS (kept import-free of torch)
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
 
 

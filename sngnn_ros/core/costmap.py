@@ -148,7 +148,7 @@ class Costmap:
     """A social costmap: compliance (NaN outside the room) and cost (-1 unknown).
 
     With the exact evaluation every cell inside the room is scored by the
-    network. With the adaptive one (`sngnn_ros.adaptive`) the cells in
+    network. With the adaptive one (`sngnn_ros.core.adaptive`) the cells in
     `scored` hold the network's own score and the other inside cells hold
     compliance interpolated bilinearly from scored ones; `cost` is made from
     `compliance` the same way in both cases.
@@ -209,7 +209,7 @@ def compute_costmap(
         plan: a plan of `scene` made earlier by `estimator.plan` (saves re-planning).
         evaluation: "exact" scores every inside cell (the reference);
             "adaptive" scores a quadtree of cells refined where the map varies
-            and interpolates the rest (`sngnn_ros.adaptive`; its error against
+            and interpolates the rest (`sngnn_ros.core.adaptive`; its error against
             the exact map is measured by `sngnn accuracy`).
         adaptive: the adaptive evaluation's settings (default `AdaptiveSettings()`).
         should_stop: adaptive only: polled between refinement passes; when it

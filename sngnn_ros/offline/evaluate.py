@@ -7,9 +7,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ..core.engine import ComplianceEstimator
+from ..core.scene import LabelledScene, read_socnav1
 from .data import GraphSet
-from .engine import ComplianceEstimator
-from .scene import LabelledScene, read_socnav1
 from .train import predict
 
 

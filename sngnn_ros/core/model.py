@@ -15,7 +15,7 @@ robot node (node 0 of every graph): the compliance score on the 0..1 scale
 
 This module holds the parameters and a general edge-list forward for a batch
 of graphs of any topology (training, evaluation, the per-pose reference).
-`sngnn_ros.engine` runs the same parameters over thousands of poses of one
+`sngnn_ros.core.engine` runs the same parameters over thousands of poses of one
 scene, exploiting the shared topology.
 """
 

@@ -1,15 +1,15 @@
 """What an unknown facing direction costs: SocNav1 scenes scored with assumed headings.
 
 ROS-free; backs ``sngnn orientation``. people_msgs and vision_msgs trackers
-give no orientation for people standing still, so `sngnn_ros.tracks` must
+give no orientation for people standing still, so `sngnn_ros.estimator.tracks` must
 assume one. This module replaces every human's yaw in SocNav1 scenes by each
-candidate of `sngnn_ros.tracks.default_heading` (the robot is at the origin of
+candidate of `sngnn_ros.estimator.tracks.default_heading` (the robot is at the origin of
 each scene, yaw 0) or by uniform random yaws, and reports the model's MSE
 against the human labels (0..1 scale), both
 
 - with the scenes' own links (only the orientation is wrong), and
 - with links inferred from the assumed yaws by the node's rule
-  (`sngnn_ros.interactions`), which is what the node does when a tracker gives
+  (`sngnn_ros.core.interactions`), which is what the node does when a tracker gives
   neither orientations nor interactions.
 
 The true yaws give the reference rows. Objects keep their orientation.
@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from ..core.interactions import with_inferred_interactions
+from ..core.scene import Entity, LabelledScene
+from ..estimator.tracks import HEADING_DEFAULTS, default_heading
 from .evaluate import evaluate_scenes
-from .interactions import with_inferred_interactions
-from .scene import Entity, LabelledScene
-from .tracks import HEADING_DEFAULTS, default_heading
 
 __all__ = ["ROBOT_AT_ORIGIN", "STUDY_POLICIES", "orientation_study", "with_headings"]
 

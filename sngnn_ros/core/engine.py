@@ -20,7 +20,7 @@ csrc/gat_kernel.c), as one pass over the matmul's output; where the extension
 is not built the same step runs as PyTorch tensor ops (`backend="torch"`),
 about half as fast.
 
-The result equals the general edge-list forward of `sngnn_ros.model.GAT`
+The result equals the general edge-list forward of `sngnn_ros.core.model.GAT`
 (one graph per pass) to float tolerance; tests check this for both backends.
 """
 
@@ -56,7 +56,7 @@ from .resources import default_model_path
 from .scene import Scene, poses_array
 
 try:  # the fused C step; absent when the package was installed without a C compiler
-    from . import _gat_kernel
+    from .. import _gat_kernel
 except ImportError:  # pragma: no cover - depends on how the package was built
     _gat_kernel = None
 

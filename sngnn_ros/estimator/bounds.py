@@ -26,8 +26,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.scene import Entity, Scene
 from .pipeline import InputError, InteractionRef, Snapshot
-from .scene import Entity, Scene
 
 __all__ = ["Bounds", "Region", "bound_snapshot", "radius_effect"]
 
@@ -147,7 +147,7 @@ def radius_effect(scenes: Sequence[Scene], estimator: object, radii: Sequence[fl
     compliance at the robot pose, the largest share of cells whose published
     cost changes, and the number of scenes with any changed cell.
     """
-    from .costmap import GridGeometry, HeadingPolicy, compute_costmap
+    from ..core.costmap import GridGeometry, HeadingPolicy, compute_costmap
 
     grid = GridGeometry.centred(0.0, 0.0, size_m, size_m, resolution)
     region = Region(grid.origin_x, grid.origin_y, grid.origin_x + grid.width * resolution,

@@ -9,8 +9,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .graph import build_topology, featurize
-from .scene import LabelledScene
+from ..core.graph import build_topology, featurize
+from ..core.scene import LabelledScene
 
 ORIGIN = np.zeros((1, 3))
 

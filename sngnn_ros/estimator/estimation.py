@@ -1,11 +1,11 @@
 """The estimator's work between its inputs and its outputs, without ROS.
 
 `Estimation` owns the scorer (the network, in a worker process by default,
-`sngnn_ros.scorer`) and turns the latest inputs (`SceneInputs`) into what the
+`sngnn_ros.estimator.scorer`) and turns the latest inputs (`SceneInputs`) into what the
 node publishes or answers:
 
 - `make_map(should_stop)`: snapshot the inputs, bound the scene to the grid
-  (`sngnn_ros.bounds`), build it, and have the scorer make the costmap and
+  (`sngnn_ros.estimator.bounds`), build it, and have the scorer make the costmap and
   the score at the robot pose; `Cancelled` when ``should_stop`` turned True;
 - `score(poses, frames)`: the same scene, bounded to the poses, scored at them.
 
@@ -26,13 +26,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .adaptive import AdaptiveSettings
+from ..core.adaptive import AdaptiveSettings
+from ..core.costmap import GridGeometry
+from ..core.scene import Scene
 from .bounds import Bounds, Region, bound_snapshot
-from .costmap import GridGeometry
 from .health import MapStats
 from .node_config import EstimatorConfig
 from .pipeline import InputError, SceneInputs, Snapshot, build_scene, grid_for, headings_for
-from .scene import Scene
 from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
 
 __all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S"]
