@@ -227,7 +227,8 @@ def cmd_table(args: argparse.Namespace) -> int:
 def _adaptive_settings(args: argparse.Namespace):
     from .core.adaptive import AdaptiveSettings
 
-    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m)
+    extra = {} if args.max_range is None else {"max_range": args.max_range}
+    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m, **extra)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -409,6 +410,9 @@ def _adaptive_args(p: argparse.ArgumentParser) -> None:
                    "the finest level's threshold and the range limit scale with it)")
     p.add_argument("--coarse-m", type=float, default=d.coarse_m,
                    help=f"adaptive: coarsest block size [m] (default {d.coarse_m:g})")
+    p.add_argument("--max-range", type=float, default=None,
+                   help="adaptive: a block whose values span more than this [cost units] is "
+                        f"refined (default {d.max_range / d.tolerance:g} x tolerance)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -86,7 +86,7 @@ class AdaptiveSettings:
     """
 
     tolerance: float = 2.0
-    max_range: float = 20.0
+    max_range: float = 30.0
     fine_tolerance: float = 1.0
     coarse_m: float = 1.6
     entity_cell_m: float = 0.15
@@ -94,10 +94,10 @@ class AdaptiveSettings:
     @classmethod
     def for_tolerance(cls, tolerance: float, **kwargs) -> AdaptiveSettings:
         """Settings whose thresholds all scale with `tolerance` [cost units] as the defaults
-        do (fine_tolerance = tolerance / 2, max_range = 10 × tolerance); 0 scores every
+        do (fine_tolerance = tolerance / 2, max_range = 15 × tolerance); 0 scores every
         cell except inside blocks whose values are all equal."""
-        return cls(tolerance=tolerance, fine_tolerance=0.5 * tolerance,
-                   max_range=10.0 * tolerance, **kwargs)
+        kwargs.setdefault("max_range", 15.0 * tolerance)
+        return cls(tolerance=tolerance, fine_tolerance=0.5 * tolerance, **kwargs)
 
     def __post_init__(self) -> None:
         vals = (self.tolerance, self.max_range, self.fine_tolerance, self.coarse_m,
