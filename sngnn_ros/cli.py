@@ -227,8 +227,8 @@ def cmd_table(args: argparse.Namespace) -> int:
 def _adaptive_settings(args: argparse.Namespace):
     from .core.adaptive import AdaptiveSettings
 
-    extra = {} if args.max_range is None else {"max_range": args.max_range}
-    return AdaptiveSettings.for_tolerance(args.tolerance, coarse_m=args.coarse_m, **extra)
+    return AdaptiveSettings.for_tolerance(args.tolerance, max_range=args.max_range,
+                                          coarse_m=args.coarse_m)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

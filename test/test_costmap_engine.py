@@ -304,14 +304,14 @@ def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_sc
 
     monkeypatch.setattr(est, "_forward", spy)
     poses = np.array([[0.5, 0.2, 0.1], [1.0, -1.0, 2.0], [-2.0, 0.5, -1.0]])
+    sequential = ComplianceEstimator(shipped.model, workers=1)
     for n in (1, 3, 100, 600):  # one pose (the service), small and split passes
         seen.clear()
         got = est.score_plan(plan, np.resize(poses, (n, 3)))
         assert seen and all(name.startswith("sngnn-engine") and threads == 1
                             for name, threads in seen), (n, seen)
-        ref = ComplianceEstimator(shipped.model, workers=1).score_plan(plan,
-                                                                       np.resize(poses, (n, 3)))
-        np.testing.assert_allclose(got, ref, atol=1e-6)
+        np.testing.assert_allclose(got, sequential.score_plan(plan, np.resize(poses, (n, 3))),
+                                   atol=1e-6)
 
 
 def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):

@@ -92,12 +92,13 @@ class AdaptiveSettings:
     entity_cell_m: float = 0.15
 
     @classmethod
-    def for_tolerance(cls, tolerance: float, **kwargs) -> AdaptiveSettings:
+    def for_tolerance(cls, tolerance: float, max_range: float | None = None,
+                      **kwargs) -> AdaptiveSettings:
         """Settings whose thresholds all scale with `tolerance` [cost units] as the defaults
-        do (fine_tolerance = tolerance / 2, max_range = 15 × tolerance); 0 scores every
-        cell except inside blocks whose values are all equal."""
-        kwargs.setdefault("max_range", 15.0 * tolerance)
-        return cls(tolerance=tolerance, fine_tolerance=0.5 * tolerance, **kwargs)
+        do (fine_tolerance = tolerance / 2, max_range = 15 × tolerance unless given); 0
+        scores every cell except inside blocks whose values are all equal."""
+        return cls(tolerance=tolerance, fine_tolerance=0.5 * tolerance,
+                   max_range=15.0 * tolerance if max_range is None else max_range, **kwargs)
 
     def __post_init__(self) -> None:
         vals = (self.tolerance, self.max_range, self.fine_tolerance, self.coarse_m,
@@ -134,20 +135,19 @@ class _Lattice:
         """Points scored so far."""
         return self.n_poses // len(self.yaws)
 
-    def _new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.int64]:
+    def new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> NDArray[np.int64]:
         """Flat indices (ascending, each once) of the points (r, c) not scored yet."""
         mark = np.zeros(self.rows * self.cols, dtype=bool)
         mark[r * self.cols + c] = True
         mark &= ~self.scored.ravel()
         return np.flatnonzero(mark)
 
-    def n_new(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> int:
-        """How many of the points (r, c) are not scored yet."""
-        return len(self._new(r, c))
-
     def score(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> None:
         """Score the points (r, c) not scored yet, every heading, in one pass."""
-        flat = self._new(r, c)
+        self.score_new(self.new(r, c))
+
+    def score_new(self, flat: NDArray[np.int64]) -> None:
+        """Score the points `new` returned (none scored since), every heading, in one pass."""
         if len(flat) == 0:
             return
         rr, cc = np.divmod(flat, self.cols)
@@ -277,14 +277,15 @@ def adaptive_compliance(
         offs = np.array([0, half, s])
         rr = (r0[:, None, None] + offs[None, :, None]).repeat(3, 2)
         cc = (c0[:, None, None] + offs[None, None, :]).repeat(3, 1)
-        if lat.n_points + lat.n_new(rr.ravel(), cc.ravel()) >= n_inside:
+        new = lat.new(rr.ravel(), cc.ravel())
+        if lat.n_points + len(new) >= n_inside:
             r_in, c_in = np.nonzero(pad)  # cheaper to score the whole room from here on
             lat.score(r_in, c_in)
             break
         if half == 1:
             _finest(lat, field, block, r0, c0, settings.fine_tolerance, settings.max_range)
             break
-        lat.score(rr.ravel(), cc.ravel())
+        lat.score_new(new)
         v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
         pred = np.empty_like(v)
         pred[:, ::2, ::2] = v[:, ::2, ::2]

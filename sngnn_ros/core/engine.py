@@ -141,6 +141,12 @@ def union_features(topo: Topology, poses: NDArray[np.float64]) -> Tensor:
     return torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_p * topo.n_nodes, -1)
 
 
+def _one_torch_thread_pool(n: int, name: str) -> ThreadPoolExecutor:
+    """n threads, each running torch on one thread."""
+    return ThreadPoolExecutor(n, thread_name_prefix=name, initializer=torch.set_num_threads,
+                              initargs=(1,))
+
+
 class ComplianceEstimator:
     """Scores candidate robot poses of a scene with a trained GAT.
 
@@ -416,15 +422,9 @@ class ComplianceEstimator:
         for passes of one chunk; every thread of both runs torch on one thread."""
         with self._pool_lock:
             if solo:
-                if self._solo is None:
-                    self._solo = ThreadPoolExecutor(1, thread_name_prefix="sngnn-engine-solo",
-                                                    initializer=torch.set_num_threads,
-                                                    initargs=(1,))
+                self._solo = self._solo or _one_torch_thread_pool(1, "sngnn-engine-solo")
                 return self._solo
-            if self._pool is None:
-                self._pool = ThreadPoolExecutor(self.workers, thread_name_prefix="sngnn-engine",
-                                                initializer=torch.set_num_threads,
-                                                initargs=(1,))
+            self._pool = self._pool or _one_torch_thread_pool(self.workers, "sngnn-engine")
             return self._pool
 
     def chunk_size(self, plan: ScenePlan, n_poses: int) -> int:
