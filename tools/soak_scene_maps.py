@@ -15,40 +15,37 @@ the compute time per map.
 from __future__ import annotations
 
 import argparse
-import math
 import subprocess
 import sys
 import time
 
 import numpy as np
 
-from sngnn_ros.core.adaptive import AdaptiveSettings
-from sngnn_ros.core.engine import ComplianceEstimator
+from sngnn_ros.core.resources import default_model_path
 from sngnn_ros.core.scene import Entity
+from sngnn_ros.estimator.estimation import map_job
 from sngnn_ros.estimator.node_config import EstimatorConfig
-from sngnn_ros.estimator.pipeline import Snapshot, build_scene, grid_for, headings_for
-from sngnn_ros.estimator.scorer import MapJob, _make_map, _PlanCache
-from sngnn_ros.ros.soak import ROOM_HALF, _step, _walkers
+from sngnn_ros.estimator.pipeline import Snapshot, build_scene, grid_for
+from sngnn_ros.estimator.scorer import LocalScorer, MapJob
+from sngnn_ros.ros.soak import object_poses, robot_pose, room_polygon, step, walkers
 
 SPIN = "while True: pass"
 
 
 def jobs(n: int, dt: float) -> list[MapJob]:
+    """The maps of the soak's first n periods of dt seconds, as the node makes them."""
     cfg = EstimatorConfig()
-    h = ROOM_HALF
-    room = np.array([[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]])
-    objects = (Entity(100, -4.0, 4.0, 0.0), Entity(101, 4.0, -4.0, math.pi))
-    walkers = _walkers(8, 0)
+    room = room_polygon()
+    objects = tuple(Entity(k, *p) for k, p in enumerate(object_poses(2, 0)))
+    people = walkers(8, 0)
     out = []
     for i in range(n):
-        _step(walkers, dt)
-        a = 0.2 * i * dt
-        robot = (math.cos(a), math.sin(a), a + math.pi / 2)
-        people = tuple(Entity(k, *walkers[k, :3]) for k in range(len(walkers)))
-        scene, _ = build_scene(Snapshot(i, "map", people, objects, room, robot, None, 0, 0), cfg)
-        out.append(MapJob(i, scene, grid_for(cfg, robot, None), headings_for(cfg, robot), -1,
-                          robot, cfg.evaluation,
-                          AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance)))
+        step(people, dt)
+        robot = robot_pose(i * dt)
+        snap = Snapshot(i, "map", tuple(Entity(k, *p[:3]) for k, p in enumerate(people)),
+                        objects, room, robot, None, 0, 0)
+        scene, _ = build_scene(snap, cfg)
+        out.append(map_job(i, scene, grid_for(cfg, robot), cfg, robot))
     return out
 
 
@@ -61,21 +58,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spinners", type=int, default=0,
                     help="processes spinning at nice 19 meanwhile (keep idle cores awake)")
     args = ap.parse_args(argv)
-    est = ComplianceEstimator.load()
-    plans = _PlanCache(est)
+    cfg = EstimatorConfig()
+    scorer = LocalScorer(str(default_model_path()), cfg.chunk, cfg.threads or None)
     todo = jobs(args.maps + 3, 0.2)
     procs = [subprocess.Popen([sys.executable, "-c", SPIN]) for _ in range(args.hog)]
     procs += [subprocess.Popen(["nice", "-n", "19", sys.executable, "-c", SPIN])
               for _ in range(args.spinners)]
     try:
         for job in todo[:3]:  # warm-up
-            _make_map(est, plans, job, None)
+            scorer.costmap(job)
         times = []
         for job in todo[3:]:
             time.sleep(args.gap)
-            t0 = time.perf_counter()
-            _make_map(est, plans, job, None)
-            times.append(time.perf_counter() - t0)
+            times.append(scorer.costmap(job).compute_s)
     finally:
         for p in procs:
             p.kill()

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,7 +35,7 @@ from .node_config import EstimatorConfig
 from .pipeline import InputError, SceneInputs, Snapshot, build_scene, grid_for, headings_for
 from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
 
-__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S"]
+__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S", "map_job"]
 
 RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
 
@@ -61,6 +61,13 @@ class MadeMap:
 def grid_region(grid: GridGeometry) -> Region:
     return Region(grid.origin_x, grid.origin_y, grid.origin_x + grid.width * grid.resolution,
                   grid.origin_y + grid.height * grid.resolution)
+
+
+def map_job(key: Hashable, scene: Scene, grid: GridGeometry, cfg: EstimatorConfig,
+            robot: tuple[float, float, float] | None) -> MapJob:
+    """The costmap job of `scene` on `grid` as the configuration asks for it."""
+    return MapJob(key, scene, grid, headings_for(cfg, robot), cfg.outside_room_cost, robot,
+                  cfg.evaluation, AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance))
 
 
 class Estimation:
@@ -175,9 +182,7 @@ class Estimation:
         snap = self.snapshot(cfg.needs_robot)
         grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
-        job = MapJob(prep.key, prep.scene, grid, headings_for(cfg, snap.robot),
-                     cfg.outside_room_cost, snap.robot, cfg.evaluation,
-                     AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance))
+        job = map_job(prep.key, prep.scene, grid, cfg, snap.robot)
         return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
                        grid)
 

@@ -145,7 +145,29 @@ class PublisherPlan:
     room_vertices: int = 4  # the room is a square, or a regular polygon of this many corners
 
 
-def _walkers(n: int, seed: int) -> np.ndarray:
+def room_polygon(vertices: int = 4) -> np.ndarray:
+    """The soak room: a 12 m square, or a regular polygon of `vertices` corners around it."""
+    h = ROOM_HALF
+    if vertices == 4:
+        return np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+    t = np.linspace(0.0, 2 * math.pi, vertices, endpoint=False)
+    return np.column_stack([h * math.sqrt(2) * np.cos(t), h * math.sqrt(2) * np.sin(t)])
+
+
+def object_poses(n: int, seed: int) -> list[tuple[float, float, float]]:
+    """(x, y, yaw) of the soak's n objects: two fixed ones, then random (from `seed`)."""
+    fixed = [(-4.0, 4.0, 0.0), (4.0, -4.0, math.pi)]
+    extra = [tuple(p) for p in walkers(max(0, n - 2), seed + 2)[:, :3].tolist()]
+    return (fixed + extra)[:n]
+
+
+def robot_pose(t: float) -> tuple[float, float, float]:
+    """The robot t seconds into the soak: a slow circle of 1 m radius, facing along it."""
+    a = 0.2 * t
+    return math.cos(a), math.sin(a), a + math.pi / 2
+
+
+def walkers(n: int, seed: int) -> np.ndarray:
     """(n, 5): x, y, heading, speed [m/s], turn rate [rad/s] of n walkers."""
     rng = np.random.default_rng(seed)
     w = np.empty((n, 5))
@@ -156,7 +178,7 @@ def _walkers(n: int, seed: int) -> np.ndarray:
     return w
 
 
-def _step(w: np.ndarray, dt: float) -> None:
+def step(w: np.ndarray, dt: float) -> None:
     w[:, 2] += w[:, 4] * dt
     w[:, 0] += w[:, 3] * np.cos(w[:, 2]) * dt
     w[:, 1] += w[:, 3] * np.sin(w[:, 2]) * dt
@@ -186,23 +208,15 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     robot_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
     clock = node.get_clock()
 
-    h = ROOM_HALF
-    if plan.room_vertices == 4:
-        room = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
-    else:  # a regular polygon around the square room
-        t = np.linspace(0.0, 2 * math.pi, plan.room_vertices, endpoint=False)
-        room = np.column_stack([h * math.sqrt(2) * np.cos(t), h * math.sqrt(2) * np.sin(t)])
     # static map data: stamp 0 ("never ages", docs/node.md), as a latched map would be
-    room_pub.publish(room_to_polygon(room, plan.frame, 0))
+    room_pub.publish(room_to_polygon(room_polygon(plan.room_vertices), plan.frame, 0))
     objects = PoseArray(header=make_header(plan.frame, 0))
-    fixed = [(-4.0, 4.0, 0.0), (4.0, -4.0, math.pi)]
-    extra = _walkers(max(0, plan.objects - 2), plan.seed + 2)[:, :3].tolist()
-    for x, y, yaw in (fixed + extra)[:plan.objects]:
+    for x, y, yaw in object_poses(plan.objects, plan.seed):
         objects.poses.append(_pose(x, y, yaw, yaw_to_quaternion))
     objects_pub.publish(objects)
 
-    walkers = _walkers(plan.people, plan.seed)
-    burst = _walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
+    people = walkers(plan.people, plan.seed)
+    burst = walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
     t0 = time.monotonic()
     started.set()
     periods = {"people": 1.0 / plan.people_hz if plan.people_hz > 0 else math.inf,
@@ -215,10 +229,10 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
             if now - t0 > plan.seconds or stop.is_set():
                 break
             if due["people"] <= now:
-                _step(walkers, now - last_step)
+                step(people, now - last_step)
                 last_step = now
                 msg = PoseArray(header=make_header(plan.frame, clock.now().nanoseconds))
-                msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in walkers[:, :3]]
+                msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in people[:, :3]]
                 if burst is not None and now - t0 >= plan.burst_after_s:
                     big = PoseArray(header=msg.header)
                     big.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in burst[:, :3]]
@@ -231,9 +245,8 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
                 counts[0] += 1
                 due["people"] += periods["people"]
             if due["robot"] <= now:
-                a = 0.2 * (now - t0)  # a slow circle of 1 m radius
-                pose = xyyaw_to_pose_stamped(math.cos(a), math.sin(a), a + math.pi / 2,
-                                             plan.frame, clock.now().nanoseconds)
+                pose = xyyaw_to_pose_stamped(*robot_pose(now - t0), plan.frame,
+                                             clock.now().nanoseconds)
                 robot_pub.publish(pose)
                 counts[1] += 1
                 due["robot"] += periods["robot"]
