@@ -41,6 +41,7 @@ from typing import Any, TextIO
 
 import numpy as np
 import optuna
+import sqlalchemy.event
 import sqlalchemy.exc
 from optuna.trial import TrialState
 
@@ -145,7 +146,8 @@ def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
     A relative SQLite path (`sqlite:///docs/x.db`) is relative to the current
     directory; its folder is created (with `create`; else a missing file is a
     ValueError). SQLite waits up to 60 s for a lock held by another process
-    instead of failing.
+    instead of failing, and every transaction on it takes the write lock at once
+    (`_serialise_sqlite`), so that two workers can never both pop one queued trial.
     """
     engine_kwargs: dict[str, Any] = {}
     if url.startswith("sqlite:///"):
@@ -158,9 +160,12 @@ def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
         try:
             with warnings.catch_warnings():  # heartbeats are "experimental" since Optuna 2.9
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                return optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
-                                                  heartbeat_interval=HEARTBEAT_S,
-                                                  grace_period=GRACE_S)
+                storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
+                                                     heartbeat_interval=HEARTBEAT_S,
+                                                     grace_period=GRACE_S)
+            if url.startswith("sqlite:///"):
+                _serialise_sqlite(storage.engine)
+            return storage
         except sqlalchemy.exc.SQLAlchemyError:
             # workers starting together on a new database race to create its tables
             # ("table studies already exists"): the loser finds them there next time
@@ -168,6 +173,28 @@ def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
                 raise
             time.sleep(0.5 * (attempt + 1))
     raise AssertionError("unreachable")
+
+
+def _serialise_sqlite(engine: sqlalchemy.engine.Engine) -> None:
+    """Make every transaction on a SQLite engine BEGIN IMMEDIATE.
+
+    Optuna pops a queued trial by reading it as WAITING and writing RUNNING in
+    one transaction ("SELECT ... FOR UPDATE", which SQLite ignores). With
+    SQLite's deferred transactions two processes can both read WAITING before
+    either writes, both run the trial, and the second to finish fails with
+    "Cannot tell a COMPLETE trial". An immediate transaction holds the write
+    lock from its first read, so the second reader waits and then sees RUNNING.
+    """
+
+    @sqlalchemy.event.listens_for(engine, "connect")
+    def _no_implicit_begin(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None  # the driver's own BEGIN handling off
+
+    @sqlalchemy.event.listens_for(engine, "begin")
+    def _begin_immediate(connection: Any) -> None:
+        connection.exec_driver_sql("BEGIN IMMEDIATE")
+
+    engine.dispose()  # connections opened while creating the storage lack the hook
 
 
 def quiet_optuna() -> None:
