@@ -39,7 +39,7 @@ setup(
         Extension(
             f"{PACKAGE}._gat_kernel",
             [f"{PACKAGE}/csrc/gat_kernel.c"],
-            extra_compile_args=["-O3", "-std=c11"],
+            extra_compile_args=["-O3", "-std=c11", "-ffp-contract=fast"],
             optional=True,  # no compiler: install without it (engine falls back to torch)
         ),
     ],

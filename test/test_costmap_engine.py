@@ -124,6 +124,26 @@ def test_engine_equals_per_pose_loop(fixture_scenes, act, layers, backend):
     assert varied >= 3, "the random model must give unclamped, varying outputs"
 
 
+@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+@pytest.mark.parametrize(("hidden", "heads"), [(7, 3), (24, 2), (40, 2), (16, 5), (1, 1)])
+def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads):
+    """The C forward pads each layer's projection to whole 16-float vectors and runs its
+    matmuls in panels of 64 columns: widths on either side of those edges (27, 52, 84,
+    90 and 3 columns) give the per-pose loop's scores, with people in interactions,
+    objects, and a pose on top of a person (distance 0: bearing undefined)."""
+    est = ComplianceEstimator(random_gat(hidden + heads, hidden=hidden, heads=heads, layers=3),
+                              backend="c", workers=1)
+    rng = np.random.default_rng(hidden)
+    for ls in fixture_scenes[::9]:
+        poses = np.column_stack([rng.uniform(-6, 6, 70), rng.uniform(-6, 6, 70),
+                                 rng.uniform(-math.pi, math.pi, 70)])
+        if ls.scene.humans:
+            h = ls.scene.humans[0]
+            poses[0] = (h.x, h.y, 0.3)
+        np.testing.assert_allclose(est.score(ls.scene, poses),
+                                   est.score_reference(ls.scene, poses), atol=1e-5)
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_engine_shipped_model_equals_loop(shipped, fixture_scenes, backend):
     est = ComplianceEstimator(shipped.model, backend=backend, chunk=45)
@@ -285,15 +305,16 @@ def test_worker_pool_matches_sequential_and_is_thread_safe(shipped, fixture_scen
 
 def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,
                                                              monkeypatch):
-    """With workers > 1 no pass runs in the caller's thread, whose torch intra-op threads
-    (2 here) stall when another process holds a core; the engine's threads run torch on
-    one thread. The scores are the same as the caller's thread would give."""
+    """Torch backend: with workers > 1 no pass runs in the caller's thread, whose torch
+    intra-op threads (2 here) stall when another process holds a core; the engine's
+    threads run torch on one thread. The scores are the same as the caller's thread
+    would give."""
     import threading
 
     import torch
 
     sc = fixture_scenes[4].scene
-    est = ComplianceEstimator(shipped.model, workers=2)
+    est = ComplianceEstimator(shipped.model, workers=2, backend="torch")
     plan = est.plan(sc)
     seen: list[tuple[str, int]] = []
     forward = est._forward
@@ -304,7 +325,7 @@ def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_sc
 
     monkeypatch.setattr(est, "_forward", spy)
     poses = np.array([[0.5, 0.2, 0.1], [1.0, -1.0, 2.0], [-2.0, 0.5, -1.0]])
-    sequential = ComplianceEstimator(shipped.model, workers=1)
+    sequential = ComplianceEstimator(shipped.model, workers=1, backend="torch")
     for n in (1, 3, 100, 600):  # one pose (the service), small and split passes
         seen.clear()
         got = est.score_plan(plan, np.resize(poses, (n, 3)))
@@ -312,6 +333,40 @@ def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_sc
                             for name, threads in seen), (n, seen)
         np.testing.assert_allclose(got, sequential.score_plan(plan, np.resize(poses, (n, 3))),
                                    atol=1e-6)
+
+
+@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+def test_c_passes_share_chunks_between_caller_and_workers(shipped, fixture_scenes,
+                                                          monkeypatch):
+    """C backend: the caller scores chunks itself (a one-chunk pass never leaves its
+    thread) and the pool's threads take the rest from the same queue; every chunk is
+    scored once, and the scores equal one thread's."""
+    import threading
+
+    sc = fixture_scenes[4].scene
+    est = ComplianceEstimator(shipped.model, workers=2, backend="c")
+    plan = est.plan(sc)
+    seen: list[tuple[str, int]] = []
+    forward = est._forward
+
+    def spy(plan, poses, blocks=None):
+        seen.append((threading.current_thread().name, len(poses)))
+        return forward(plan, poses, blocks)
+
+    monkeypatch.setattr(est, "_forward", spy)
+    rng = np.random.default_rng(3)
+    sequential = ComplianceEstimator(shipped.model, workers=1, backend="c")
+    caller = threading.current_thread().name
+    for n in (1, 3, 100, 600, 5000):
+        seen.clear()
+        poses = np.column_stack([rng.uniform(-4, 4, n), rng.uniform(-4, 4, n),
+                                 rng.uniform(-3, 3, n)])
+        got = est.score_plan(plan, poses)
+        assert sum(k for _, k in seen) == n  # each chunk once
+        assert {name for name, _ in seen} <= {caller, "sngnn-engine_0", "sngnn-engine_1"}
+        if est.chunk_size(plan, n) >= n:
+            assert [name for name, _ in seen] == [caller]
+        np.testing.assert_array_equal(got, sequential.score_plan(plan, poses))
 
 
 def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
@@ -330,8 +385,8 @@ def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
                 if workers > 1 and n_chunks > 1:
                     assert n_chunks % workers == 0, (n_poses, workers, size)
                 # a pass of a few hundred poses is shared by the workers, a tiny one is not
-                if workers > 1 and n_poses >= workers * engine.MIN_SPLIT:
+                if workers > 1 and n_poses * rows >= workers * engine.MIN_SPLIT:
                     assert n_chunks >= workers, (n_poses, workers, size)
-                if n_poses < engine.MIN_SPLIT * 2 and size * rows <= engine.CHUNK_ROWS:
+                if n_poses * rows < engine.MIN_SPLIT * 2 and size * rows <= engine.CHUNK_ROWS:
                     assert n_chunks == 1, (n_poses, workers, size)
     assert ComplianceEstimator(shipped.model, chunk=7).chunk_size(small, 6400) <= 7

@@ -130,4 +130,4 @@ def test_inconsistent_sizes_are_refused():
 
 
 def test_reports_its_instruction_set():
-    assert kernel.isa() in {"avx512f", "avx2", "baseline"}
+    assert kernel.isa() in {"x86-64-v4", "x86-64-v3", "avx512f", "avx2", "baseline"}

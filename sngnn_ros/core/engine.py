@@ -38,6 +38,7 @@ import torch.nn.functional as F
 from numpy.typing import NDArray
 from torch import Tensor
 
+from . import kernel as ckernel
 from .graph import (
     HUMAN,
     INTERACTION,
@@ -51,6 +52,7 @@ from .graph import (
     featurize,
     featurize_blocks,
 )
+from .kernel import KernelPlan, KernelWeights
 from .model import ACTIVATIONS, GAT, load_checkpoint
 from .resources import default_model_path
 from .scene import Scene, poses_array
@@ -65,9 +67,9 @@ DEFAULT_CHUNK = 1024  # most poses per pass
 # so a 16-node scene runs 800 poses at a time and a 45-node one about 280
 CHUNK_ROWS = 12_800
 MIN_CHUNK = 32
-MIN_SPLIT = 64  # fewer poses per worker than this are not worth a thread hand-off
+MIN_SPLIT = 1024  # fewer pose-rows per worker than this are not worth a thread hand-off
+# (64 poses of a 16-row scene, 10 of a 100-person crowd)
 BACKENDS = ("auto", "c", "torch")
-_KERNEL_ACT = {"elu": 1, "relu": 2}  # the kernel's codes; 0 = no activation
 FEATURIZE_CHUNKS = 8  # chunks featurised together
 
 
@@ -107,6 +109,7 @@ class ScenePlan:
     rows: Tensor  # (n0,) node index of each row
     type_spans: tuple[tuple[int, int, int], ...]  # (node type, first row, end row)
     layers: tuple[_LayerPlan, ...]
+    kernel: KernelPlan | None = None  # the C forward's layouts (backend "c")
 
 
 @dataclass(frozen=True)
@@ -188,6 +191,8 @@ class ComplianceEstimator:
         # the shared-topology fast path is specific to the GAT; other architectures
         # run through their own edge-list forward on a disjoint union of the P graphs
         self._layers = self._fold(model) if isinstance(model, GAT) else ()
+        self._kweights = (KernelWeights.pack(self._layers, self.config.activation)
+                          if self._layers and self.backend == "c" else None)
 
     @classmethod
     def load(cls, path: str | Path | None = None, **kwargs) -> ComplianceEstimator:
@@ -287,7 +292,10 @@ class ComplianceEstimator:
             r = np.flatnonzero(types == t)
             assert r[-1] - r[0] + 1 == len(r), "nodes of one type share a depth"
             spans.append((int(t), int(r[0]), int(r[-1]) + 1))
-        return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers))
+        kplan = None
+        if self._kweights is not None:
+            kplan = KernelPlan.build(self._kweights, topo, np.asarray(rows), layers)
+        return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers), kplan)
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
@@ -322,50 +330,28 @@ class ComplianceEstimator:
         robot, src, dst, etype = union_edges(plan.topology, poses.shape[0])
         return self.model(union_features(plan.topology, poses), src, dst, robot, etype)
 
-    def _buffers(self, n: int) -> tuple[Tensor, Tensor]:
-        """This thread's two flat float32 work buffers, at least n floats each.
+    def _workspace(self, n: int) -> NDArray[np.float32]:
+        """This thread's work buffer for the C forward, at least n floats.
 
-        Reused from chunk to chunk: fresh multi-megabyte tensors per layer cost
+        Reused from chunk to chunk: a fresh multi-megabyte buffer per call costs
         page faults that are a sizeable part of a chunk's time.
         """
-        bufs = getattr(self._local, "bufs", None)
-        if bufs is None or bufs[0].numel() < n:
-            bufs = (torch.empty(n), torch.empty(n))
-            self._local.bufs = bufs
-        return bufs
-
-    def _forward_kernel(self, plan: ScenePlan, poses: NDArray[np.float64],
-                        blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
-        """`_forward` with each layer's attention step in the fused C kernel."""
-        n_p = poses.shape[0]
-        n0 = plan.layers[0].n_in
-        width = max(fl.weight.shape[1] for fl in self._layers)
-        zbuf, hbuf = self._buffers(n0 * n_p * width)
-        last = len(self._layers) - 1
-        act = _KERNEL_ACT[self.config.activation]
-        h = zbuf  # placeholder; layer 1 reads no previous output
-        for li, (fl, lp) in enumerate(zip(self._layers, plan.layers, strict=True)):
-            hc, stride = fl.heads * fl.units, fl.weight.shape[1]
-            zc = zbuf[: lp.n_in * n_p * stride].view(lp.n_in, n_p, stride)
-            if li == 0:
-                self._first_projection(plan, poses, blocks, out=zc)
-            else:
-                x = h[: lp.n_in].view(lp.n_in * n_p, -1)
-                torch.addmm(fl.bias, x, fl.weight, out=zc.view(lp.n_in * n_p, stride))
-            h = hbuf[: lp.n_out * n_p * hc].view(lp.n_out, n_p, hc)
-            _gat_kernel.gat_layer(
-                zc.data_ptr(), n_p, stride, fl.heads, fl.units, h.data_ptr(), lp.n_out,
-                lp.indptr.data_ptr(), lp.indices.data_ptr(), lp.max_degree, fl.alpha,
-                0 if li == last else act)
-        return h[0, :, 0].clone()  # the buffers are reused by this thread's next chunk
+        ws = getattr(self._local, "ws", None)
+        if ws is None or ws.size < n:
+            ws = np.empty(n, dtype=np.float32)
+            self._local.ws = ws
+        return ws
 
     def _forward(self, plan: ScenePlan, poses: NDArray[np.float64],
                  blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
         """Raw robot output (P,) for poses (P, 3)."""
         if not self._layers:
             return self._forward_union(plan, poses)
-        if self.backend == "c":
-            return self._forward_kernel(plan, poses, blocks)
+        if plan.kernel is not None:  # the C backend: features and every layer in one call
+            out = np.empty(poses.shape[0], dtype=np.float32)
+            ckernel.forward(_gat_kernel, self._kweights, plan.kernel, poses, out,
+                            self._workspace(plan.kernel.workspace))
+            return torch.from_numpy(out)
         zc = self._first_projection(plan, poses, blocks)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1
@@ -433,9 +419,9 @@ class ComplianceEstimator:
         rows = plan.layers[0].n_in if plan.layers else plan.topology.n_nodes
         size = min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows))  # chunk >= 1
         n_chunks = -(-n_poses // size)
-        if self.workers > 1 and (n_chunks > 1 or n_poses >= self.workers * MIN_SPLIT):
+        if self.workers > 1 and (n_chunks > 1 or n_poses * rows >= self.workers * MIN_SPLIT):
             # a pass that fits one chunk is still split when each worker gets MIN_SPLIT
-            # poses: the adaptive evaluation's refinement passes are a few hundred poses
+            # pose-rows: the adaptive evaluation's refinement passes are a few hundred poses
             n_chunks = -(-n_chunks // self.workers) * self.workers
         return max(1, -(-n_poses // max(1, n_chunks)))
 
@@ -443,7 +429,8 @@ class ComplianceEstimator:
                      b0: int, b1: int, chunk: int) -> None:
         """Score poses[b0:b1] into result[b0:b1], featurising them in one NumPy pass."""
         with torch.inference_mode():
-            feats = featurize_blocks(plan.topology, poses[b0:b1]) if self._layers else None
+            feats = (featurize_blocks(plan.topology, poses[b0:b1])
+                     if self._layers and plan.kernel is None else None)
             for start in range(b0, b1, chunk):
                 sl = slice(start, min(start + chunk, b1))
                 blocks = None if feats is None else {
@@ -454,20 +441,27 @@ class ComplianceEstimator:
     def score_plan(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
         """Compliance (0..1) at each pose (P, 3) of a planned scene: (P,) float32.
 
-        With `workers` > 1, chunks run on a pool of threads with one torch thread
-        each (on 2 cores this beats torch's own two-thread ops: the tensors of a
-        chunk are too small for intra-op threading to pay off). A pass of one
-        chunk runs on one more such thread, never in the caller's: there torch's
-        intra-op threads wait for a core that another process holds, which on a
-        loaded 2-core machine made maps of many small refinement passes about
-        twice as slow at the 95th percentile (`tools/soak_scene_maps.py --hog 1`,
-        docs/node.md).
+        With the C backend each chunk is one call of the C forward, which holds
+        no torch threads and releases the GIL throughout: the calling thread
+        and `workers` - 1 pool threads take chunks from one queue until it is
+        empty (`_score_shared`).
+
+        With the torch backend and `workers` > 1, chunks run on a pool of threads
+        with one torch thread each (on 2 cores this beats torch's own two-thread
+        ops: the tensors of a chunk are too small for intra-op threading to pay
+        off). A pass of one chunk runs on one more such thread, never in the
+        caller's: there torch's intra-op threads wait for a core that another
+        process holds, which on a loaded 2-core machine made maps of many small
+        refinement passes about twice as slow at the 95th percentile
+        (`tools/soak_scene_maps.py --hog 1`, docs/node.md).
         """
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
         n_p = poses.shape[0]
         result = np.empty(n_p, dtype=np.float32)
         chunk = self.chunk_size(plan, n_p)
-        if self.workers > 1 and n_p > chunk:
+        if plan.kernel is not None:
+            self._score_shared(plan, poses, result, chunk)
+        elif self.workers > 1 and n_p > chunk:
             starts = range(0, n_p, chunk)
             jobs = [self._executor().submit(self._score_range, plan, poses, result, s,
                                             min(s + chunk, n_p), chunk) for s in starts]
@@ -481,6 +475,32 @@ class ComplianceEstimator:
             for b0 in range(0, n_p, block):
                 self._score_range(plan, poses, result, b0, min(b0 + block, n_p), chunk)
         return result
+
+    def _score_shared(self, plan: ScenePlan, poses: NDArray[np.float64], result: NDArray,
+                      chunk: int) -> None:
+        """The C backend's passes: the caller and up to `workers` - 1 pool threads score
+        chunks taken from one queue until none is left.
+
+        The caller works instead of waiting, so a pass of one chunk (the robot's
+        own pose, a service request, most refinement passes of a small map) is
+        no thread hand-off at all, and a pool thread whose core was idle
+        (waking one can take a millisecond on a virtual machine) leaves its
+        share to the caller instead of holding up the pass.
+        """
+        n_p = poses.shape[0]
+        starts = iter(range(0, n_p, chunk))  # next() on it is atomic under the GIL
+
+        def drain() -> None:
+            for s in starts:
+                self._score_range(plan, poses, result, s, min(s + chunk, n_p), chunk)
+
+        n_helpers = min(self.workers, -(-n_p // chunk) if n_p else 0) - 1
+        helpers = [self._executor().submit(drain) for _ in range(max(0, n_helpers))]
+        try:
+            drain()
+        finally:
+            for h in helpers:
+                h.result()
 
     def score(self, scene: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:
         """Compliance (0..1) of `scene` at each robot pose (P, 3) [m, m, rad]."""

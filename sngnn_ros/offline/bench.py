@@ -40,7 +40,7 @@ from ..core.scene import Entity, LabelledScene, Scene, read_socnav1
 
 
 def backend_name(est: ComplianceEstimator) -> str:
-    """'c kernel (avx512f)' or 'torch ops': what runs each layer's attention step."""
+    """'c kernel (x86-64-v4)' or 'torch ops': what runs the forward pass."""
     if est.backend == "c":
         from ..core.engine import _gat_kernel
 

@@ -1,0 +1,163 @@
+"""The layouts that the C forward pass (`sngnn_ros._gat_kernel.forward`) reads.
+
+`ComplianceEstimator` with the C backend runs a chunk of poses through the
+whole network in one call of the extension: the features, every layer's
+projection, attention and aggregation, with the GIL released for all of it.
+This module packs what that call reads:
+
+- `KernelWeights`, once per model: every layer's folded weights, zero-padded
+  to whole 16-float vectors (`spad` columns), in one float32 pool;
+- `KernelPlan`, once per scene plan: the kind and geometry of each first-layer
+  row (robot, entity, wall / interaction, room), the people's positions for the
+  room's closest-person feature, each layer's in-neighbour lists, and a table
+  of sizes and offsets per layer.
+
+The layouts themselves are documented beside `forward()` in csrc/gat_kernel.c.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .graph import HUMAN, INTERACTION, OBJECT, ROBOT, ROOM, WALL, Topology
+
+ROW_CONST, ROW_ENTITY, ROW_POINT_ANGLE, ROW_ROOM = range(4)
+LAYER_META = 12  # int64s per layer in KernelPlan.meta
+BLOCK = 32  # the kernel's attention block of poses (csrc/gat_kernel.c)
+ROW_POSES = 2048  # first-layer rows x poses per block: one block's buffers stay in L2
+_ACT = {"elu": 1, "relu": 2}
+_ROW_KIND = {ROBOT: ROW_CONST, HUMAN: ROW_ENTITY, OBJECT: ROW_ENTITY, WALL: ROW_POINT_ANGLE,
+             INTERACTION: ROW_POINT_ANGLE, ROOM: ROW_ROOM}
+
+
+def _pad16(n: int) -> int:
+    return -(-n // 16) * 16
+
+
+@dataclass(frozen=True)
+class KernelWeights:
+    """A model's folded layers, padded and pooled for the C forward."""
+
+    pool: NDArray[np.float32]  # every weight and bias
+    spad: tuple[int, ...]  # padded projection width of each layer
+    heads: tuple[int, ...]
+    units: tuple[int, ...]
+    acts: tuple[int, ...]  # the kernel's activation code per layer (0 on the last)
+    alphas: NDArray[np.float32]  # LeakyReLU slope of each layer's attention
+    weight_offset: tuple[int, ...]  # layers 2..L: offset of the (k_in x spad) weight
+    bias_offset: tuple[int, ...]  # and of its (spad,) bias; 0 for layer 1
+    type_offsets: dict[int, tuple[int, int]]  # layer 1: node type -> (weight, constant)
+
+    @classmethod
+    def pack(cls, layers: Sequence, activation: str) -> KernelWeights:
+        """From the engine's folded layers (`ComplianceEstimator._fold`)."""
+        parts: list[NDArray[np.float32]] = []
+        size = 0
+
+        def put(a: NDArray[np.float32]) -> int:
+            nonlocal size
+            parts.append(a.ravel())
+            size += a.size
+            return size - a.size
+
+        spad, w_off, b_off = [], [], []
+        type_offsets: dict[int, tuple[int, int]] = {}
+        for i, fl in enumerate(layers):
+            width = fl.weight.shape[1]
+            sp = _pad16(width)
+            spad.append(sp)
+
+            def padded(m: NDArray[np.float32], sp: int = sp) -> NDArray[np.float32]:
+                out = np.zeros(m.shape[:-1] + (sp,), dtype=np.float32)
+                out[..., : m.shape[-1]] = m
+                return out
+
+            if i == 0:
+                for t in fl.type_weight:
+                    type_offsets[t] = (put(padded(fl.type_weight[t].numpy())),
+                                       put(padded(fl.type_const[t].numpy())))
+                w_off.append(0)
+                b_off.append(0)
+            else:
+                w_off.append(put(padded(fl.weight.numpy())))
+                b_off.append(put(padded(fl.bias.numpy())))
+        last = len(layers) - 1
+        return cls(
+            pool=np.concatenate(parts).astype(np.float32) if parts else np.zeros(0, np.float32),
+            spad=tuple(spad), heads=tuple(fl.heads for fl in layers),
+            units=tuple(fl.units for fl in layers),
+            acts=tuple(0 if i == last else _ACT[activation] for i in range(len(layers))),
+            alphas=np.array([fl.alpha for fl in layers], dtype=np.float32),
+            weight_offset=tuple(w_off), bias_offset=tuple(b_off), type_offsets=type_offsets,
+        )
+
+
+@dataclass(frozen=True)
+class KernelPlan:
+    """One scene's rows, geometry and graph for the C forward."""
+
+    meta: NDArray[np.int64]  # (L, LAYER_META)
+    graph: NDArray[np.int64]  # every layer's indptr and indices
+    rmeta: NDArray[np.int64]  # (n0, 3): kind, weight offset, constant offset
+    geom: NDArray[np.float64]  # (n0, 4): x, y, sin, cos of the row's angle
+    humans: NDArray[np.float64]  # (H, 2)
+    block: int  # poses per block
+    workspace: int  # floats of work buffer a call needs
+
+    @classmethod
+    def build(cls, weights: KernelWeights, topo: Topology, rows: NDArray[np.int64],
+              layers: Sequence) -> KernelPlan:
+        """From a scene's topology, its row order and the engine's `_LayerPlan`s."""
+        n0 = len(rows)
+        rmeta = np.zeros((n0, 3), dtype=np.int64)
+        geom = np.zeros((n0, 4), dtype=np.float64)
+        first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
+        for r, node in enumerate(rows.tolist()):
+            t = int(topo.node_type[node])
+            rmeta[r] = (_ROW_KIND[t], *weights.type_offsets[t])
+            if t in (HUMAN, OBJECT):
+                i = node - first_ent
+                x, y, ang = topo.ent_xy[i, 0], topo.ent_xy[i, 1], topo.ent_yaw[i]
+            elif t == WALL:
+                (x, y), ang = topo.wall_mid[node - 2], topo.wall_dir[node - 2]
+            elif t == INTERACTION:
+                a, b = topo.ent_xy[topo.int_ends[node - first_ent - n_e]]
+                (x, y), ang = 0.5 * (a + b), np.arctan2(b[1] - a[1], b[0] - a[0])
+            else:
+                continue
+            geom[r] = (x, y, np.sin(ang), np.cos(ang))
+        graph: list[NDArray[np.int64]] = []
+        at = 0
+        meta = np.zeros((len(layers), LAYER_META), dtype=np.int64)
+        for li, lp in enumerate(layers):
+            indptr, indices = lp.indptr.numpy(), lp.indices.numpy()
+            meta[li] = (lp.n_in, lp.n_out, weights.heads[li], weights.units[li],
+                        0 if li == 0 else weights.heads[li - 1] * weights.units[li - 1],
+                        weights.spad[li], weights.acts[li], weights.weight_offset[li],
+                        weights.bias_offset[li], at, at + len(indptr), lp.max_degree)
+            graph += [indptr, indices]
+            at += len(indptr) + len(indices)
+        block = max(16, min(256, ROW_POSES // max(n0, 1)))
+        max_h, max_deg = max(weights.heads), max(lp.max_degree for lp in layers)
+        max_hc = max(h * u for h, u in zip(weights.heads, weights.units, strict=True))
+        workspace = (n0 * block * (max(weights.spad) + max_hc)
+                     + (max_h * max_deg + 2 + max_h) * BLOCK + 4 * block + 1)
+        return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
+                   geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_humans]),
+                   block=block, workspace=workspace)
+
+
+def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np.float64],
+            out: NDArray[np.float32], workspace: NDArray[np.float32]) -> None:
+    """The raw robot output of `poses` (P, 3) into `out` (P,), by `kernel.forward`."""
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
+    kernel.forward(
+        poses.ctypes.data, len(poses), out.ctypes.data, len(kplan.meta), kplan.meta.ctypes.data,
+        weights.alphas.ctypes.data, weights.pool.ctypes.data, kplan.graph.ctypes.data,
+        kplan.rmeta.ctypes.data, kplan.geom.ctypes.data, kplan.humans.ctypes.data,
+        len(kplan.humans), kplan.block, workspace.ctypes.data, workspace.size,
+        max(weights.spad), max(h * u for h, u in zip(weights.heads, weights.units, strict=True)))
