@@ -195,6 +195,31 @@ def test_shipped_model_front_of_person_worse_than_behind(shipped):
     assert front < behind
 
 
+@pytest.mark.parametrize("gap", [1.2, 1.6, 2.0])
+def test_shipped_model_between_interacting_people_costs_more_than_beside(shipped, gap):
+    """Two people face to face, `gap` apart, in a conversation (both ways): the spot
+    between them (gap / 2 from each) costs more than the spots the same distance beside
+    each of them (perpendicular to the line joining them), worst of 8 headings; and it
+    is the interaction that does it: the same spot between the same two people who do
+    not interact costs less."""
+    from sngnn_ros.core.scene import Interaction
+
+    d = gap / 2
+    people = (Entity(1, -d, 0.0, 0.0), Entity(2, d, 0.0, math.pi))
+    talking = Scene(humans=people, interactions=(Interaction(1, 2), Interaction(2, 1)),
+                    room=ROOM)
+    yaws = np.linspace(-math.pi, math.pi, 8, endpoint=False)
+
+    def worst(sc: Scene, x: float, y: float) -> float:
+        return float(shipped.score(sc, np.column_stack([np.full(8, x), np.full(8, y),
+                                                        yaws])).min())
+
+    between = worst(talking, 0.0, 0.0)
+    beside = [worst(talking, px, py) for px in (-d, d) for py in (-d, d)]
+    assert between < min(beside) - 0.1, (between, beside)
+    assert between < worst(Scene(humans=people, room=ROOM), 0.0, 0.0) - 0.05
+
+
 def test_empty_room_is_compliant(shipped):
     sc = Scene(room=ROOM)
     assert shipped.score(sc, [[0.0, 0.0, 0.0]])[0] > 0.85
