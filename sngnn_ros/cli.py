@@ -166,7 +166,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"sngnn compare: {exc}", file=sys.stderr)
         return 2
     failures = 0
-    if not args.table_only:
+    if args.retime:
+        if not dev.is_file():
+            print(f"sngnn compare: data file not found: {dev} (use --dev or SNGNN_DATA)",
+                  file=sys.stderr)
+            return 2
+        compare.measure_costs(rows, args.results, dev, again=True)
+    elif not args.table_only:
         train = Path(args.train or data / "socnav_training.json")
         for p in (train, dev):
             if not p.is_file():
@@ -516,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="single-thread trainings run side by side (default: 2, one per core)")
     c.add_argument("--results", default=DEFAULT_RESULTS, help="the record (JSON lines)")
     c.add_argument("--runs", default=DEFAULT_RUNS, help="checkpoints, cards and logs of the runs")
+    c.add_argument("--retime", action="store_true",
+                   help="train nothing: time every row's cost per pose again (after an engine "
+                   "change; the table shows the newest timing) and render the table")
     c.add_argument("--table-only", action="store_true",
                    help="only render the table from the record")
     c.add_argument("--out", help="markdown file to put the table in (between its markers)")

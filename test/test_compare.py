@@ -57,6 +57,11 @@ def test_each_seed_is_trained_once_and_a_rerun_trains_nothing(tmp_path, short, f
     assert f"| {cost[0]['us_per_pose']:.1f} |" in table([row], results)
     measure_costs([row], results, fixture_path, log=io.StringIO())  # measured once only
     assert len([r for r in read_record(results) if r["kind"] == "cost"]) == 1
+    # re-timed after an engine change: the record keeps both, the table shows the newest
+    measure_costs([row], results, fixture_path, log=io.StringIO(), again=True)
+    costs = [r for r in read_record(results) if r["kind"] == "cost"]
+    assert len(costs) == 2
+    assert f"| {costs[-1]['us_per_pose']:.1f} |" in table([row], results)
 
 
 def test_a_checkpoint_of_another_seed_is_not_adopted(tmp_path, short):

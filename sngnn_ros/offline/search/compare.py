@@ -227,11 +227,12 @@ def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> tuple[float, int
 
 
 def measure_costs(rows: list[Row], results: str | Path, dev: str | Path,
-                  log: TextIO = sys.stdout) -> None:
-    """Time every row that has no cost in the record yet (on an otherwise idle machine)."""
+                  log: TextIO = sys.stdout, again: bool = False) -> None:
+    """Time every row that has no cost in the record yet, or (`again`) every row, on an
+    otherwise idle machine; the record keeps earlier timings, the table reads the newest."""
     from ..host import host_info
 
-    have = {r["row"] for r in read_record(results) if r["kind"] == "cost"}
+    have = set() if again else {r["row"] for r in read_record(results) if r["kind"] == "cost"}
     missing = [r for r in rows if r.name not in have]
     if not missing:
         return
