@@ -8,9 +8,10 @@ Installed layout (colcon build, or ``pip install .`` into a venv):
 * Data under ``share/sngnn_ros``: package.xml, ``models/`` (weights + model card,
   found at run time through the ament index), ``config/``, ``launch/``, ``scenes/``.
 * ``sngnn_ros._gat_kernel``: a small C extension (csrc/gat_kernel.c, CPython
-  API only) with the engine's fused attention step. It is optional: without a
-  C compiler the package installs without it and the engine runs that step as
-  PyTorch ops (about half the speed; ``sngnn bench`` says which is in use).
+  API only): the engine's forward pass (features, matmuls, attention). It is
+  optional: without a C compiler the package installs without it and the
+  engine runs the same maths as PyTorch ops (about 4x slower; ``sngnn bench``
+  says which is in use).
 * Executables: ``sngnn`` (CLI), ``estimator`` (the node), ``scene_player``.
   setup.cfg sends them to ``lib/sngnn_ros`` for ``ros2 run``; a wheel install
   (pip) puts them in the environment's ``bin/``.

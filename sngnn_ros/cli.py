@@ -561,8 +561,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=int, help="engine worker threads (default: one per core, "
                    "at most 4; 1 = torch's own threading)")
     b.add_argument("--backend", choices=["auto", "c", "torch"], default="auto",
-                   help="engine's attention step: the C kernel, torch ops, or auto (the "
-                   "kernel when built)")
+                   help="engine's forward pass: the C extension, torch ops, or auto (the "
+                   "extension when built)")
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "

@@ -13,12 +13,13 @@ node-major feature tensor (N, P, F) in chunks of poses:
 - the input standardisation is folded into the first layer's weights, and
   the attention projections a·Wx are folded into the same matmul as Wx.
 
-Each layer is one matmul (PyTorch's BLAS) followed by the attention,
-aggregation and activation of all its output rows. That second step runs in a
-small C extension, `sngnn_ros._gat_kernel` (built with the package, see
-csrc/gat_kernel.c), as one pass over the matmul's output; where the extension
-is not built the same step runs as PyTorch tensor ops (`backend="torch"`),
-about half as fast.
+With the C backend (`sngnn_ros._gat_kernel`, built with the package, see
+csrc/gat_kernel.c; its layouts are packed by `sngnn_ros.core.kernel`) a chunk
+of poses is one call: features, every layer's matmul, attention, aggregation
+and activation, with the GIL released, so the engine's threads run chunks side
+by side. Where the extension is not built, each layer is one PyTorch matmul
+followed by the attention step as tensor ops (`backend="torch"`), about 4x
+slower.
 
 The result equals the general edge-list forward of `sngnn_ros.core.model.GAT`
 (one graph per pass) to float tolerance; tests check this for both backends.
@@ -57,7 +58,7 @@ from .model import ACTIVATIONS, GAT, load_checkpoint
 from .resources import default_model_path
 from .scene import Scene, poses_array
 
-try:  # the fused C step; absent when the package was installed without a C compiler
+try:  # the C forward pass; absent when the package was installed without a C compiler
     from .. import _gat_kernel
 except ImportError:  # pragma: no cover - depends on how the package was built
     _gat_kernel = None
