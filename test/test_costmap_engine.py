@@ -200,8 +200,8 @@ def test_shipped_model_between_interacting_people_costs_more_than_beside(shipped
     """Two people face to face, `gap` apart, in a conversation (both ways): the spot
     between them (gap / 2 from each) costs more than the spots the same distance beside
     each of them (perpendicular to the line joining them), worst of 8 headings; and it
-    is the interaction that does it: the same spot between the same two people who do
-    not interact costs less."""
+    is the interaction that does it: between the same two people who do not interact
+    the same spot is at least a quarter more compliant."""
     from sngnn_ros.core.scene import Interaction
 
     d = gap / 2
@@ -217,7 +217,7 @@ def test_shipped_model_between_interacting_people_costs_more_than_beside(shipped
     between = worst(talking, 0.0, 0.0)
     beside = [worst(talking, px, py) for px in (-d, d) for py in (-d, d)]
     assert between < min(beside) - 0.1, (between, beside)
-    assert between < worst(Scene(humans=people, room=ROOM), 0.0, 0.0) - 0.05
+    assert between < 0.8 * worst(Scene(humans=people, room=ROOM), 0.0, 0.0)
 
 
 def test_empty_room_is_compliant(shipped):
