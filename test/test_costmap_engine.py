@@ -145,6 +145,20 @@ def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_engine_gat_on_transform_2_equals_loop(fixture_scenes, backend):
+    """A GAT on the paper's second transform (no interaction nodes: the parties are
+    linked directly) runs the same fast path and gives the per-pose loop's scores."""
+    est = ComplianceEstimator(random_gat(5, transform=2, hidden=8, layers=3), backend=backend,
+                              workers=2)
+    rng = np.random.default_rng(5)
+    for ls in fixture_scenes[::7]:
+        poses = np.column_stack([rng.uniform(-5, 5, 40), rng.uniform(-5, 5, 40),
+                                 rng.uniform(-math.pi, math.pi, 40)])
+        np.testing.assert_allclose(est.score(ls.scene, poses),
+                                   est.score_reference(ls.scene, poses), atol=1e-5)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_engine_shipped_model_equals_loop(shipped, fixture_scenes, backend):
     est = ComplianceEstimator(shipped.model, backend=backend, chunk=45)
     rng = np.random.default_rng(0)
