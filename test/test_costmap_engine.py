@@ -47,6 +47,12 @@ def random_gat(seed: int, **kw) -> GAT:
     return m.eval()
 
 
+def random_poses(rng: np.random.Generator, n: int, half: float) -> np.ndarray:
+    """n poses uniform in [-half, half]² with any heading."""
+    return np.column_stack([rng.uniform(-half, half, n), rng.uniform(-half, half, n),
+                            rng.uniform(-math.pi, math.pi, n)])
+
+
 # ---------------------------------------------------------------- grid geometry
 def test_grid_cell_centres_row_major():
     g = GridGeometry(origin_x=1.0, origin_y=-2.0, resolution=0.5, width=3, height=2)
@@ -135,8 +141,7 @@ def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads):
                               backend="c", workers=1)
     rng = np.random.default_rng(hidden)
     for ls in fixture_scenes[::9]:
-        poses = np.column_stack([rng.uniform(-6, 6, 70), rng.uniform(-6, 6, 70),
-                                 rng.uniform(-math.pi, math.pi, 70)])
+        poses = random_poses(rng, 70, 6.0)
         if ls.scene.humans:
             h = ls.scene.humans[0]
             poses[0] = (h.x, h.y, 0.3)
@@ -152,8 +157,7 @@ def test_engine_gat_on_transform_2_equals_loop(fixture_scenes, backend):
                               workers=2)
     rng = np.random.default_rng(5)
     for ls in fixture_scenes[::7]:
-        poses = np.column_stack([rng.uniform(-5, 5, 40), rng.uniform(-5, 5, 40),
-                                 rng.uniform(-math.pi, math.pi, 40)])
+        poses = random_poses(rng, 40, 5.0)
         np.testing.assert_allclose(est.score(ls.scene, poses),
                                    est.score_reference(ls.scene, poses), atol=1e-5)
 
@@ -163,8 +167,7 @@ def test_engine_shipped_model_equals_loop(shipped, fixture_scenes, backend):
     est = ComplianceEstimator(shipped.model, backend=backend, chunk=45)
     rng = np.random.default_rng(0)
     for ls in fixture_scenes[::10]:
-        poses = np.column_stack([rng.uniform(-5, 5, 60), rng.uniform(-5, 5, 60),
-                                 rng.uniform(-math.pi, math.pi, 60)])
+        poses = random_poses(rng, 60, 5.0)
         np.testing.assert_allclose(est.score(ls.scene, poses),
                                    shipped.score_reference(ls.scene, poses), atol=1e-5)
 
