@@ -300,12 +300,10 @@ class ComplianceEstimator:
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
-                          blocks: dict[int, NDArray[np.float64]] | None = None,
-                          out: Tensor | None = None) -> Tensor:
+                          blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
         """Layer 1's [Wx | a_src·Wx | a_dst·Wx] for every row: (n0, P, H*C + 2H).
 
-        `blocks`: `featurize_blocks` of these poses, if already computed;
-        `out`: a contiguous buffer of that shape to write into.
+        `blocks`: `featurize_blocks` of these poses, if already computed.
         """
         fl = self._layers[0]
         assert fl.type_weight is not None and fl.type_const is not None
@@ -314,7 +312,7 @@ class ComplianceEstimator:
         rows = plan.rows.numpy()
         node_type = plan.topology.node_type
         n_p = poses.shape[0]
-        zc = torch.empty((len(rows), n_p, fl.weight.shape[1])) if out is None else out
+        zc = torch.empty((len(rows), n_p, fl.weight.shape[1]))
         for t, r0, r1 in plan.type_spans:
             const = fl.type_const[t]
             if t == ROBOT:
@@ -428,7 +426,8 @@ class ComplianceEstimator:
 
     def _score_range(self, plan: ScenePlan, poses: NDArray[np.float64], result: NDArray,
                      b0: int, b1: int, chunk: int) -> None:
-        """Score poses[b0:b1] into result[b0:b1], featurising them in one NumPy pass."""
+        """Score poses[b0:b1] into result[b0:b1], chunk by chunk (the torch path
+        featurises the whole range in one NumPy pass; the C forward does its own)."""
         with torch.inference_mode():
             feats = (featurize_blocks(plan.topology, poses[b0:b1])
                      if self._layers and plan.kernel is None else None)

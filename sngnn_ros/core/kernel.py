@@ -52,6 +52,16 @@ class KernelWeights:
     bias_offset: tuple[int, ...]  # and of its (spad,) bias; 0 for layer 1
     type_offsets: dict[int, tuple[int, int]]  # layer 1: node type -> (weight, constant)
 
+    @property
+    def max_spad(self) -> int:
+        """The widest padded projection."""
+        return max(self.spad)
+
+    @property
+    def max_hc(self) -> int:
+        """The widest layer output (heads x units)."""
+        return max(h * u for h, u in zip(self.heads, self.units, strict=True))
+
     @classmethod
     def pack(cls, layers: Sequence, activation: str) -> KernelWeights:
         """From the engine's folded layers (`ComplianceEstimator._fold`)."""
@@ -143,8 +153,8 @@ class KernelPlan:
             at += len(indptr) + len(indices)
         block = max(16, min(256, ROW_POSES // max(n0, 1)))
         max_h, max_deg = max(weights.heads), max(lp.max_degree for lp in layers)
-        max_hc = max(h * u for h, u in zip(weights.heads, weights.units, strict=True))
-        workspace = (n0 * block * (max(weights.spad) + max_hc)
+        # the layout of forward()'s workspace (csrc/gat_kernel.c checks the size)
+        workspace = (n0 * block * (weights.max_spad + weights.max_hc)
                      + (max_h * max_deg + 2 + max_h) * BLOCK + 4 * block + 1)
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_humans]),
@@ -160,4 +170,4 @@ def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np
         weights.alphas.ctypes.data, weights.pool.ctypes.data, kplan.graph.ctypes.data,
         kplan.rmeta.ctypes.data, kplan.geom.ctypes.data, kplan.humans.ctypes.data,
         len(kplan.humans), kplan.block, workspace.ctypes.data, workspace.size,
-        max(weights.spad), max(h * u for h, u in zip(weights.heads, weights.units, strict=True)))
+        weights.max_spad, weights.max_hc)

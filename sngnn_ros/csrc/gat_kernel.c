@@ -196,6 +196,13 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
     }
 }
 
+/* Floats of gat_layer's scratch: a block's attention weights (heads x in-degree), its
+ * maxima and sums, and its a_dst per head. */
+static int64_t scratch_floats(int64_t heads, int64_t max_degree)
+{
+    return (heads * max_degree + 2 + heads) * BLOCK;
+}
+
 MULTIVERSION
 static void gat_layer(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
                       int64_t units, float *restrict out, int64_t n_out,
@@ -354,25 +361,21 @@ first_layer(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_rows
  * pool; unused for layer 0, whose weights the rows name), indptr offset,
  * indices offset (into graph), max in-degree. The workspace holds
  * n_in0 * block * (max spad + max H*C) floats, then the attention scratch
- * (max H * max degree + 2 + max H) * BLOCK floats, then 2 * block doubles (one float
- * more, to align them). */
+ * (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
+ * (one float more, to align them). */
 MULTIVERSION
 static void forward(const double *restrict poses, int64_t n_poses, float *restrict out,
                     int64_t n_layers, const int64_t *restrict meta,
                     const float *restrict alphas, const float *restrict pool,
                     const int64_t *restrict graph, const int64_t *restrict rmeta,
                     const double *restrict geom, const double *restrict humans, int64_t n_h,
-                    int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc)
+                    int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
+                    int64_t scratch)
 {
     const int64_t n0 = meta[0];
     float *zc = ws, *h = ws + n0 * block * max_spad;
     float *work = h + n0 * block * max_hc;
-    int64_t max_h = 1, max_deg = 1;
-    for (int64_t l = 0; l < n_layers; ++l) {
-        max_h = meta[LAYER_META * l + 2] > max_h ? meta[LAYER_META * l + 2] : max_h;
-        max_deg = meta[LAYER_META * l + 11] > max_deg ? meta[LAYER_META * l + 11] : max_deg;
-    }
-    const int64_t off = (int64_t)(work - ws) + (max_h * max_deg + 2 + max_h) * BLOCK;
+    const int64_t off = (int64_t)(work - ws) + scratch;
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
     for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
         const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
@@ -424,8 +427,8 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
         max_deg = lm[11] > max_deg ? lm[11] : max_deg;
         hc_prev = hc;
     }
-    const int64_t need = m[0] * block * (max_spad + max_hc)
-                         + (max_h * max_deg + 2 + max_h) * BLOCK + 4 * block + 1;
+    const int64_t scratch = scratch_floats(max_h, max_deg);
+    const int64_t need = m[0] * block * (max_spad + max_hc) + scratch + 4 * block + 1;
     if (ws_floats < need) {
         PyErr_Format(PyExc_ValueError, "forward: workspace of %zd floats, %lld needed",
                      ws_floats, (long long)need);
@@ -436,7 +439,7 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
             (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
             (const int64_t *)(uintptr_t)graph, (const int64_t *)(uintptr_t)rmeta,
             (const double *)(uintptr_t)geom, (const double *)(uintptr_t)humans, n_h, block,
-            (float *)(uintptr_t)ws, max_spad, max_hc);
+            (float *)(uintptr_t)ws, max_spad, max_hc, scratch);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
@@ -456,8 +459,7 @@ static PyObject *py_gat_layer(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "gat_layer: inconsistent sizes");
         return NULL;
     }
-    /* attention weights of a block of poses, its maxima and sums, and its a_dst per head */
-    float *work = malloc((size_t)(heads * max_degree + 2 + heads) * BLOCK * sizeof(float));
+    float *work = malloc((size_t)scratch_floats(heads, max_degree) * sizeof(float));
     if (work == NULL)
         return PyErr_NoMemory();
     Py_BEGIN_ALLOW_THREADS
