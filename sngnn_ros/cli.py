@@ -166,19 +166,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
         print(f"sngnn compare: {exc}", file=sys.stderr)
         return 2
     failures = 0
-    if args.retime:
-        if not dev.is_file():
-            print(f"sngnn compare: data file not found: {dev} (use --dev or SNGNN_DATA)",
-                  file=sys.stderr)
+    train = Path(args.train or data / "socnav_training.json")
+    needed = (dev,) if args.retime else () if args.table_only else (train, dev)
+    for p in needed:
+        if not p.is_file():
+            print(f"sngnn compare: data file not found: {p} (use --train/--dev or "
+                  "SNGNN_DATA)", file=sys.stderr)
             return 2
+    if args.retime:
         compare.measure_costs(rows, args.results, dev, again=True)
     elif not args.table_only:
-        train = Path(args.train or data / "socnav_training.json")
-        for p in (train, dev):
-            if not p.is_file():
-                print(f"sngnn compare: data file not found: {p} (use --train/--dev or "
-                      "SNGNN_DATA)", file=sys.stderr)
-                return 2
         seeds = range(1, args.seeds + 1)  # seed 1 is the shipped teacher's
         failures = compare.run_plan(rows, seeds, args.results, args.runs, jobs=args.jobs,
                                     train_args=["--train", str(train), "--dev", str(dev)])
