@@ -117,3 +117,20 @@ def test_a_dead_worker_is_reported_not_waited_for(model) -> None:
         assert s.describe()["alive"] is False
     finally:
         s.close()
+
+
+def test_a_worker_dead_before_the_request_is_sent_is_a_scorer_error(model) -> None:
+    # the pipe is already broken when the request goes out: every call says so as a
+    # ScorerError (what the node retries on a new process), never a bare BrokenPipeError
+    s = ProcessScorer(model, 1024, 1)
+    try:
+        os.kill(s.describe()["pid"], signal.SIGKILL)
+        s._proc.join(timeout=10)
+        poses = np.array([(0.0, 0.0, 0.0)])
+        for call in (lambda: s.costmap(job()), lambda: s.score("k", SCENE, poses),
+                     lambda: s.set_chunk(512)):
+            with pytest.raises(ScorerError, match="died|went away"):
+                call()
+        assert s.describe()["alive"] is False
+    finally:
+        s.close()

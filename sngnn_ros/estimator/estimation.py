@@ -115,7 +115,10 @@ class Estimation:
             self._prepared = None
             self._generation += 1
         if chunk_changed:
-            self._scorer.set_chunk(self._config().chunk)
+            try:
+                self._scorer.set_chunk(self._config().chunk)
+            except ScorerError:
+                pass  # a dead process: its replacement takes the chunk from the configuration
 
     def close(self) -> None:
         self._scorer.close()

@@ -288,6 +288,14 @@ class ProcessScorer:
             raise ScorerError(payload)
         self._info = dict(payload)
 
+    def _send(self, conn: Any, message: Any) -> None:
+        """`conn.send(message)`; a closed pipe (the process died) is a ScorerError."""
+        try:
+            conn.send(message)
+        except (OSError, ValueError) as exc:  # BrokenPipeError; ValueError: closed here
+            self._dead = True
+            raise ScorerError(f"the inference process went away: {exc!r}") from exc
+
     def _recv(self, conn: Any, poll: Callable[[], None] | None = None) -> Any:
         try:
             while not conn.poll(POLL_S):
@@ -308,7 +316,7 @@ class ProcessScorer:
         with self._map_lock:
             self._next_id += 1
             job_id = self._next_id
-            self._map.send(("map", job_id, job))
+            self._send(self._map, ("map", job_id, job))
 
             def poll() -> None:
                 if should_stop is not None and self._cancel.value != job_id and should_stop():
@@ -327,7 +335,7 @@ class ProcessScorer:
     def score(self, key: Hashable, scene: Scene,
               poses: NDArray[np.float64]) -> NDArray[np.float32]:
         with self._score_lock:
-            self._score.send((key, scene, np.asarray(poses, dtype=np.float64)))
+            self._send(self._score, (key, scene, np.asarray(poses, dtype=np.float64)))
             kind, payload = self._recv(self._score)
         if kind == "raised":
             raise payload
@@ -335,7 +343,7 @@ class ProcessScorer:
 
     def set_chunk(self, chunk: int) -> None:
         with self._map_lock:
-            self._map.send(("chunk", chunk))
+            self._send(self._map, ("chunk", chunk))
 
     def describe(self) -> dict[str, Any]:
         return dict(self._info) | {"alive": self.alive}
