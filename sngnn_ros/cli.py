@@ -86,22 +86,31 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .core.scene import read_socnav1
-    from .offline.evaluate import Ensemble, evaluate_scenes
+    from .offline.evaluate import Ensemble, model_name, paired_difference, scene_errors
 
     try:
         models = [_model_arg(m) for m in (args.model or [None])]
         scenes = read_socnav1(args.data)
         if len(models) > 1:
             models.append(Ensemble(models))
-        results = [dict(evaluate_scenes(m, scenes), data=args.data) for m in models]
+        errors = [scene_errors(m, scenes) for m in models]
+        results = [{"model": model_name(m), "mse": float(e.mean()), "n": len(e),
+                    "data": args.data} for m, e in zip(models, errors, strict=True)]
+        if args.bootstrap and len(models) > 1:
+            for r, e in zip(results[1:], errors[1:], strict=True):
+                r["vs_first"] = paired_difference(errors[0], e, args.bootstrap)
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"sngnn evaluate: {exc}", file=sys.stderr)
         return 2
-    for name, r in zip(args.model or ["shipped model"], results, strict=False):
-        print(f"{r['model']} ({name}): MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}")
-    if len(results) > 1:
-        r = results[-1]
-        print(f"{r['model']}: MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}")
+    names = [*(args.model or ["shipped model"]), None]
+    for name, r in zip(names, results, strict=False):
+        label = r["model"] if name is None else f"{r['model']} ({name})"
+        line = f"{label}: MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}"
+        if "vs_first" in r:
+            v = r["vs_first"]
+            line += (f"; minus the first: {v['diff']:+.5f} (paired bootstrap sd {v['sd']:.5f}, "
+                     f"95 % {v['low']:+.5f}..{v['high']:+.5f})")
+        print(line)
     if args.json:
         print(json.dumps(results[0] if len(results) == 1 else
                          {**results[-1], "members": results[:-1]}))
@@ -544,6 +553,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--model", nargs="+", action="extend",
                    help="checkpoint path (default: the shipped model) or 'proxemics'; several: "
                    "each, then the mean of their scores (an ensemble)")
+    e.add_argument("--bootstrap", type=int, default=2000, metavar="N",
+                   help="with several models: each one's MSE minus the first's, with its spread "
+                   "over N paired resamples of the scenes (0 = off)")
     e.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     e.set_defaults(func=cmd_evaluate)
 

@@ -203,6 +203,45 @@ def test_evaluate_an_ensemble(tiny_run, fixture_path, fixture_scenes, capsys):
     assert res["mse"] != pytest.approx(res["members"][0]["mse"], rel=1e-3)
 
 
+def test_evaluate_says_whether_a_difference_outlasts_another_draw_of_scenes(
+        tiny_run, fixture_path, capsys):
+    """Several --model: each one's MSE minus the first's, with a paired bootstrap spread."""
+    args = ["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]), "proxemics"]
+    assert main([*args, "--json"]) == 0
+    out = capsys.readouterr().out
+    res = last_json(out)
+    first, prox = res["members"]
+    assert "vs_first" not in first
+    for r in (prox, res):  # the second model and the ensemble
+        v = r["vs_first"]
+        assert v["diff"] == pytest.approx(r["mse"] - first["mse"], abs=1e-9)
+        assert v["low"] < v["diff"] < v["high"] and v["sd"] > 0 and v["resamples"] == 2000
+    assert "minus the first" in out and "paired bootstrap sd" in out
+    assert main([*args, "--json", "--bootstrap", "0"]) == 0
+    assert "vs_first" not in last_json(capsys.readouterr().out)["members"][1]
+
+
+def test_paired_difference_is_the_bootstrap_of_the_mean_difference() -> None:
+    from sngnn_ros.offline.evaluate import paired_difference
+
+    rng = np.random.default_rng(5)
+    a = rng.uniform(0, 0.1, 500)
+    b = a + rng.normal(0.002, 0.01, 500)  # b is worse by 0.002 on average, noisily
+    v = paired_difference(a, b, resamples=4000)
+    d = b - a
+    assert v["diff"] == pytest.approx(d.mean())
+    # the bootstrap's spread of a mean is the standard error of the paired differences
+    assert v["sd"] == pytest.approx(d.std() / np.sqrt(len(d)), rel=0.1)
+    assert v["low"] < d.mean() < v["high"]
+    assert paired_difference(a, b, resamples=4000) == v  # seeded: the same every run
+    same = paired_difference(a, a)
+    assert same["diff"] == 0 and same["sd"] == 0
+    with pytest.raises(ValueError):
+        paired_difference(a, b[:-1])
+    with pytest.raises(ValueError):
+        paired_difference(a, b, resamples=1)
+
+
 def test_evaluate_errors(tmp_path, fixture_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("{broken\n")

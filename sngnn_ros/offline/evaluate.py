@@ -50,12 +50,42 @@ def model_name(model: ComplianceEstimator | SceneScorer) -> str:
     return model.name
 
 
-def evaluate_scenes(model, scenes: list[LabelledScene]) -> dict[str, Any]:
+def scene_errors(model, scenes: list[LabelledScene]) -> np.ndarray:
+    """Squared error of each scene's score (their mean is the MSE)."""
     y = np.array([s.score for s in scenes])
     if np.any(np.isnan(y)):
         raise ValueError("every scene needs a score to be evaluated")
-    pred = predict_scenes(model, scenes)
-    return {"model": model_name(model), "mse": float(np.mean((pred - y) ** 2)), "n": len(y)}
+    return (predict_scenes(model, scenes) - y) ** 2
+
+
+def evaluate_scenes(model, scenes: list[LabelledScene]) -> dict[str, Any]:
+    errors = scene_errors(model, scenes)
+    return {"model": model_name(model), "mse": float(np.mean(errors)), "n": len(errors)}
+
+
+def paired_difference(errors_a: np.ndarray, errors_b: np.ndarray, resamples: int = 2000,
+                      seed: int = 0) -> dict[str, float]:
+    """MSE of b minus MSE of a on the same scenes, and how far the scenes drawn decide it.
+
+    A paired bootstrap: `resamples` draws of the scenes with replacement, each
+    model scored on the same draw. `sd` is the standard deviation of the
+    difference over the draws and `low`/`high` its central 95 % interval, so a
+    difference well inside ±2 sd is one another sample of scenes could reverse.
+    """
+    a = np.asarray(errors_a, dtype=np.float64)
+    b = np.asarray(errors_b, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1 or len(a) == 0:
+        raise ValueError("paired_difference needs two equal, non-empty lists of errors")
+    if resamples < 2:
+        raise ValueError("resamples must be at least 2")
+    d = b - a
+    rng = np.random.default_rng(seed)
+    draws = np.empty(resamples)
+    for k in range(resamples):  # one draw at a time: memory stays O(scenes)
+        draws[k] = d[rng.integers(0, len(d), len(d))].mean()
+    low, high = np.quantile(draws, [0.025, 0.975])
+    return {"diff": float(d.mean()), "sd": float(draws.std()), "low": float(low),
+            "high": float(high), "resamples": resamples}
 
 
 def evaluate_file(model, path: str | Path) -> dict[str, Any]:
