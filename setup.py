@@ -40,6 +40,7 @@ setup(
         Extension(
             f"{PACKAGE}._gat_kernel",
             [f"{PACKAGE}/csrc/gat_kernel.c"],
+            depends=[f"{PACKAGE}/csrc/gat_forward.h"],  # included once per vector width
             extra_compile_args=["-O3", "-std=c11", "-ffp-contract=fast"],
             optional=True,  # no compiler: install without it (engine falls back to torch)
         ),

@@ -244,8 +244,17 @@ def _adaptive_settings(args: argparse.Namespace):
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from .core.engine import _gat_kernel
     from .offline.bench import run_adaptive_bench, run_bench
 
+    if args.kernel_level:
+        try:
+            if _gat_kernel is None:
+                raise ValueError("the C extension is not built")
+            _gat_kernel.set_forward_level(args.kernel_level)
+        except ValueError as exc:
+            print(f"sngnn bench: --kernel-level {args.kernel_level}: {exc}", file=sys.stderr)
+            return 2
     if args.adaptive:
         result = run_adaptive_bench(model_path=args.model, data=args.data, repeats=args.repeats,
                                     threads=args.threads, workers=args.workers,
@@ -572,6 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--backend", choices=["auto", "c", "torch"], default="auto",
                    help="engine's forward pass: the C extension, torch ops, or auto (the "
                    "extension when built)")
+    b.add_argument("--kernel-level", choices=["avx512", "avx2", "base"],
+                   help="run this build of the C forward pass instead of the widest the CPU "
+                   "has (to measure what an AVX2-only or other CPU gets)")
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "

@@ -280,6 +280,25 @@ def test_bench_json(fixture_path, capsys):
     assert row["speedup_vs_loop"] > 1 and not math.isnan(row["gflops"])
 
 
+def test_bench_runs_the_kernel_level_asked_for(fixture_path, capsys):
+    from sngnn_ros.core import engine
+
+    kernel = engine._gat_kernel
+    if kernel is None:
+        pytest.skip("sngnn_ros._gat_kernel not built")
+    default = kernel.forward_level()
+    args = ["bench", "--data", str(fixture_path), "--poses", "20", "--repeats", "1", "--no-pyg",
+            "--memory-poses", "300", "--threads", "1", "--json"]
+    try:
+        assert main([*args, "--kernel-level", "base"]) == 0
+        assert last_json(capsys.readouterr().out)["engine_backend"] == "c kernel (base forward)"
+    finally:
+        kernel.set_forward_level(default)
+    if "avx512" not in kernel.forward_levels():
+        assert main([*args, "--kernel-level", "avx512"]) == 2
+        assert "not available" in capsys.readouterr().err
+
+
 @pytest.mark.dataset
 def test_shipped_model_dev_mse(socnav_dir, shipped_model_path):
     """The shipped model's dev MSE is what its model card reports (the issue's ≤ 0.0170 goal)."""

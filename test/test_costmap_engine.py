@@ -130,13 +130,27 @@ def test_engine_equals_per_pose_loop(fixture_scenes, act, layers, backend):
     assert varied >= 3, "the random model must give unclamped, varying outputs"
 
 
-@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+@pytest.fixture(params=["avx512", "avx2", "base"])
+def forward_level(request):
+    """Each build of the C forward this CPU runs (the widest is the default), in turn."""
+    kernel = engine._gat_kernel
+    if kernel is None:
+        pytest.skip("sngnn_ros._gat_kernel not built")
+    if request.param not in kernel.forward_levels():
+        pytest.skip(f"this CPU or build has no {request.param} forward")
+    default = kernel.forward_level()
+    kernel.set_forward_level(request.param)
+    yield request.param
+    kernel.set_forward_level(default)
+
+
 @pytest.mark.parametrize(("hidden", "heads"), [(7, 3), (24, 2), (40, 2), (16, 5), (1, 1)])
-def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads):
+def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads, forward_level):
     """The C forward pads each layer's projection to whole 16-float vectors and runs its
-    matmuls in panels of 64 columns: widths on either side of those edges (27, 52, 84,
-    90 and 3 columns) give the per-pose loop's scores, with people in interactions,
-    objects, and a pose on top of a person (distance 0: bearing undefined)."""
+    matmuls in panels of 4 vectors (64, 32 or 16 columns by vector width): widths on
+    either side of those edges (27, 52, 84, 90 and 3 columns) give the per-pose loop's
+    scores in every build, with people in interactions, objects, and a pose on top of a
+    person (distance 0: bearing undefined)."""
     est = ComplianceEstimator(random_gat(hidden + heads, hidden=hidden, heads=heads, layers=3),
                               backend="c", workers=1)
     rng = np.random.default_rng(hidden)

@@ -131,3 +131,9 @@ def test_inconsistent_sizes_are_refused():
 
 def test_reports_its_instruction_set():
     assert kernel.isa() in {"x86-64-v4", "x86-64-v3", "avx512f", "avx2", "baseline"}
+    levels = kernel.forward_levels()
+    assert levels[-1] == "base" and kernel.forward_level() == levels[0]  # the widest runs
+    assert set(levels) <= {"avx512", "avx2", "base"}
+    with pytest.raises(ValueError, match="not available"):
+        kernel.set_forward_level("avx1024")
+    assert kernel.forward_level() == levels[0]

@@ -12,7 +12,7 @@ This module packs what that call reads:
   room's closest-person feature, each layer's in-neighbour lists, and a table
   of sizes and offsets per layer.
 
-The layouts themselves are documented beside `forward()` in csrc/gat_kernel.c.
+The layouts themselves are documented beside `forward()` in csrc/gat_forward.h.
 """
 
 from __future__ import annotations

@@ -19,9 +19,10 @@
  * passed as addresses with their sizes, and the GIL is released while the
  * kernel runs, so the engine's worker threads run kernels in parallel.
  * exp is a branch-free polynomial (relative error ~1e-7 for x <= 0, the only
- * arguments it gets), so the loops vectorise; on x86-64 the hot functions are
- * compiled for x86-64-v4 (AVX-512), x86-64-v3 (AVX2 with FMA) and baseline and
- * picked at load time. setup.py compiles with -ffp-contract=fast, so that the
+ * arguments it gets), so the loops vectorise; on x86-64 gat_layer is compiled
+ * for x86-64-v4 (AVX-512), x86-64-v3 (AVX2 with FMA) and baseline and picked at
+ * load time, and forward() once per vector width (AVX-512, AVX2 + FMA, 4-float
+ * vectors: gat_forward.h), also picked at import. setup.py compiles with -ffp-contract=fast, so that the
  * multiply-adds of the matmuls and polynomials are fused where the CPU has FMA
  * (about a third off the matmuls here).
  */
@@ -215,187 +216,124 @@ static void gat_layer(const float *restrict zc, int64_t n_poses, int64_t stride,
 
 /* ------------------------------------------------------------ whole forward pass
  *
- * forward() runs every layer of the network for a range of poses in one call,
- * features included, so that a chunk of poses costs one release of the GIL
- * instead of a few dozen (the engine's worker threads then run side by side;
- * with tensor ops between kernel calls, two threads ran little faster than
- * one). Poses are taken in blocks small enough that one block's buffers stay
- * in the core's L2 cache; every pose is its own graph, so a block runs all
- * layers before the next block starts.
- *
- * Projections (the matmuls) use padded layouts: a layer's packed weight is
- * (k_in x spad) and its bias (spad), spad = S rounded up to 16 floats with zero
- * columns, so each output row is whole 16-float vectors; zc rows have stride
- * spad, which gat_layer accepts like any stride >= H*C + 2H.
+ * forward() (gat_forward.h) runs every layer for a range of poses in one call.
+ * It is compiled once per x86-64 level with vectors of that level's width and
+ * picked once, at import, from what the CPU supports; other CPUs and compilers
+ * get the 4-float (SSE2 / NEON) build.
  */
-typedef float v16 __attribute__((vector_size(64)));
-typedef float v16u __attribute__((vector_size(64), aligned(4)));
-
 enum { ROW_CONST = 0, ROW_ENTITY = 1, ROW_POINT_ANGLE = 2, ROW_ROOM = 3 };
 enum { LAYER_META = 12 }; /* int64s per layer in `meta`, see forward() */
 
-/* o[m][0:16 nv] = b + sum_k x[m][k] w[k][:], for NR (<= 4) rows and NV (<= 4) vectors. */
-static inline __attribute__((always_inline)) void
-gemm_tile(const float *restrict x, int64_t ldx, int64_t kdim, const float *restrict w,
-          int64_t ldw, const float *restrict b, float *restrict o, int64_t ldo, const int nr,
-          const int nv)
+typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int64_t,
+                           const int64_t *restrict, const float *restrict,
+                           const float *restrict, const int64_t *restrict,
+                           const int64_t *restrict, const double *restrict,
+                           const double *restrict, int64_t, int64_t, float *restrict,
+                           int64_t, int64_t, int64_t);
+
+#define VL 4
+#define TILE_ROWS 2
+#define FN(name) name##_base
+#include "gat_forward.h"
+#undef FN
+#undef TILE_ROWS
+#undef VL
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define FORWARD_LEVELS 1
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#define VL 8
+#define TILE_ROWS 2
+#define FN(name) name##_avx2
+#include "gat_forward.h"
+#undef FN
+#undef TILE_ROWS
+#undef VL
+#pragma GCC pop_options
+
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")
+#define VL 16
+#define TILE_ROWS 4
+#define FN(name) name##_avx512
+#include "gat_forward.h"
+#undef FN
+#undef TILE_ROWS
+#undef VL
+#pragma GCC pop_options
+#endif
+
+/* The builds of forward() this CPU runs, widest first; `forward` is the one in use. */
+static struct {
+    const char *name;
+    forward_fn fn;
+} levels[3];
+static int n_levels = 0;
+static forward_fn forward = forward_base;
+static const char *forward_name = "base";
+
+static void pick_forward(void)
 {
-    v16 acc[4][4];
-    for (int r = 0; r < nr; ++r)
-        for (int v = 0; v < nv; ++v)
-            acc[r][v] = *(const v16u *)(b + 16 * v);
-    for (int64_t k = 0; k < kdim; ++k) {
-        v16 wv[4];
-        for (int v = 0; v < nv; ++v)
-            wv[v] = *(const v16u *)(w + k * ldw + 16 * v);
-        for (int r = 0; r < nr; ++r) {
-            const float xs = x[r * ldx + k];
-            for (int v = 0; v < nv; ++v)
-                acc[r][v] += xs * wv[v];
-        }
+    n_levels = 0;
+#if defined(FORWARD_LEVELS)
+    __builtin_cpu_init();
+    const int avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    if (avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")
+        && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq")) {
+        levels[n_levels].name = "avx512";
+        levels[n_levels++].fn = forward_avx512;
     }
-    for (int r = 0; r < nr; ++r)
-        for (int v = 0; v < nv; ++v)
-            *(v16u *)(o + r * ldo + 16 * v) = acc[r][v];
+    if (avx2) {
+        levels[n_levels].name = "avx2";
+        levels[n_levels++].fn = forward_avx2;
+    }
+#endif
+    levels[n_levels].name = "base";
+    levels[n_levels++].fn = forward_base;
+    forward = levels[0].fn;
+    forward_name = levels[0].name;
 }
 
-#define GEMM_PANEL(NV)                                                                    \
-    do {                                                                                   \
-        int64_t m0 = 0;                                                                    \
-        for (; m0 + 4 <= m; m0 += 4)                                                       \
-            gemm_tile(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0, o + m0 * spad + c0, \
-                      spad, 4, NV);                                                        \
-        for (; m0 < m; ++m0)                                                               \
-            gemm_tile(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0, o + m0 * spad + c0, \
-                      spad, 1, NV);                                                        \
-    } while (0)
-
-/* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to 64 columns. */
-static inline __attribute__((always_inline)) void
-gemm(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
-     const float *restrict b, int64_t spad, float *restrict o)
+static PyObject *py_forward_level(PyObject *self, PyObject *args)
 {
-    for (int64_t c0 = 0; c0 < spad; c0 += 64) {
-        const int64_t nv = (spad - c0) / 16 < 4 ? (spad - c0) / 16 : 4;
-        if (nv == 4)
-            GEMM_PANEL(4);
-        else if (nv == 3)
-            GEMM_PANEL(3);
-        else if (nv == 2)
-            GEMM_PANEL(2);
-        else
-            GEMM_PANEL(1);
-    }
+    (void)self;
+    (void)args;
+    return PyUnicode_FromString(forward_name);
 }
 
-/* Layer 1's projection of every row for poses p0..p0+nq-1, features computed here.
- *
- * Row kinds (rmeta[3 r] = kind, offset of its weights, offset of its constant;
- * geom[4 r] = x, y, sin, cos of the row's angle):
- *   ROW_CONST        the robot: the constant only;
- *   ROW_ENTITY       human / object at (x, y) facing the angle: distance, bearing
- *                    (sin, cos) from the robot, facing relative to the robot (sin, cos);
- *   ROW_POINT_ANGLE  wall / interaction: distance to (x, y), the angle relative to
- *                    the robot (sin, cos);
- *   ROW_ROOM         distance to the closest of the n_h humans (0 with none), n_h.
- * as sngnn_ros.core.graph.featurize_blocks computes them (in double, rounded to
- * float); the projection is const + sum_i f_i W[i]. */
-static inline __attribute__((always_inline)) void
-first_layer(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_rows,
-            const int64_t *restrict rmeta, const double *restrict geom,
-            const double *restrict humans, int64_t n_h, const float *restrict pool,
-            int64_t spad, float *restrict zc, double *restrict trig)
+static PyObject *py_forward_levels(PyObject *self, PyObject *args)
 {
-    double *cy = trig, *sy = trig + nq;
-    for (int64_t q = 0; q < nq; ++q) {
-        cy[q] = cos(poses[3 * (p0 + q) + 2]);
-        sy[q] = sin(poses[3 * (p0 + q) + 2]);
-    }
-    const int64_t nvec = spad / 16;
-    for (int64_t r = 0; r < n_rows; ++r) {
-        const int64_t kind = rmeta[3 * r];
-        const float *w = pool + rmeta[3 * r + 1], *c = pool + rmeta[3 * r + 2];
-        const double gx = geom[4 * r], gy = geom[4 * r + 1];
-        const double gs = geom[4 * r + 2], gc = geom[4 * r + 3];
-        for (int64_t q = 0; q < nq; ++q) {
-            const double px = poses[3 * (p0 + q)], py = poses[3 * (p0 + q) + 1];
-            float f[5];
-            int nf = 0;
-            if (kind == ROW_ENTITY || kind == ROW_POINT_ANGLE) {
-                const double dx = gx - px, dy = gy - py;
-                const double lx = cy[q] * dx + sy[q] * dy, ly = -sy[q] * dx + cy[q] * dy;
-                const double d = sqrt(lx * lx + ly * ly);
-                f[nf++] = (float)d;
-                if (kind == ROW_ENTITY) {
-                    f[nf++] = d > 1e-12 ? (float)(ly / d) : 0.0f;
-                    f[nf++] = d > 1e-12 ? (float)(lx / d) : 1.0f;
-                }
-                /* sin and cos of (angle - yaw) */
-                f[nf++] = (float)(gs * cy[q] - gc * sy[q]);
-                f[nf++] = (float)(gc * cy[q] + gs * sy[q]);
-            } else if (kind == ROW_ROOM) {
-                double best = 0.0;
-                for (int64_t i = 0; i < n_h; ++i) {
-                    const double dx = humans[2 * i] - px, dy = humans[2 * i + 1] - py;
-                    const double d = sqrt(dx * dx + dy * dy);
-                    best = i == 0 || d < best ? d : best;
-                }
-                f[nf++] = (float)best;
-                f[nf++] = (float)n_h;
-            }
-            float *o = zc + (r * nq + q) * spad;
-            for (int64_t v = 0; v < nvec; ++v) {
-                v16 acc = *(const v16u *)(c + 16 * v);
-                for (int i = 0; i < nf; ++i)
-                    acc += f[i] * *(const v16u *)(w + i * spad + 16 * v);
-                *(v16u *)(o + 16 * v) = acc;
-            }
+    (void)self;
+    (void)args;
+    PyObject *names = PyList_New(n_levels);
+    if (names == NULL)
+        return NULL;
+    for (int i = 0; i < n_levels; ++i) {
+        PyObject *name = PyUnicode_FromString(levels[i].name);
+        if (name == NULL) {
+            Py_DECREF(names);
+            return NULL;
         }
+        PyList_SET_ITEM(names, i, name);
     }
+    return names;
 }
 
-/* The raw robot output out[p] of poses[p] (P x 3, double), p < n_poses.
- *
- * meta[LAYER_META l + ...] of layer l: n_in, n_out, heads, units, k_in (its input
- * width; unused for layer 0), spad, act, weight offset, bias offset (both into
- * pool; unused for layer 0, whose weights the rows name), indptr offset,
- * indices offset (into graph), max in-degree. The workspace holds
- * n_in0 * block * (max spad + max H*C) floats, then the attention scratch
- * (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
- * (one float more, to align them). */
-MULTIVERSION
-static void forward(const double *restrict poses, int64_t n_poses, float *restrict out,
-                    int64_t n_layers, const int64_t *restrict meta,
-                    const float *restrict alphas, const float *restrict pool,
-                    const int64_t *restrict graph, const int64_t *restrict rmeta,
-                    const double *restrict geom, const double *restrict humans, int64_t n_h,
-                    int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
-                    int64_t scratch)
+static PyObject *py_set_forward_level(PyObject *self, PyObject *args)
 {
-    const int64_t n0 = meta[0];
-    float *zc = ws, *h = ws + n0 * block * max_spad;
-    float *work = h + n0 * block * max_hc;
-    const int64_t off = (int64_t)(work - ws) + scratch;
-    double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
-    for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
-        const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
-        int64_t hc_prev = 0;
-        for (int64_t l = 0; l < n_layers; ++l) {
-            const int64_t *lm = meta + LAYER_META * l;
-            const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];
-            const int64_t spad = lm[5], act = lm[6];
-            if (l == 0)
-                first_layer(poses, p0, nq, n_in, rmeta, geom, humans, n_h, pool, spad, zc,
-                            trig);
-            else
-                gemm(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], spad, zc);
-            gat_layer_body(zc, nq, spad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
-                           alphas[l], (int)act, work);
-            hc_prev = heads * units;
+    (void)self;
+    const char *name;
+    if (!PyArg_ParseTuple(args, "s", &name))
+        return NULL;
+    for (int i = 0; i < n_levels; ++i)
+        if (strcmp(levels[i].name, name) == 0) {
+            forward = levels[i].fn;
+            forward_name = levels[i].name;
+            Py_RETURN_NONE;
         }
-        for (int64_t q = 0; q < nq; ++q)
-            out[p0 + q] = h[q * hc_prev]; /* row 0 (the robot), first unit */
-    }
+    PyErr_Format(PyExc_ValueError, "forward level '%s' is not available here", name);
+    return NULL;
 }
 
 static PyObject *py_forward(PyObject *self, PyObject *args)
@@ -434,12 +372,13 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
                      ws_floats, (long long)need);
         return NULL;
     }
+    const forward_fn run = forward; /* read with the GIL held: set_forward_level may change it */
     Py_BEGIN_ALLOW_THREADS
-    forward((const double *)(uintptr_t)poses, n_poses, (float *)(uintptr_t)out, n_layers, m,
-            (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
-            (const int64_t *)(uintptr_t)graph, (const int64_t *)(uintptr_t)rmeta,
-            (const double *)(uintptr_t)geom, (const double *)(uintptr_t)humans, n_h, block,
-            (float *)(uintptr_t)ws, max_spad, max_hc, scratch);
+    run((const double *)(uintptr_t)poses, n_poses, (float *)(uintptr_t)out, n_layers, m,
+        (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
+        (const int64_t *)(uintptr_t)graph, (const int64_t *)(uintptr_t)rmeta,
+        (const double *)(uintptr_t)geom, (const double *)(uintptr_t)humans, n_h, block,
+        (float *)(uintptr_t)ws, max_spad, max_hc, scratch);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
@@ -494,6 +433,13 @@ static PyObject *py_isa(PyObject *self, PyObject *args)
 
 static PyMethodDef methods[] = {
     {"isa", py_isa, METH_NOARGS, "The instruction set of the gat_layer variant in use."},
+    {"forward_level", py_forward_level, METH_NOARGS,
+     "The build of forward() in use: 'avx512', 'avx2' or 'base' (4-float vectors)."},
+    {"forward_levels", py_forward_levels, METH_NOARGS,
+     "The builds of forward() this CPU can run, widest first."},
+    {"set_forward_level", py_set_forward_level, METH_VARARGS,
+     "set_forward_level(name): run that build of forward() from now on (for tests and\n"
+     "benchmarks; ValueError if this CPU or build lacks it)."},
     {"forward", py_forward, METH_VARARGS,
      "forward(poses, n_poses, out, n_layers, meta, alphas, pool, graph, rmeta, geom, humans,"
      " n_h, block, ws, ws_floats, max_spad, max_hc)\n\n"
@@ -513,4 +459,8 @@ static struct PyModuleDef module = {
     NULL, NULL, NULL, NULL,
 };
 
-PyMODINIT_FUNC PyInit__gat_kernel(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__gat_kernel(void)
+{
+    pick_forward();
+    return PyModule_Create(&module);
+}

@@ -27,7 +27,7 @@ import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 import torch
@@ -40,11 +40,11 @@ from ..core.scene import Entity, LabelledScene, Scene, read_socnav1
 
 
 def backend_name(est: ComplianceEstimator) -> str:
-    """'c kernel (x86-64-v4)' or 'torch ops': what runs the forward pass."""
+    """'c kernel (avx512 forward)' or 'torch ops': what runs the forward pass."""
     if est.backend == "c":
         from ..core.engine import _gat_kernel
 
-        return f"c kernel ({_gat_kernel.isa()})"
+        return f"c kernel ({_gat_kernel.forward_level()} forward)"
     return "torch ops"
 
 
@@ -183,8 +183,9 @@ def run_bench(
     memory_poses: int = 40000,
     workers: int | None = None,
     backend: str = "auto",
-    log=sys.stdout,
+    log: TextIO | None = None,
 ) -> dict[str, Any]:
+    log = log or sys.stdout  # looked up per call: a caller may have replaced sys.stdout
     torch.set_num_threads(threads)
     est = ComplianceEstimator.load(model_path, workers=workers, backend=backend)
     if data is None:
@@ -275,11 +276,12 @@ def run_adaptive_bench(
     threads: int = 2,
     workers: int | None = None,
     settings: AdaptiveSettings | None = None,
-    log=sys.stdout,
+    log: TextIO | None = None,
 ) -> dict[str, Any]:
     """Time exact and adaptive costmaps (`compute_costmap`, planning and featurisation
     included) of the issue-12 maps, in turns, on the typical and largest scenes of
     `data` and a 100-person crowd; medians of `repeats` runs [ms]."""
+    log = log or sys.stdout
     torch.set_num_threads(threads)
     settings = settings or AdaptiveSettings()
     est = ComplianceEstimator.load(model_path, workers=workers)

@@ -146,10 +146,11 @@ def train(
     dev_scenes: list[LabelledScene],
     model_config: GATConfig,
     cfg: TrainConfig,
-    log: TextIO = sys.stderr,
+    log: TextIO | None = None,
     on_epoch: Callable[[dict[str, Any]], None] | None = None,
 ) -> tuple[GAT, dict[str, Any]]:
     """Train with early stopping on the dev split; returns the best model and a history."""
+    log = log or sys.stderr  # looked up per call: a caller may have replaced sys.stderr
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -243,7 +244,7 @@ def train_files(
     out: str | Path,
     model_config: GATConfig,
     cfg: TrainConfig,
-    log: TextIO = sys.stderr,
+    log: TextIO | None = None,
 ) -> dict[str, Any]:
     """Read the splits, train, and write the checkpoint to `out`."""
     model, info = train(read_socnav1(train_path), read_socnav1(dev_path), model_config, cfg, log)
