@@ -120,7 +120,9 @@ def test_cli_interactions_on_the_fixture(fixture_path, capsys) -> None:
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert 0 <= res["precision"] <= 1 and 0 <= res["recall"] <= 1 and res["links"] > 0
     assert res["hh_distance"] == HH_DISTANCE and res["facing_deg"] == FACING_DEG
-    assert res["mse_given_links"] < res["mse_no_links"]
+    # the links reach the model (which way 60 scenes tip is chance: the dev test below
+    # checks that the given links help)
+    assert res["mse_given_links"] != res["mse_no_links"]
     assert main(["interactions", "--data", str(fixture_path), "--model", "none", "--json",
                  "--hh-distance", "0", "--ho-distance", "0"]) == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
@@ -144,3 +146,5 @@ def test_documented_rule_figures_are_measured(socnav_dir) -> None:
     row = (f"| **{HH_DISTANCE:.1f} m / {HO_DISTANCE:.1f} m / {FACING_DEG:.0f}° (default)** | "
            f"{res['precision']:.3f} | {res['recall']:.3f} | **{res['mse_inferred_links']:.5f}** |")
     assert row in docs.read_text(), row
+    # on the 556 dev scenes the links help, given or inferred (0.0166 / 0.0179 / 0.0203)
+    assert res["mse_given_links"] < res["mse_inferred_links"] < res["mse_no_links"] - 0.001
