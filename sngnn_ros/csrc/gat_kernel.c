@@ -22,7 +22,8 @@
  * arguments it gets), so the loops vectorise; on x86-64 gat_layer is compiled
  * for x86-64-v4 (AVX-512), x86-64-v3 (AVX2 with FMA) and baseline and picked at
  * load time, and forward() once per vector width (AVX-512, AVX2 + FMA, 4-float
- * vectors: gat_forward.h), also picked at import. setup.py compiles with -ffp-contract=fast, so that the
+ * vectors: gat_forward.h), also picked at import. setup.py compiles with
+ * -ffp-contract=fast, so that the
  * multiply-adds of the matmuls and polynomials are fused where the CPU has FMA
  * (about a third off the matmuls here).
  */
@@ -50,7 +51,7 @@ enum { BLOCK = 32 }; /* poses whose attention weights are computed together */
 
 /* x rounded to the nearest integer, for |x| < 2^22: adding and removing 1.5 * 2^23
  * leaves no fraction bits (plain float adds, so it vectorises everywhere). */
-static inline float round_nearest(float x)
+static inline __attribute__((always_inline)) float round_nearest(float x)
 {
     const float magic = 12582912.0f;
     return (x + magic) - magic;
@@ -59,7 +60,7 @@ static inline float round_nearest(float x)
 /* For x <= 0 (larger x is not passed): exp(r) - 1 with x = n ln2 + r, |r| <= ln2/2,
  * and *scale = 2^n, so that exp(x) = 2^n (exp(r) - 1) + 2^n. Below -87 it is
  * clamped (exp(-87) ~ 1.6e-38: nothing a float sum notices). */
-static inline float expm1_reduced(float x, float *scale)
+static inline __attribute__((always_inline)) float expm1_reduced(float x, float *scale)
 {
     x = x < -87.0f ? -87.0f : x;
     float n = round_nearest(x * 1.44269504088896341f);
@@ -78,7 +79,7 @@ static inline float expm1_reduced(float x, float *scale)
 }
 
 /* exp(x) for x <= 0 (the softmax weights). */
-static inline float exp_nonpos(float x)
+static inline __attribute__((always_inline)) float exp_nonpos(float x)
 {
     float scale;
     float em1 = expm1_reduced(x, &scale);
@@ -86,14 +87,15 @@ static inline float exp_nonpos(float x)
 }
 
 /* exp(x) - 1 for x <= 0, accurate near 0 (the negative branch of ELU). */
-static inline float expm1_nonpos(float x)
+static inline __attribute__((always_inline)) float expm1_nonpos(float x)
 {
     float scale;
     float em1 = expm1_reduced(x, &scale);
     return scale * em1 + (scale - 1.0f);
 }
 
-static inline void activate(float *restrict v, int64_t n, int act)
+static inline __attribute__((always_inline)) void activate(float *restrict v, int64_t n,
+                                                       int act)
 {
     if (act == ACT_ELU) {
         for (int64_t i = 0; i < n; ++i) {
@@ -231,6 +233,14 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
                            const double *restrict, int64_t, int64_t, float *restrict,
                            int64_t, int64_t, int64_t);
 
+/* The narrower builds may compute both sides of the ELU's and the softmax's selects
+ * (no-trapping-math; the kernel never reads floating-point exception flags): without
+ * AVX-512's masks those loops do not vectorise otherwise, which left AVX2 1.5-2x
+ * behind. The AVX-512 build keeps the default, which measured faster there. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC optimize("no-trapping-math")
+#endif
 #define VL 4
 #define TILE_ROWS 2
 #define FN(name) name##_base
@@ -238,11 +248,15 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #undef FN
 #undef TILE_ROWS
 #undef VL
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC pop_options
+#endif
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define FORWARD_LEVELS 1
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
+#pragma GCC optimize("no-trapping-math")
 #define VL 8
 #define TILE_ROWS 2
 #define FN(name) name##_avx2
