@@ -134,9 +134,11 @@ def _worker(url: str, fixture_path: Path) -> subprocess.Popen:
     exe = shutil.which("sngnn") or str(Path(sys.executable).with_name("sngnn"))
     if not Path(exe).exists():
         pytest.skip("sngnn entry point not installed (run tools/bootstrap)")
+    # 15 epochs: the trials must outlast the second process's start-up (torch's import) on a
+    # loaded machine, or the first takes them all (it did once with 6)
     return subprocess.Popen(
         [exe, "search", "--train", str(fixture_path), "--dev", str(fixture_path), "--arch",
-         "gcn,rgcn", "--transform", "2", "--trials", "5", "--epochs", "6", "--storage", url,
+         "gcn,rgcn", "--transform", "2", "--trials", "5", "--epochs", "15", "--storage", url,
          "--pruner", "none"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
