@@ -135,7 +135,8 @@ def _worker(url: str, fixture_path: Path) -> subprocess.Popen:
     if not Path(exe).exists():
         pytest.skip("sngnn entry point not installed (run tools/bootstrap)")
     # 15 epochs: the trials must outlast the second process's start-up (torch's import) on a
-    # loaded machine, or the first takes them all (it did once with 6)
+    # loaded machine, or the first may take them all (with 6, the test failed once under
+    # full-suite load, most likely so)
     return subprocess.Popen(
         [exe, "search", "--train", str(fixture_path), "--dev", str(fixture_path), "--arch",
          "gcn,rgcn", "--transform", "2", "--trials", "5", "--epochs", "15", "--storage", url,
