@@ -13,8 +13,8 @@
  *
  * The padded widths stay multiples of 16 floats, so every level reads the same
  * packed weights.
- */
-/*  * forward() runs every layer of the network for a range of poses in one call,
+ *
+ * forward() runs every layer of the network for a range of poses in one call,
  * features included, so that a chunk of poses costs one release of the GIL
  * instead of a few dozen (the engine's worker threads then run side by side;
  * with tensor ops between kernel calls, two threads ran little faster than
@@ -34,8 +34,8 @@ typedef float FN(vecu) __attribute__((vector_size(4 * VL), aligned(4)));
  * vectors. */
 static inline __attribute__((always_inline)) void
 FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *restrict w,
-          int64_t ldw, const float *restrict b, float *restrict o, int64_t ldo, const int nr,
-          const int nv)
+              int64_t ldw, const float *restrict b, float *restrict o, int64_t ldo,
+              const int nr, const int nv)
 {
     FN(vec) acc[TILE_ROWS][4];
     for (int r = 0; r < nr; ++r)
@@ -70,7 +70,7 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
 /* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to 4 VL columns. */
 static inline __attribute__((always_inline)) void
 FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
-     const float *restrict b, int64_t spad, float *restrict o)
+         const float *restrict b, int64_t spad, float *restrict o)
 {
     for (int64_t c0 = 0; c0 < spad; c0 += 4 * VL) {
         const int64_t nv = (spad - c0) / VL < 4 ? (spad - c0) / VL : 4;
@@ -99,9 +99,9 @@ FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict
  * float); the projection is const + sum_i f_i W[i]. */
 static inline __attribute__((always_inline)) void
 FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_rows,
-            const int64_t *restrict rmeta, const double *restrict geom,
-            const double *restrict humans, int64_t n_h, const float *restrict pool,
-            int64_t spad, float *restrict zc, double *restrict trig)
+                const int64_t *restrict rmeta, const double *restrict geom,
+                const double *restrict humans, int64_t n_h, const float *restrict pool,
+                int64_t spad, float *restrict zc, double *restrict trig)
 {
     double *cy = trig, *sy = trig + nq;
     for (int64_t q = 0; q < nq; ++q) {
@@ -161,12 +161,12 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
  * (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
  * (one float more, to align them). */
 static void FN(forward)(const double *restrict poses, int64_t n_poses, float *restrict out,
-                    int64_t n_layers, const int64_t *restrict meta,
-                    const float *restrict alphas, const float *restrict pool,
-                    const int64_t *restrict graph, const int64_t *restrict rmeta,
-                    const double *restrict geom, const double *restrict humans, int64_t n_h,
-                    int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
-                    int64_t scratch)
+                        int64_t n_layers, const int64_t *restrict meta,
+                        const float *restrict alphas, const float *restrict pool,
+                        const int64_t *restrict graph, const int64_t *restrict rmeta,
+                        const double *restrict geom, const double *restrict humans, int64_t n_h,
+                        int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
+                        int64_t scratch)
 {
     const int64_t n0 = meta[0];
     float *zc = ws, *h = ws + n0 * block * max_spad;

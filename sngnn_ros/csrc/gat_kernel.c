@@ -236,7 +236,7 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 /* The narrower builds may compute both sides of the ELU's and the softmax's selects
  * (no-trapping-math; the kernel never reads floating-point exception flags): without
  * AVX-512's masks those loops do not vectorise otherwise, which left AVX2 1.5-2x
- * behind. The AVX-512 build keeps the default, which measured faster there. */
+ * behind. The AVX-512 build keeps the default: it vectorises them with masks. */
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC push_options
 #pragma GCC optimize("no-trapping-math")
