@@ -9,8 +9,9 @@
  *              than the SSE2 one;
  *   TILE_ROWS  rows of a matmul register tile (its 4 x TILE_ROWS accumulators and
  *              4 weight vectors must fit the level's vector registers);
- *   FN(name)   the name with the level's suffix.
+ *   FN(name)   the name with the level's suffix;
  *
+ * all three are undefined again at the end, ready for the next level.
  * The padded widths stay multiples of 16 floats, so every level reads the same
  * packed weights.
  *
@@ -195,3 +196,6 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
 }
 
 #undef GEMM_PANEL
+#undef FN
+#undef TILE_ROWS
+#undef VL

@@ -245,9 +245,6 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #define TILE_ROWS 2
 #define FN(name) name##_base
 #include "gat_forward.h"
-#undef FN
-#undef TILE_ROWS
-#undef VL
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC pop_options
 #endif
@@ -261,9 +258,6 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #define TILE_ROWS 2
 #define FN(name) name##_avx2
 #include "gat_forward.h"
-#undef FN
-#undef TILE_ROWS
-#undef VL
 #pragma GCC pop_options
 
 #pragma GCC push_options
@@ -272,20 +266,15 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #define TILE_ROWS 4
 #define FN(name) name##_avx512
 #include "gat_forward.h"
-#undef FN
-#undef TILE_ROWS
-#undef VL
 #pragma GCC pop_options
 #endif
 
-/* The builds of forward() this CPU runs, widest first; `forward` is the one in use. */
+/* The builds of forward() this CPU runs, widest first; levels[current] is in use. */
 static struct {
     const char *name;
     forward_fn fn;
 } levels[3];
-static int n_levels = 0;
-static forward_fn forward = forward_base;
-static const char *forward_name = "base";
+static int n_levels = 0, current = 0;
 
 static void pick_forward(void)
 {
@@ -305,15 +294,14 @@ static void pick_forward(void)
 #endif
     levels[n_levels].name = "base";
     levels[n_levels++].fn = forward_base;
-    forward = levels[0].fn;
-    forward_name = levels[0].name;
+    current = 0;
 }
 
 static PyObject *py_forward_level(PyObject *self, PyObject *args)
 {
     (void)self;
     (void)args;
-    return PyUnicode_FromString(forward_name);
+    return PyUnicode_FromString(levels[current].name);
 }
 
 static PyObject *py_forward_levels(PyObject *self, PyObject *args)
@@ -342,8 +330,7 @@ static PyObject *py_set_forward_level(PyObject *self, PyObject *args)
         return NULL;
     for (int i = 0; i < n_levels; ++i)
         if (strcmp(levels[i].name, name) == 0) {
-            forward = levels[i].fn;
-            forward_name = levels[i].name;
+            current = i;
             Py_RETURN_NONE;
         }
     PyErr_Format(PyExc_ValueError, "forward level '%s' is not available here", name);
@@ -386,7 +373,7 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
                      ws_floats, (long long)need);
         return NULL;
     }
-    const forward_fn run = forward; /* read with the GIL held: set_forward_level may change it */
+    const forward_fn run = levels[current].fn; /* with the GIL held: set_forward_level */
     Py_BEGIN_ALLOW_THREADS
     run((const double *)(uintptr_t)poses, n_poses, (float *)(uintptr_t)out, n_layers, m,
         (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
