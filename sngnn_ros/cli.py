@@ -86,7 +86,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .core.scene import read_socnav1
-    from .offline.evaluate import Ensemble, model_name, paired_difference, scene_errors
+    from .offline.evaluate import Ensemble, paired_difference, scene_errors, summary
 
     try:
         models = [_model_arg(m) for m in (args.model or [None])]
@@ -94,8 +94,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if len(models) > 1:
             models.append(Ensemble(models))
         errors = [scene_errors(m, scenes) for m in models]
-        results = [{"model": model_name(m), "mse": float(e.mean()), "n": len(e),
-                    "data": args.data} for m, e in zip(models, errors, strict=True)]
+        results = [dict(summary(m, e), data=args.data)
+                   for m, e in zip(models, errors, strict=True)]
         if args.bootstrap and len(models) > 1:
             for r, e in zip(results[1:], errors[1:], strict=True):
                 r["vs_first"] = paired_difference(errors[0], e, args.bootstrap)

@@ -58,9 +58,13 @@ def scene_errors(model, scenes: list[LabelledScene]) -> np.ndarray:
     return (predict_scenes(model, scenes) - y) ** 2
 
 
-def evaluate_scenes(model, scenes: list[LabelledScene]) -> dict[str, Any]:
-    errors = scene_errors(model, scenes)
+def summary(model, errors: np.ndarray) -> dict[str, Any]:
+    """What `sngnn evaluate` reports of a model from its `scene_errors`."""
     return {"model": model_name(model), "mse": float(np.mean(errors)), "n": len(errors)}
+
+
+def evaluate_scenes(model, scenes: list[LabelledScene]) -> dict[str, Any]:
+    return summary(model, scene_errors(model, scenes))
 
 
 def paired_difference(errors_a: np.ndarray, errors_b: np.ndarray, resamples: int = 2000,
