@@ -141,11 +141,12 @@ def _run_record(row: Row, seed: int, ckpt: Path, extra: Sequence[str]) -> dict[s
 
 # ------------------------------------------------------------------ training
 def run_plan(rows: list[Row], seeds: Iterable[int], results: str | Path, runs: str | Path,
-             jobs: int = 2, train_args: Sequence[str] = (), log: TextIO = sys.stdout) -> int:
+             jobs: int = 2, train_args: Sequence[str] = (), log: TextIO | None = None) -> int:
     """Train every (row, seed) not yet in the record, `jobs` at a time; returns failures.
 
     `train_args` go to every `sngnn train` after the row's own (e.g. --train/--dev).
     """
+    log = log or sys.stdout  # looked up per call: a caller may have replaced sys.stdout
     done = {(r["row"], r["seed"]) for r in read_record(results) if r["kind"] == "run"}
     todo = [(row, s) for row in rows for s in seeds if (row.name, s) not in done]
     runs = Path(runs)
@@ -227,9 +228,10 @@ def cost_us_per_pose(row: Row, scene: Any, repeats: int = 5) -> tuple[float, int
 
 
 def measure_costs(rows: list[Row], results: str | Path, dev: str | Path,
-                  log: TextIO = sys.stdout, again: bool = False) -> None:
+                  log: TextIO | None = None, again: bool = False) -> None:
     """Time every row that has no cost in the record yet, or (`again`) every row, on an
     otherwise idle machine; the record keeps earlier timings, the table reads the newest."""
+    log = log or sys.stdout
     from ..host import host_info
 
     have = set() if again else {r["row"] for r in read_record(results) if r["kind"] == "cost"}

@@ -294,7 +294,7 @@ def run_search(
     sampler: str = "paired",
     pruner: str = DEFAULT_PRUNER,
     command: str = "",
-    log: TextIO = sys.stdout,
+    log: TextIO | None = None,
     train_log: TextIO | None = None,
 ) -> list[optuna.trial.FrozenTrial]:
     """Run trials 0..trials-1 of every (arch, transform) on the shared study, round-robin.
@@ -303,6 +303,7 @@ def run_search(
     started after `minutes`; a running one stops at the end of an epoch past its
     own cap (`search.trial_minutes`). Returns the trials this call finished.
     """
+    log = log or sys.stdout  # looked up per call: a caller may have replaced sys.stdout
     for a in archs:
         if a not in ALL_ARCHS:
             raise ValueError(f"unknown architecture {a!r} (known: {ALL_ARCHS})")
