@@ -39,7 +39,7 @@ def _model_arg(value: str | None):
 def cmd_train(args: argparse.Namespace) -> int:
     from .core.archs import make_config, paper_transform
     from .offline.model_card import write_model_card
-    from .offline.train import TrainConfig, load_teacher, train_files
+    from .offline.train import TrainConfig, load_teacher, train_files, uncovered_folds
 
     data = _default_data_dir()
     train_path = Path(args.train or data / "socnav_training.json")
@@ -58,25 +58,34 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 2
     from .core.model import CheckpointError
 
+    metas = []
     for teacher in args.teacher or ():  # fail before the splits are featurised
         try:
-            load_teacher(teacher)
+            metas.append(load_teacher(teacher)[1])
         except CheckpointError as exc:
             print(f"sngnn train: --teacher: {exc}", file=sys.stderr)
             return 2
+    if (why := uncovered_folds(metas)) is not None:
+        print(f"sngnn train: --teacher: {why}", file=sys.stderr)
+        return 2
     try:
         tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
                          lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
                          mirror=not args.no_mirror, max_minutes=args.max_minutes, ema=args.ema,
                          threads=args.threads, teachers=tuple(args.teacher or ()),
                          teacher_weight=args.teacher_weight, augment=args.augment,
-                         augment_m=args.augment_m, augment_deg=args.augment_deg)
+                         augment_m=args.augment_m, augment_deg=args.augment_deg,
+                         folds=args.folds, fold=args.fold)
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
                             else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
-    info = train_files(train_path, dev_path, out, mc, tc)
+    try:
+        info = train_files(train_path, dev_path, out, mc, tc)
+    except ValueError as exc:  # e.g. fold teachers of another training split
+        print(f"sngnn train: {exc}", file=sys.stderr)
+        return 2
     command = "sngnn " + " ".join(shlex.quote(a) for a in args.argv)
     card = write_model_card(out, info, command, train_path, dev_path)
     print(f"wrote {out} and {card}; best dev MSE {info['best_dev_mse']:.5f} "
@@ -480,6 +489,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "displaced (up to --augment-m and --augment-deg), scored by the teachers")
     t.add_argument("--augment-m", type=float, default=0.3)
     t.add_argument("--augment-deg", type=float, default=15.0)
+    t.add_argument("--folds", type=int, default=0, metavar="K",
+                   help="cross-fitting: train on the training scenes outside fold --fold of K "
+                   "(a fixed split); as a --teacher, such a model scores only its own fold's "
+                   "scenes, which it never saw, so pass one per fold")
+    t.add_argument("--fold", type=int, default=0, metavar="k", help="with --folds: 0..K-1")
     t.set_defaults(func=cmd_train)
 
     from .offline.search.defaults import (

@@ -55,7 +55,7 @@ def test_training_is_reproducible(tiny_run):
         assert ka == kb and torch.equal(va, vb), ka
 
 
-def constant_teacher(path: Path, value: float) -> Path:
+def constant_teacher(path: Path, value: float, meta: dict | None = None) -> Path:
     """A GAT checkpoint that scores every graph `value` (output layer: no weights, bias only)."""
     from sngnn_ros.core.model import GAT, GATConfig, save_checkpoint
 
@@ -63,7 +63,7 @@ def constant_teacher(path: Path, value: float) -> Path:
     with torch.no_grad():
         model.layers[-1].weight.zero_()
         model.layers[-1].bias.fill_(value)
-    save_checkpoint(model, path, {"test": "constant teacher"})
+    save_checkpoint(model, path, {"test": "constant teacher", **(meta or {})})
     return path
 
 
@@ -170,6 +170,95 @@ def test_bad_teacher_is_refused(tmp_path, fixture_path, capsys):
     assert "--teacher" in capsys.readouterr().err
     assert main([*args, "--teacher", str(teacher), "--teacher-weight", "1.5"]) == 2
     assert not (tmp_path / "m.pt").exists()
+
+
+def test_folds_partition_the_training_scenes():
+    """--folds K: every scene lies in exactly one fold, the folds differ in size by at most
+    one, and the split is the same on every call (all K teachers must share it)."""
+    from sngnn_ros.offline.train import TrainConfig, fold_of
+
+    f = fold_of(103, 5)
+    assert f.shape == (103,) and set(f.tolist()) == set(range(5))
+    sizes = np.bincount(f)
+    assert sizes.max() - sizes.min() <= 1 and sizes.sum() == 103
+    assert np.array_equal(f, fold_of(103, 5))
+    assert not np.array_equal(f[:20], np.arange(20) % 5)  # shuffled, not the file order
+    for bad in ({"folds": 1}, {"folds": -2}, {"folds": 5, "fold": 5}, {"folds": 5, "fold": -1}):
+        with pytest.raises(ValueError, match="folds"):
+            TrainConfig(**bad)
+
+
+def test_a_fold_model_trains_without_its_fold_and_scores_it(tmp_path, fixture_path,
+                                                            fixture_scenes):
+    from sngnn_ros.offline.data import GraphSet
+    from sngnn_ros.offline.train import fold_of, mse
+
+    out = tmp_path / "f1.pt"
+    assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+                 str(out), "--epochs", "1", "--hidden", "8", "--layers", "3", "--folds", "3",
+                 "--fold", "1"]) == 0
+    model, meta = load_checkpoint(out)
+    folds = fold_of(len(fixture_scenes), 3)
+    held = [ls for ls, k in zip(fixture_scenes, folds, strict=True) if k == 1]
+    assert 0 < len(held) < len(fixture_scenes)
+    assert meta["train_graphs"] == 2 * (len(fixture_scenes) - len(held))  # mirrored
+    assert meta["fold"] == {"fold": 1, "folds": 3, "scenes": len(fixture_scenes),
+                            "held_out_scenes": len(held),
+                            "held_out_mse": pytest.approx(mse(model, GraphSet(held, 1)))}
+    card = out.with_suffix(".md").read_text()
+    assert f"outside fold 1 of 3 of the {len(fixture_scenes)}" in card
+
+
+def test_fold_teachers_score_only_the_scenes_they_never_saw(tmp_path, fixture_scenes):
+    """Cross-fitting: each training graph (a scene, its mirror, its displaced copies) is
+    scored by the teachers of its scene's fold plus those trained on everything."""
+    from sngnn_ros.core.scene import mirror
+    from sngnn_ros.offline.train import displaced, fold_of, teacher_scores
+
+    n = len(fixture_scenes)
+    base = list(fixture_scenes) + [mirror(s) for s in fixture_scenes]
+    scenes = base + displaced(base, 1, 0.3, 15.0, seed=1)
+    values = (0.1, 0.5, 0.9)
+    paths = tuple(str(constant_teacher(tmp_path / f"f{k}.pt", v,
+                                       {"fold": {"fold": k, "folds": 3, "scenes": n}}))
+                  for k, v in enumerate(values))
+    soft, info = teacher_scores(paths, scenes, fixture_scenes, {}, n_base=n)
+    expected = np.array(values)[fold_of(n, 3)][np.arange(len(scenes)) % n]
+    assert np.allclose(soft.numpy(), expected)
+    assert [m["fold"]["fold"] for m in info["members"]] == [0, 1, 2]
+    full = str(constant_teacher(tmp_path / "full.pt", 0.3))
+    soft, _ = teacher_scores((*paths, full), scenes, fixture_scenes, {}, n_base=n)
+    assert np.allclose(soft.numpy(), (expected + 0.3) / 2, atol=1e-6)
+    with pytest.raises(ValueError, match="cover every fold"):
+        teacher_scores(paths[:2], scenes, fixture_scenes, {}, n_base=n)
+    with pytest.raises(ValueError, match="scene training split"):
+        teacher_scores(paths, scenes[: 2 * (n - 1)], fixture_scenes, {}, n_base=n - 1)
+
+
+def test_train_refuses_fold_teachers_that_leave_scenes_unscored(tmp_path, fixture_path,
+                                                                fixture_scenes, capsys):
+    n = len(fixture_scenes)
+    args = ["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+            str(tmp_path / "s.pt"), "--epochs", "1", "--hidden", "8", "--layers", "2", "--teacher"]
+    two = [str(constant_teacher(tmp_path / f"f{k}.pt", 0.5,
+                                {"fold": {"fold": k, "folds": 3, "scenes": n}})) for k in (0, 2)]
+    assert main([*args, *two]) == 2
+    assert "lack fold(s) [1]" in capsys.readouterr().err
+    other = str(constant_teacher(tmp_path / "o.pt", 0.5, {"fold": {"fold": 1, "folds": 4,
+                                                                   "scenes": n}}))
+    assert main([*args, *two, other]) == 2
+    assert "different splits" in capsys.readouterr().err
+    small = [str(constant_teacher(tmp_path / f"s{k}.pt", 0.5,
+                                  {"fold": {"fold": k, "folds": 2, "scenes": n + 7}}))
+             for k in (0, 1)]
+    assert main([*args, *small]) == 2  # found once the split is read: a clean error too
+    assert f"{n + 7}-scene training split" in capsys.readouterr().err
+    assert not (tmp_path / "s.pt").exists()
+    three = [*two, str(constant_teacher(tmp_path / "f1.pt", 0.5,
+                                        {"fold": {"fold": 1, "folds": 3, "scenes": n}}))]
+    assert main([*args, *three]) == 0
+    card = (tmp_path / "s.md").read_text()
+    assert "`f1.pt` (fold 1 of 3)" in card and "cross-fitted" in card
 
 
 def test_evaluate_json(tiny_run, fixture_path, capsys):

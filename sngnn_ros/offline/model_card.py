@@ -34,6 +34,12 @@ def write_model_card(
         scenes_line += (f", and {copies - 1} unlabelled copies of each with the robot displaced "
                         f"by up to {tc['augment_m']:g} m and {tc['augment_deg']:g}°, scored by "
                         "the teachers")
+    fold = info.get("fold")
+    if fold:
+        scenes_line += (f"; cross-fitting: only the scenes outside fold {fold['fold']} of "
+                        f"{fold['folds']} of the {fold['scenes']}, so that as a teacher it scores "
+                        f"the {fold['held_out_scenes']} it never saw (MSE on them: "
+                        f"{fold['held_out_mse']:.5f})")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
@@ -135,9 +141,13 @@ def _distilled(teacher: dict[str, Any], weight: float) -> str:
     members = teacher.get("members") or [teacher]  # a single-teacher record predates ensembles
     mix = "" if weight == 1 else f" plus {1 - weight:g} × the human labels"
     rows = "\n".join(
-        f"| `{Path(m['path']).name}` | {m.get('arch', 'gat')} | {m.get('transform', 1)} "
+        f"| `{Path(m['path']).name}`{_fold_note(m)} | {m.get('arch', 'gat')} "
+        f"| {m.get('transform', 1)} "
         f"| `{m['sha256'][:16]}…` | {m['dev_mse']:.5f} |" for m in members)
     what = "the teacher" if len(members) == 1 else f"the mean of {len(members)} teachers"
+    if any(m.get("fold") for m in members):
+        what += (" (cross-fitted: a teacher trained with `--folds K --fold k` scores only the "
+                 "scenes of its fold k, which it never saw)")
     subject = "It" if len(members) == 1 else "Their mean"
     return f"""
 Distilled: the training targets were not the human labels but
@@ -153,3 +163,9 @@ per costmap, keep the teachers' accuracy. Each teacher was trained on the human
 labels by `sngnn train` without `--teacher`; its own card lies beside it. None
 used the test split.
 """
+
+
+def _fold_note(member: dict[str, Any]) -> str:
+    """' (fold k of K)' for a cross-fitting teacher, else nothing."""
+    fold = member.get("fold")
+    return f" (fold {fold['fold']} of {fold['folds']})" if fold else ""

@@ -41,6 +41,10 @@ class TrainConfig:
     augment: int = 0
     augment_m: float = 0.3
     augment_deg: float = 15.0
+    # cross-fitting: with folds = K >= 2, train on the training scenes outside fold `fold`
+    # (the split of `fold_of`); such a teacher then scores only the scenes of its own fold
+    folds: int = 0
+    fold: int = 0
 
     def __post_init__(self) -> None:
         one = isinstance(self.teachers, str | Path)  # one path given as such
@@ -52,6 +56,21 @@ class TrainConfig:
             raise ValueError("augment, augment_m and augment_deg must be >= 0")
         if self.augment and not self.teachers:
             raise ValueError("augment needs teachers: displaced scenes have no human label")
+        if self.folds == 1 or self.folds < 0 or (self.folds and not 0 <= self.fold < self.folds):
+            raise ValueError("folds must be 0 (off) or >= 2, and fold in 0..folds-1")
+
+
+def fold_of(n_scenes: int, folds: int) -> np.ndarray:
+    """The fold (0..folds-1) of each of `n_scenes` training scenes, in their file order.
+
+    A fixed shuffle, the same for every seed, so that the K teachers of one
+    cross-fitting each leave out one part of one partition; sizes differ by at
+    most one.
+    """
+    perm = np.random.default_rng([folds, 0xF01D]).permutation(n_scenes)
+    out = np.empty(n_scenes, dtype=np.int64)
+    out[perm] = np.arange(n_scenes) % folds
+    return out
 
 
 def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg: float,
@@ -84,43 +103,81 @@ def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg
     return out
 
 
-def load_teacher(path: str | Path) -> torch.nn.Module:
-    """A checkpoint to distil from (any architecture, either transform).
+def load_teacher(path: str | Path) -> tuple[torch.nn.Module, dict[str, Any]]:
+    """A checkpoint to distil from (any architecture, either transform), and its metadata.
 
     Built outside the seeded RNG stream, so that a student's initialisation and
     shuffling are the same with or without a teacher. Raises `CheckpointError`
     for an unreadable file.
     """
     with torch.random.fork_rng(devices=[]):
-        teacher, _ = load_checkpoint(path)
-    return teacher
+        return load_checkpoint(path)
+
+
+def uncovered_folds(metas: list[dict[str, Any]]) -> str | None:
+    """Why these teachers' folds leave training scenes unscored, or None if they do not.
+
+    A teacher without a fold scores every scene; fold teachers must all come from one
+    split (the same K and training split) and bring every fold 0..K-1.
+    """
+    folds = [m["fold"] for m in metas if m.get("fold")]
+    if not folds or len(folds) < len(metas):
+        return None
+    splits = {(f["folds"], f["scenes"]) for f in folds}
+    if len(splits) > 1:
+        return f"fold teachers from different splits (K, scenes): {sorted(splits)}"
+    k = folds[0]["folds"]
+    missing = sorted(set(range(k)) - {f["fold"] for f in folds})
+    return f"fold teachers of a {k}-fold split lack fold(s) {missing}" if missing else None
 
 
 def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
                    dev_scenes: list[LabelledScene], sets: dict[int, tuple[GraphSet, GraphSet]],
-                   ) -> tuple[torch.Tensor, dict[str, Any]]:
+                   n_base: int | None = None) -> tuple[torch.Tensor, dict[str, Any]]:
     """The teachers' mean score of every training graph, and what the card says of them.
 
     Each teacher reads the scenes through its own transform (`sets` caches the
     (train, dev) graph sets per transform, in the same scene order), so an
     ensemble may mix architectures and transforms. Its dev MSE is that of the
     mean prediction.
+
+    Cross-fitting: graph j of `train_scenes` is a copy (mirror, displacement)
+    of training scene j % `n_base`. A teacher trained with `--folds K --fold k`
+    scores only the graphs of the scenes in fold k, which it never saw, so no
+    graph's target carries what a teacher memorised of its own label. Every
+    graph needs at least one teacher; the others score all graphs.
     """
-    train_preds, dev_preds, members = [], [], []
+    n_base = n_base or len(train_scenes)
+    base = np.arange(len(train_scenes)) % n_base
+    total, count = np.zeros(len(train_scenes)), np.zeros(len(train_scenes))
+    dev_preds, members = [], []
     for path in paths:
-        teacher = load_teacher(path)
+        teacher, meta = load_teacher(path)
         t = teacher.config.transform
         if t not in sets:
             sets[t] = (GraphSet(train_scenes, t), GraphSet(dev_scenes, t))
         tr, dev = sets[t]
-        train_preds.append(predict(teacher, tr))
+        mask = np.ones(len(train_scenes), dtype=bool)
+        fold = meta.get("fold")
+        if fold:
+            if fold["scenes"] != n_base:
+                raise ValueError(f"{path}: a fold teacher of a {fold['scenes']}-scene training "
+                                 f"split; this one has {n_base} scenes")
+            mask = fold_of(n_base, fold["folds"])[base] == fold["fold"]
+        total[mask] += predict(teacher, tr)[mask]
+        count[mask] += 1
         dev_preds.append(predict(teacher, dev))
         members.append({"path": str(path), "sha256": file_sha256(Path(path)),
                         "arch": getattr(teacher, "ARCH", "gat"), "transform": t,
-                        "dev_mse": float(np.mean((dev_preds[-1] - dev.y.numpy()) ** 2))})
+                        "dev_mse": float(np.mean((dev_preds[-1] - dev.y.numpy()) ** 2)),
+                        **({"fold": fold} if fold else {})})
+    if not count.all():
+        missing = sorted(set(base[count == 0]))
+        raise ValueError(f"no teacher scores {len(missing)} training scene(s) (e.g. scene "
+                         f"{missing[0]}): fold teachers must cover every fold")
     labels_tr = np.array([ls.score for ls in train_scenes])  # NaN for displaced copies
     labels_dev = np.array([ls.score for ls in dev_scenes])
-    soft, soft_dev = np.mean(train_preds, axis=0), np.mean(dev_preds, axis=0)
+    soft, soft_dev = total / count, np.mean(dev_preds, axis=0)
     info = {"members": members, "dev_mse": float(np.mean((soft_dev - labels_dev) ** 2)),
             "train_mse_vs_labels": float(np.nanmean((soft - labels_tr) ** 2))}  # labelled ones
     return torch.from_numpy(soft.astype(np.float32)), info
@@ -155,6 +212,12 @@ def train(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     t0 = time.monotonic()
+    n_scenes = len(train_scenes)
+    held_out: list[LabelledScene] = []
+    if cfg.folds:  # cross-fitting: leave fold `fold` out (and evaluate on it at the end)
+        fold = fold_of(n_scenes, cfg.folds)
+        held_out = [ls for ls, k in zip(train_scenes, fold, strict=True) if k == cfg.fold]
+        train_scenes = [ls for ls, k in zip(train_scenes, fold, strict=True) if k != cfg.fold]
     scenes = list(train_scenes) + ([mirror(s) for s in train_scenes] if cfg.mirror else [])
     n_labelled = len(scenes)
     if cfg.augment:
@@ -167,7 +230,8 @@ def train(
     teacher_info = None
     if cfg.teachers:  # distillation: fit the teachers' mean score of the same (mirrored) graphs
         sets = {model_config.transform: (tr, dev)}
-        soft, teacher_info = teacher_scores(cfg.teachers, scenes, dev_scenes, sets)
+        soft, teacher_info = teacher_scores(cfg.teachers, scenes, dev_scenes, sets,
+                                            n_base=len(train_scenes))
         tr.y = cfg.teacher_weight * soft + (1.0 - cfg.teacher_weight) * tr.y
         tr.y[n_labelled:] = soft[n_labelled:]  # displaced copies: the teachers' scores only
         print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
@@ -222,6 +286,13 @@ def train(
             break
     model.load_state_dict(best[2])
     model.eval()
+    fold_info = None
+    if cfg.folds:  # the scenes this model never saw: an estimate beside dev, of 1/K of training
+        fold_info = {"fold": cfg.fold, "folds": cfg.folds, "scenes": n_scenes,
+                     "held_out_scenes": len(held_out),
+                     "held_out_mse": mse(model, GraphSet(held_out, model_config.transform))}
+        print(f"fold {cfg.fold}/{cfg.folds}: MSE {fold_info['held_out_mse']:.5f} on its "
+              f"{len(held_out)} held-out training scenes", file=log, flush=True)
     info = {
         "best_dev_mse": best[0],
         "best_epoch": best[1],
@@ -233,6 +304,7 @@ def train(
         "model_config": dataclasses.asdict(model_config),
         "train_config": dataclasses.asdict(cfg),
         "teacher": teacher_info,
+        "fold": fold_info,
         "host": host_info(cfg.threads),  # bit-identical reruns need the same CPU type and threads
     }
     return model, info
