@@ -26,7 +26,12 @@ def _default_data_dir() -> Path:
 
 
 def _model_arg(value: str | None):
-    """Load the model named on the command line ('proxemics' = the model-based baseline)."""
+    """Load the model named on the command line ('proxemics' = the model-based baseline;
+    'a.pt,b.pt,...' = fold models scoring their split out of fold)."""
+    if value and "," in value:
+        from .offline.evaluate import CrossFitted
+
+        return CrossFitted([v for v in value.split(",") if v])
     if value == "proxemics":
         from .core.proxemics import ProxemicsModel
 
@@ -39,7 +44,7 @@ def _model_arg(value: str | None):
 def cmd_train(args: argparse.Namespace) -> int:
     from .core.archs import make_config, paper_transform
     from .offline.model_card import write_model_card
-    from .offline.train import TrainConfig, load_teacher, train_files, uncovered_folds
+    from .offline.train import TrainConfig, fold_problem, load_teacher, train_files
 
     data = _default_data_dir()
     train_path = Path(args.train or data / "socnav_training.json")
@@ -65,9 +70,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         except CheckpointError as exc:
             print(f"sngnn train: --teacher: {exc}", file=sys.stderr)
             return 2
-    if (why := uncovered_folds(metas)) is not None:
-        print(f"sngnn train: --teacher: {why}", file=sys.stderr)
-        return 2
     try:
         tc = TrainConfig(epochs=args.epochs, patience=args.patience, batch_size=args.batch_size,
                          lr=args.lr, weight_decay=args.weight_decay, seed=args.seed,
@@ -78,6 +80,10 @@ def cmd_train(args: argparse.Namespace) -> int:
                          folds=args.folds, fold=args.fold)
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
+        return 2
+    own = {"fold": tc.fold, "folds": tc.folds} if tc.folds else None
+    if (why := fold_problem(metas, own)):  # the split's size is checked once it is read
+        print(f"sngnn train: --teacher: {why}", file=sys.stderr)
         return 2
     out = Path(args.out or ("models/sngnn_gat.pt" if args.arch == "gat"
                             else f"models/sngnn_{args.arch}_t{mc.transform}.pt"))
@@ -575,7 +581,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--data", required=True, help="SocNav1 JSON-lines file")
     e.add_argument("--model", nargs="+", action="extend",
                    help="checkpoint path (default: the shipped model) or 'proxemics'; several: "
-                   "each, then the mean of their scores (an ensemble)")
+                   "each, then the mean of their scores (an ensemble); F0.pt,F1.pt,...: the "
+                   "models of `sngnn train --folds K --fold 0..K-1`, each scoring the scenes "
+                   "of its fold of the training split (a K-fold estimate)")
     e.add_argument("--bootstrap", type=int, default=2000, metavar="N",
                    help="with several models: each one's MSE minus the first's, with its spread "
                    "over N paired resamples of the scenes (0 = off)")

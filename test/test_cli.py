@@ -261,6 +261,67 @@ def test_train_refuses_fold_teachers_that_leave_scenes_unscored(tmp_path, fixtur
     assert "`f1.pt` (fold 1 of 3)" in card and "cross-fitted" in card
 
 
+def test_fold_students_take_teachers_of_their_own_fold_only(tmp_path, fixture_path,
+                                                          fixture_scenes, capsys):
+    """A fold model as a student (a K-fold run of a distillation recipe): its teacher must be
+    of the same fold, and then scores every training graph it was trained on too."""
+    n = len(fixture_scenes)
+    own = str(constant_teacher(tmp_path / "own.pt", 0.15,
+                               {"fold": {"fold": 1, "folds": 3, "scenes": n}}))
+    other = str(constant_teacher(tmp_path / "other.pt", 0.5,
+                                 {"fold": {"fold": 2, "folds": 3, "scenes": n}}))
+    full = str(constant_teacher(tmp_path / "full.pt", 0.5))
+    args = ["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--epochs", "1",
+            "--hidden", "8", "--layers", "2", "--folds", "3", "--fold", "1", "--teacher"]
+    for bad in ([other], [full], [own, full]):
+        assert main([*args, *bad, "--out", str(tmp_path / "s.pt")]) == 2
+        assert "needs teachers of that same fold" in capsys.readouterr().err
+    assert not (tmp_path / "s.pt").exists()
+    assert main([*args, own, "--out", str(tmp_path / "s.pt")]) == 0
+    from sngnn_ros.offline.train import fold_of
+
+    _, meta = load_checkpoint(tmp_path / "s.pt")
+    kept = fold_of(n, 3) != 1  # the student's training scenes: the teacher scores them all
+    y = np.array([ls.score for ls in fixture_scenes])[kept]
+    assert meta["teacher"]["train_mse_vs_labels"] == pytest.approx(np.mean((0.15 - y) ** 2))
+
+
+def test_evaluate_scores_a_split_out_of_fold_with_its_fold_models(tmp_path, fixture_path,
+                                                                   fixture_scenes, capsys):
+    """--model F0,F1,F2: each scene is scored by the fold model that never saw it."""
+    from sngnn_ros.offline.evaluate import CrossFitted, predict_scenes
+    from sngnn_ros.offline.train import fold_of
+
+    paths = []
+    for k in range(3):
+        paths.append(str(tmp_path / f"f{k}.pt"))
+        assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path),
+                     "--out", paths[-1], "--epochs", "1", "--hidden", "8", "--layers", "2",
+                     "--folds", "3", "--fold", str(k), "--seed", str(k)]) == 0
+    oof = CrossFitted(list(reversed(paths)))  # any order
+    got = oof.predict_scenes(fixture_scenes)
+    fold = fold_of(len(fixture_scenes), 3)
+    for k, path in enumerate(paths):
+        own = ComplianceEstimator.load(path)
+        idx = np.flatnonzero(fold == k)
+        assert np.allclose(got[idx], predict_scenes(own, [fixture_scenes[i] for i in idx]))
+        assert not np.allclose(got[idx], predict_scenes(ComplianceEstimator.load(
+            paths[(k + 1) % 3]), [fixture_scenes[i] for i in idx]))
+    capsys.readouterr()
+    assert main(["evaluate", "--data", str(fixture_path), "--model", ",".join(paths),
+                 "--json"]) == 0
+    out = capsys.readouterr().out
+    y = np.array([ls.score for ls in fixture_scenes])
+    assert "out of fold, 3 x gat 2 layers 2x8" in out
+    assert last_json(out)["mse"] == pytest.approx(np.mean((got - y) ** 2))
+    with pytest.raises(ValueError, match="score only that split"):
+        oof.predict_scenes(fixture_scenes[:-1])
+    for bad, why in ((paths[:2], "one model per fold"),
+                     ([*paths[:2], str(constant_teacher(tmp_path / "c.pt", 0.5))], "not a fold")):
+        assert main(["evaluate", "--data", str(fixture_path), "--model", ",".join(bad)]) == 2
+        assert why in capsys.readouterr().err
+
+
 def test_evaluate_json(tiny_run, fixture_path, capsys):
     assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
                  "--json"]) == 0

@@ -41,6 +41,48 @@ class Ensemble:
         return np.mean([predict_scenes(m, scenes) for m in self.members], axis=0)
 
 
+class CrossFitted:
+    """Fold models of one split (`sngnn train --folds K --fold k`, k = 0..K-1) scoring it
+    out of fold: each scene by the one model that was trained without it.
+
+    A K-fold estimate on the training split — on 8,168 SocNav1 scenes, 15 times
+    as many as dev — of what the recipe the models share gives on unseen scenes.
+    Only the split they were made from can be scored (same number of scenes).
+    """
+
+    def __init__(self, paths: list[str | Path]) -> None:
+        from ..core.model import CheckpointError, load_checkpoint
+
+        folds = []
+        for path in paths:
+            model, meta = load_checkpoint(path)
+            if not meta.get("fold"):
+                raise CheckpointError(f"{path}: not a fold model (trained without --folds)")
+            folds.append((meta["fold"], ComplianceEstimator(model)))
+        splits = {(f["folds"], f["scenes"]) for f, _ in folds}
+        k = folds[0][0]["folds"]
+        if len(splits) > 1 or sorted(f["fold"] for f, _ in folds) != list(range(k)):
+            raise CheckpointError("out-of-fold evaluation needs one model per fold of one split, "
+                                  f"got (fold, K, scenes) "
+                                  f"{[(f['fold'], f['folds'], f['scenes']) for f, _ in folds]}")
+        self.folds, self.scenes = k, folds[0][0]["scenes"]
+        self.members = [est for _, est in sorted(folds, key=lambda fe: fe[0]["fold"])]
+        self.name = f"out of fold, {k} x {model_name(self.members[0])}"
+
+    def predict_scenes(self, scenes: list[LabelledScene]) -> np.ndarray:
+        from .train import fold_of
+
+        if len(scenes) != self.scenes:
+            raise ValueError(f"fold models of a {self.scenes}-scene split score only that split, "
+                             f"not {len(scenes)} scenes")
+        fold = fold_of(len(scenes), self.folds)
+        out = np.empty(len(scenes))
+        for k, est in enumerate(self.members):
+            idx = np.flatnonzero(fold == k)
+            out[idx] = predict_scenes(est, [scenes[i] for i in idx])
+        return out
+
+
 def model_name(model: ComplianceEstimator | SceneScorer) -> str:
     if isinstance(model, ComplianceEstimator):
         cfg = model.config

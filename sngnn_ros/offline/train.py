@@ -114,13 +114,24 @@ def load_teacher(path: str | Path) -> tuple[torch.nn.Module, dict[str, Any]]:
         return load_checkpoint(path)
 
 
-def uncovered_folds(metas: list[dict[str, Any]]) -> str | None:
-    """Why these teachers' folds leave training scenes unscored, or None if they do not.
+def fold_problem(metas: list[dict[str, Any]], own: dict[str, int] | None = None) -> str | None:
+    """Why these teachers cannot give every training graph a fair target, or None.
 
-    A teacher without a fold scores every scene; fold teachers must all come from one
-    split (the same K and training split) and bring every fold 0..K-1.
+    `own` is the student's fold ({"fold", "folds"} and, once the split is read,
+    "scenes") when it is itself a fold model. Then every teacher must be of that
+    same fold — trained on the same scenes, so it scores them all — since any
+    other has seen the scenes the student holds out. Otherwise a teacher without
+    a fold scores every scene, and fold teachers must come from one split and
+    bring every fold 0..K-1.
     """
-    folds = [m["fold"] for m in metas if m.get("fold")]
+    folds = [m.get("fold") for m in metas]
+    if own is not None:
+        fields = [k for k in ("fold", "folds", "scenes") if k in own]
+        if any(not f or [f[k] for k in fields] != [own[k] for k in fields] for f in folds):
+            return (f"a model trained with --folds {own['folds']} --fold {own['fold']} needs "
+                    "teachers of that same fold: any other has seen the scenes it holds out")
+        return None
+    folds = [f for f in folds if f]
     if not folds or len(folds) < len(metas):
         return None
     splits = {(f["folds"], f["scenes"]) for f in folds}
@@ -133,7 +144,8 @@ def uncovered_folds(metas: list[dict[str, Any]]) -> str | None:
 
 def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
                    dev_scenes: list[LabelledScene], sets: dict[int, tuple[GraphSet, GraphSet]],
-                   n_base: int | None = None) -> tuple[torch.Tensor, dict[str, Any]]:
+                   n_base: int | None = None, own_fold: dict[str, int] | None = None,
+                   ) -> tuple[torch.Tensor, dict[str, Any]]:
     """The teachers' mean score of every training graph, and what the card says of them.
 
     Each teacher reads the scenes through its own transform (`sets` caches the
@@ -145,8 +157,14 @@ def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
     of training scene j % `n_base`. A teacher trained with `--folds K --fold k`
     scores only the graphs of the scenes in fold k, which it never saw, so no
     graph's target carries what a teacher memorised of its own label. Every
-    graph needs at least one teacher; the others score all graphs.
+    graph needs at least one teacher; the others score all graphs. A student
+    that is itself a fold model (`own_fold`) takes only teachers of its own fold,
+    which were trained on the same scenes and score them all (`fold_problem`).
     """
+    if own_fold is not None:
+        why = fold_problem([load_teacher(p)[1] for p in paths], own_fold)
+        if why:
+            raise ValueError(why)
     n_base = n_base or len(train_scenes)
     base = np.arange(len(train_scenes)) % n_base
     total, count = np.zeros(len(train_scenes)), np.zeros(len(train_scenes))
@@ -159,7 +177,7 @@ def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
         tr, dev = sets[t]
         mask = np.ones(len(train_scenes), dtype=bool)
         fold = meta.get("fold")
-        if fold:
+        if fold and own_fold is None:
             if fold["scenes"] != n_base:
                 raise ValueError(f"{path}: a fold teacher of a {fold['scenes']}-scene training "
                                  f"split; this one has {n_base} scenes")
@@ -214,6 +232,7 @@ def train(
     t0 = time.monotonic()
     n_scenes = len(train_scenes)
     held_out: list[LabelledScene] = []
+    own_fold = {"fold": cfg.fold, "folds": cfg.folds, "scenes": n_scenes} if cfg.folds else None
     if cfg.folds:  # cross-fitting: leave fold `fold` out (and evaluate on it at the end)
         fold = fold_of(n_scenes, cfg.folds)
         held_out = [ls for ls, k in zip(train_scenes, fold, strict=True) if k == cfg.fold]
@@ -231,7 +250,7 @@ def train(
     if cfg.teachers:  # distillation: fit the teachers' mean score of the same (mirrored) graphs
         sets = {model_config.transform: (tr, dev)}
         soft, teacher_info = teacher_scores(cfg.teachers, scenes, dev_scenes, sets,
-                                            n_base=len(train_scenes))
+                                            n_base=len(train_scenes), own_fold=own_fold)
         tr.y = cfg.teacher_weight * soft + (1.0 - cfg.teacher_weight) * tr.y
         tr.y[n_labelled:] = soft[n_labelled:]  # displaced copies: the teachers' scores only
         print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
@@ -288,8 +307,7 @@ def train(
     model.eval()
     fold_info = None
     if cfg.folds:  # the scenes this model never saw: an estimate beside dev, of 1/K of training
-        fold_info = {"fold": cfg.fold, "folds": cfg.folds, "scenes": n_scenes,
-                     "held_out_scenes": len(held_out),
+        fold_info = {**own_fold, "held_out_scenes": len(held_out),
                      "held_out_mse": mse(model, GraphSet(held_out, model_config.transform))}
         print(f"fold {cfg.fold}/{cfg.folds}: MSE {fold_info['held_out_mse']:.5f} on its "
               f"{len(held_out)} held-out training scenes", file=log, flush=True)
