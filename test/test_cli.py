@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -320,6 +321,28 @@ def test_evaluate_scores_a_split_out_of_fold_with_its_fold_models(tmp_path, fixt
                      ([*paths[:2], str(constant_teacher(tmp_path / "c.pt", 0.5))], "not a fold")):
         assert main(["evaluate", "--data", str(fixture_path), "--model", ",".join(bad)]) == 2
         assert why in capsys.readouterr().err
+
+
+def test_tools_kfold_trains_every_fold_and_prints_the_recipes_k_fold_mse(tmp_path, fixture_path):
+    """tools/kfold: one fold model per fold ({k} in the arguments is the fold), then the
+    out-of-fold MSE, which is the scene-weighted mean of the folds' held-out MSEs."""
+    repo = Path(__file__).resolve().parents[1]
+    if not (repo / ".venv" / "bin" / "sngnn").exists():
+        pytest.skip("tools/kfold runs .venv/bin/sngnn (run tools/bootstrap)")
+    fx = str(fixture_path)
+    res = subprocess.run(["bash", str(repo / "tools" / "kfold"), str(tmp_path), "r", "--train",
+                          fx, "--dev", fx, "--epochs", "1", "--hidden", "8", "--layers", "2",
+                          "--threads", "1", "--seed", "{k}"],
+                         capture_output=True, text=True, timeout=300, env={**os.environ,
+                                                                           "FOLDS": "3"})
+    assert res.returncode == 0, res.stderr
+    metas = [load_checkpoint(tmp_path / f"r_f{k}.pt")[1] for k in range(3)]
+    assert [m["train_config"]["seed"] for m in metas] == [0, 1, 2]
+    assert [m["fold"]["fold"] for m in metas] == [0, 1, 2]
+    held = sum(m["fold"]["held_out_mse"] * m["fold"]["held_out_scenes"] for m in metas) / 60
+    last = res.stdout.strip().splitlines()[-1]
+    assert last.startswith("out of fold, 3 x gat 2 layers 2x8") and "over 60 scenes" in last
+    assert float(last.split("MSE ")[1].split()[0]) == pytest.approx(held, abs=6e-6)
 
 
 def test_evaluate_json(tiny_run, fixture_path, capsys):
