@@ -285,6 +285,8 @@ def test_fold_students_take_teachers_of_their_own_fold_only(tmp_path, fixture_pa
     kept = fold_of(n, 3) != 1  # the student's training scenes: the teacher scores them all
     y = np.array([ls.score for ls in fixture_scenes])[kept]
     assert meta["teacher"]["train_mse_vs_labels"] == pytest.approx(np.mean((0.15 - y) ** 2))
+    card = (tmp_path / "s.md").read_text()
+    assert "the teacher of the same fold" in card and "a fold model: only the scenes" in card
 
 
 def test_evaluate_scores_a_split_out_of_fold_with_its_fold_models(tmp_path, fixture_path,

@@ -36,15 +36,15 @@ def write_model_card(
                         "the teachers")
     fold = info.get("fold")
     if fold:
-        scenes_line += (f"; cross-fitting: only the scenes outside fold {fold['fold']} of "
-                        f"{fold['folds']} of the {fold['scenes']}, so that as a teacher it scores "
-                        f"the {fold['held_out_scenes']} it never saw (MSE on them: "
-                        f"{fold['held_out_mse']:.5f})")
+        scenes_line += (f"; a fold model: only the scenes outside fold {fold['fold']} of "
+                        f"{fold['folds']} of the {fold['scenes']}, its MSE on the "
+                        f"{fold['held_out_scenes']} held out {fold['held_out_mse']:.5f} (as a "
+                        "teacher it scores only those; `sngnn evaluate` pools the folds)")
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
     teacher = info.get("teacher")
-    distilled = _distilled(teacher, tc["teacher_weight"]) if teacher else ""
+    distilled = _distilled(teacher, tc["teacher_weight"], bool(fold)) if teacher else ""
     rebuild = "Rebuilding it needs the teacher files named by `--teacher`. " if teacher else ""
     card.write_text(f"""# Model card: `{checkpoint.name}`
 
@@ -136,7 +136,7 @@ it says nothing about crowds, children, corridors or cultural differences.
     return card
 
 
-def _distilled(teacher: dict[str, Any], weight: float) -> str:
+def _distilled(teacher: dict[str, Any], weight: float, fold_model: bool = False) -> str:
     """The card's paragraph on distillation: the teachers, their figures, the target."""
     members = teacher.get("members") or [teacher]  # a single-teacher record predates ensembles
     mix = "" if weight == 1 else f" plus {1 - weight:g} × the human labels"
@@ -145,7 +145,9 @@ def _distilled(teacher: dict[str, Any], weight: float) -> str:
         f"| {m.get('transform', 1)} "
         f"| `{m['sha256'][:16]}…` | {m['dev_mse']:.5f} |" for m in members)
     what = "the teacher" if len(members) == 1 else f"the mean of {len(members)} teachers"
-    if any(m.get("fold") for m in members):
+    if fold_model:
+        what += " of the same fold (trained on the same scenes, it scores them all)"
+    elif any(m.get("fold") for m in members):
         what += (" (cross-fitted: a teacher trained with `--folds K --fold k` scores only the "
                  "scenes of its fold k, which it never saw)")
     subject = "It" if len(members) == 1 else "Their mean"
