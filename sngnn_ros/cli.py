@@ -105,11 +105,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     try:
         models = [_model_arg(m) for m in (args.model or [None])]
-        scenes = read_socnav1(args.data)
+        scenes = _with_links(read_socnav1(args.data), args.links)
         if len(models) > 1:
             models.append(Ensemble(models))
         errors = [scene_errors(m, scenes) for m in models]
-        results = [dict(summary(m, e), data=args.data)
+        results = [dict(summary(m, e), data=args.data, links=args.links)
                    for m, e in zip(models, errors, strict=True)]
         if args.bootstrap and len(models) > 1:
             for r, e in zip(results[1:], errors[1:], strict=True):
@@ -121,6 +121,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     for name, r in zip(names, results, strict=False):
         label = r["model"] if name is None else f"{r['model']} ({name})"
         line = f"{label}: MSE {r['mse']:.5f} over {r['n']} scenes of {args.data}"
+        if args.links != "given":
+            line += f" ({args.links} links)"
         if "vs_first" in r:
             v = r["vs_first"]
             line += (f"; minus the first: {v['diff']:+.5f} (paired bootstrap sd {v['sd']:.5f}, "
@@ -130,6 +132,21 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(json.dumps(results[0] if len(results) == 1 else
                          {**results[-1], "members": results[:-1]}))
     return 0
+
+
+def _with_links(scenes: list, links: str) -> list:
+    """The scenes with their hand-made interactions ('given'), the node's default rule's
+    ('inferred', as a tracker without interactions gets) or none."""
+    import dataclasses
+
+    from .core.interactions import with_inferred_interactions
+
+    if links == "given":
+        return scenes
+    return [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene)
+                                if links == "inferred"
+                                else dataclasses.replace(ls.scene, interactions=()))
+            for ls in scenes]
 
 
 def cmd_search(args: argparse.Namespace) -> int:
@@ -587,6 +604,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--bootstrap", type=int, default=2000, metavar="N",
                    help="with several models: each one's MSE minus the first's, with its spread "
                    "over N paired resamples of the scenes (0 = off)")
+    e.add_argument("--links", choices=("given", "inferred", "none"), default="given",
+                   help="the scenes' interactions: SocNav1's hand-made ones (default), those the "
+                   "node infers by default (what a tracker without interactions gets), or none")
     e.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     e.set_defaults(func=cmd_evaluate)
 

@@ -347,6 +347,32 @@ def test_tools_kfold_trains_every_fold_and_prints_the_recipes_k_fold_mse(tmp_pat
     assert float(last.split("MSE ")[1].split()[0]) == pytest.approx(held, abs=6e-6)
 
 
+def test_evaluate_with_inferred_or_no_links_scores_what_a_tracker_gives(fixture_path,
+                                                                         fixture_scenes, capsys):
+    """--links inferred / none: the same scenes with the node's default interaction rule's
+    links, or none, instead of SocNav1's hand-made ones."""
+    import dataclasses
+
+    from sngnn_ros.core.interactions import with_inferred_interactions
+    from sngnn_ros.offline.evaluate import evaluate_scenes
+
+    est = ComplianceEstimator.load()
+    variants = {
+        "given": fixture_scenes,
+        "inferred": [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene))
+                     for ls in fixture_scenes],
+        "none": [dataclasses.replace(ls, scene=dataclasses.replace(ls.scene, interactions=()))
+                 for ls in fixture_scenes]}
+    got = {}
+    for links, scenes in variants.items():
+        assert main(["evaluate", "--data", str(fixture_path), "--links", links, "--json"]) == 0
+        out = capsys.readouterr().out
+        got[links] = last_json(out)
+        assert got[links]["links"] == links and ("links)" in out) == (links != "given")
+        assert got[links]["mse"] == pytest.approx(evaluate_scenes(est, scenes)["mse"])
+    assert len({round(r["mse"], 6) for r in got.values()}) == 3  # the links reach the model
+
+
 def test_evaluate_json(tiny_run, fixture_path, capsys):
     assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
                  "--json"]) == 0
