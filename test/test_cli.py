@@ -534,6 +534,45 @@ def test_displaced_copies_move_the_robot_a_little_and_keep_the_scene(fixture_sce
     assert other[0].scene.room.tolist() != out[0].scene.room.tolist()
 
 
+def test_relink_adds_each_labelled_scene_with_inferred_links_and_its_target(
+        tmp_path, fixture_path, fixture_scenes):
+    """--relink: one more copy of every labelled graph, its links those the node infers,
+    trained to its original's target (here the label: no NaN reaches the loss)."""
+    from sngnn_ros.core.interactions import infer_interactions
+    from sngnn_ros.offline.train import relinked
+
+    copies = relinked(fixture_scenes)
+    assert len(copies) == len(fixture_scenes)
+    for ls, c in zip(fixture_scenes, copies, strict=True):
+        assert math.isnan(c.score) and c.scene.humans == ls.scene.humans
+        assert c.scene.interactions == infer_interactions(ls.scene.humans, ls.scene.objects)
+    assert any(c.scene.interactions != ls.scene.interactions
+               for ls, c in zip(fixture_scenes, copies, strict=True))
+    out = tmp_path / "r.pt"
+    assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+                 str(out), "--epochs", "2", "--hidden", "8", "--layers", "2", "--relink",
+                 "--teacher", str(constant_teacher(tmp_path / "t.pt", 0.15)), "--augment",
+                 "1"]) == 0
+    _, meta = load_checkpoint(out)
+    n = len(fixture_scenes)
+    assert meta["train_graphs"] == 2 * n * 3  # mirrored; + 1 displaced, + 1 relinked copy
+    assert meta["train_config"]["relink"] is True
+    import io
+
+    from sngnn_ros.core.model import GATConfig
+    from sngnn_ros.offline.train import TrainConfig, train
+
+    for teachers in ((), (str(tmp_path / "t.pt"),)):  # labels only, and distilled
+        _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=2),
+                        TrainConfig(epochs=1, threads=1, relink=True, teachers=teachers),
+                        log=io.StringIO())
+        assert info["train_graphs"] == 2 * n * 2
+        assert math.isfinite(info["history"][0]["train_mse"])  # every target is a number
+    card = out.with_suffix(".md").read_text()
+    assert f"{n} scenes plus their left-right mirror images" in card
+    assert "the interactions the node infers" in card
+
+
 def test_augmented_distillation_fits_the_teacher_on_the_displaced_copies(tmp_path,
                                                                          fixture_scenes):
     import io

@@ -26,14 +26,19 @@ def write_model_card(
         f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
     )
     arch = getattr(est.model, "ARCH", "gat")
-    copies = 1 + tc.get("augment", 0)
+    copies = 1 + tc.get("augment", 0) + (1 if tc.get("relink") else 0)
     n_train = info["train_graphs"] // copies // (2 if tc["mirror"] else 1)
+    copies -= 1 if tc.get("relink") else 0
     scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
                    else f"{n_train} scenes, no mirror augmentation")
     if copies > 1:
         scenes_line += (f", and {copies - 1} unlabelled copies of each with the robot displaced "
                         f"by up to {tc['augment_m']:g} m and {tc['augment_deg']:g}°, scored by "
                         "the teachers")
+    if tc.get("relink"):
+        scenes_line += (", and one more copy of each labelled graph with the interactions the "
+                        "node infers by default in place of the hand-made ones, trained to the "
+                        "original's target")
     fold = info.get("fold")
     if fold:
         scenes_line += (f"; a fold model: only the scenes outside fold {fold['fold']} of "

@@ -15,6 +15,7 @@ from typing import Any, TextIO
 import numpy as np
 import torch
 
+from ..core.interactions import with_inferred_interactions
 from ..core.model import GAT, GATConfig, build_model, file_sha256, load_checkpoint, save_checkpoint
 from ..core.scene import LabelledScene, mirror, read_socnav1
 from .data import GraphSet
@@ -41,6 +42,10 @@ class TrainConfig:
     augment: int = 0
     augment_m: float = 0.3
     augment_deg: float = 15.0
+    # one more copy of every labelled graph with the interactions the node infers instead of
+    # the hand-made ones (what a tracker without interactions gives), trained to the original's
+    # target: the score of the scene, not of its inferred links
+    relink: bool = False
     # cross-fitting: with folds = K >= 2, train on the training scenes outside fold `fold`
     # (the split of `fold_of`); such a teacher then scores only the scenes of its own fold
     folds: int = 0
@@ -101,6 +106,17 @@ def displaced(scenes: list[LabelledScene], copies: int, radius_m: float, max_deg
             moved = ls.scene.transformed(-(c * x - s * y), -(s * x + c * y), -yaw)
             out.append(LabelledScene(f"{ls.identifier}+{k}", moved, math.nan))
     return out
+
+
+def relinked(scenes: list[LabelledScene]) -> list[LabelledScene]:
+    """Each scene with the interactions the node infers by default instead of its own.
+
+    Unlabelled, so that the teachers' figures stay those of the originals; in
+    training each copy learns its original's target, the score of the scene as
+    it is, which is what the node should say when a tracker gives no links.
+    """
+    return [LabelledScene(ls.identifier + " relinked", with_inferred_interactions(ls.scene),
+                          math.nan) for ls in scenes]
 
 
 def load_teacher(path: str | Path) -> tuple[torch.nn.Module, dict[str, Any]]:
@@ -241,9 +257,13 @@ def train(
     n_labelled = len(scenes)
     if cfg.augment:
         scenes += displaced(scenes, cfg.augment, cfg.augment_m, cfg.augment_deg, cfg.seed)
+    n_unlinked = len(scenes)
+    if cfg.relink:
+        scenes += relinked(scenes[:n_labelled])
     tr = GraphSet(scenes, model_config.transform)
     dev = GraphSet(dev_scenes, model_config.transform)
-    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {len(tr) - n_labelled} displaced), "
+    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {n_unlinked - n_labelled} displaced, "
+          f"{len(tr) - n_unlinked} relinked), "
           f"dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
@@ -256,6 +276,8 @@ def train(
         print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
               f"{teacher_info['dev_mse']:.5f}), target = {cfg.teacher_weight} x teachers + "
               f"{1 - cfg.teacher_weight:g} x label", file=log, flush=True)
+    if cfg.relink:  # each relinked graph learns its original's target
+        tr.y[n_unlinked:] = tr.y[:n_labelled].clone()
 
     model = build_model(model_config)
     mean, std = tr.feature_stats()
