@@ -101,11 +101,11 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from .core.scene import read_socnav1
-    from .offline.evaluate import Ensemble, paired_difference, scene_errors, summary
+    from .offline.evaluate import Ensemble, paired_difference, scene_errors, summary, with_links
 
     try:
         models = [_model_arg(m) for m in (args.model or [None])]
-        scenes = _with_links(read_socnav1(args.data), args.links)
+        scenes = with_links(read_socnav1(args.data), args.links)
         if len(models) > 1:
             models.append(Ensemble(models))
         errors = [scene_errors(m, scenes) for m in models]
@@ -132,21 +132,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(json.dumps(results[0] if len(results) == 1 else
                          {**results[-1], "members": results[:-1]}))
     return 0
-
-
-def _with_links(scenes: list, links: str) -> list:
-    """The scenes with their hand-made interactions ('given'), the node's default rule's
-    ('inferred', as a tracker without interactions gets) or none."""
-    import dataclasses
-
-    from .core.interactions import with_inferred_interactions
-
-    if links == "given":
-        return scenes
-    return [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene)
-                                if links == "inferred"
-                                else dataclasses.replace(ls.scene, interactions=()))
-            for ls in scenes]
 
 
 def cmd_search(args: argparse.Namespace) -> int:
@@ -360,11 +345,9 @@ def cmd_heatmap(args: argparse.Namespace) -> int:
 
 
 def cmd_interactions(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from .core.interactions import link_agreement, with_inferred_interactions
+    from .core.interactions import link_agreement
     from .core.scene import read_socnav1
-    from .offline.evaluate import evaluate_scenes
+    from .offline.evaluate import evaluate_scenes, with_links
 
     rule = {"hh_distance": args.hh_distance, "ho_distance": args.ho_distance,
             "facing_angle": math.radians(args.facing_deg)}
@@ -375,15 +358,12 @@ def cmd_interactions(args: argparse.Namespace) -> int:
                    "ho_distance": args.ho_distance, "facing_deg": args.facing_deg}
         if args.model != "none":
             model = _model_arg(args.model)
-            inferred = [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene, **rule))
-                        for ls in scenes]
             given = evaluate_scenes(model, scenes)
             result["model"] = given["model"]
             result["mse_given_links"] = given["mse"]
-            result["mse_inferred_links"] = evaluate_scenes(model, inferred)["mse"]
-            result["mse_no_links"] = evaluate_scenes(model, [
-                dataclasses.replace(ls, scene=dataclasses.replace(ls.scene, interactions=()))
-                for ls in scenes])["mse"]
+            result["mse_inferred_links"] = evaluate_scenes(
+                model, with_links(scenes, "inferred", **rule))["mse"]
+            result["mse_no_links"] = evaluate_scenes(model, with_links(scenes, "none"))["mse"]
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"sngnn interactions: {exc}", file=sys.stderr)
         return 2

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
 from ..core.engine import ComplianceEstimator
+from ..core.interactions import with_inferred_interactions
 from ..core.scene import LabelledScene, read_socnav1
 from .data import GraphSet
-from .train import predict
+from .train import fold_of, predict
 
 
 class SceneScorer(Protocol):
@@ -70,8 +72,6 @@ class CrossFitted:
         self.name = f"out of fold, {k} x {model_name(self.members[0])}"
 
     def predict_scenes(self, scenes: list[LabelledScene]) -> np.ndarray:
-        from .train import fold_of
-
         if len(scenes) != self.scenes:
             raise ValueError(f"fold models of a {self.scenes}-scene split score only that split, "
                              f"not {len(scenes)} scenes")
@@ -81,6 +81,23 @@ class CrossFitted:
             idx = np.flatnonzero(fold == k)
             out[idx] = predict_scenes(est, [scenes[i] for i in idx])
         return out
+
+
+LINKS = ("given", "inferred", "none")
+
+
+def with_links(scenes: list[LabelledScene], links: str, **rule: float) -> list[LabelledScene]:
+    """The scenes with their hand-made interactions ('given'), those the node's rule infers
+    ('inferred', what a tracker without interactions gets; `rule` as for
+    `infer_interactions`, default the node's) or none."""
+    if links == "given":
+        return scenes
+    if links not in LINKS:
+        raise ValueError(f"links must be one of {LINKS}, got {links!r}")
+    return [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene, **rule)
+                                if links == "inferred"
+                                else dataclasses.replace(ls.scene, interactions=()))
+            for ls in scenes]
 
 
 def model_name(model: ComplianceEstimator | SceneScorer) -> str:

@@ -23,10 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.interactions import with_inferred_interactions
 from ..core.scene import Entity, LabelledScene
 from ..estimator.tracks import HEADING_DEFAULTS, default_heading
-from .evaluate import evaluate_scenes
+from .evaluate import evaluate_scenes, with_links
 
 __all__ = ["ROBOT_AT_ORIGIN", "STUDY_POLICIES", "orientation_study", "with_headings"]
 
@@ -68,9 +67,7 @@ def orientation_study(model: Any, scenes: list[LabelledScene], seeds: int = 5,
 
     def score(variant: list[LabelledScene]) -> tuple[float, float]:
         given = evaluate_scenes(model, variant)["mse"]
-        inferred = evaluate_scenes(
-            model, [dataclasses.replace(ls, scene=with_inferred_interactions(ls.scene))
-                    for ls in variant])["mse"]
+        inferred = evaluate_scenes(model, with_links(variant, "inferred"))["mse"]
         return given, inferred
 
     for policy in ("true", *policies):
