@@ -26,9 +26,9 @@ def write_model_card(
         f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
     )
     arch = getattr(est.model, "ARCH", "gat")
-    copies = 1 + tc.get("augment", 0) + (1 if tc.get("relink") else 0)
-    n_train = info["train_graphs"] // copies // (2 if tc["mirror"] else 1)
-    copies -= 1 if tc.get("relink") else 0
+    copies = 1 + tc.get("augment", 0)  # the labelled graphs and their displaced copies
+    n_train = (info["train_graphs"] // (copies + (1 if tc.get("relink") else 0))
+               // (2 if tc["mirror"] else 1))
     scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
                    else f"{n_train} scenes, no mirror augmentation")
     if copies > 1:

@@ -177,16 +177,14 @@ def teacher_scores(paths: tuple[str, ...], train_scenes: list[LabelledScene],
     that is itself a fold model (`own_fold`) takes only teachers of its own fold,
     which were trained on the same scenes and score them all (`fold_problem`).
     """
-    if own_fold is not None:
-        why = fold_problem([load_teacher(p)[1] for p in paths], own_fold)
-        if why:
-            raise ValueError(why)
+    loaded = [load_teacher(p) for p in paths]
+    if own_fold is not None and (why := fold_problem([m for _, m in loaded], own_fold)):
+        raise ValueError(why)
     n_base = n_base or len(train_scenes)
     base = np.arange(len(train_scenes)) % n_base
     total, count = np.zeros(len(train_scenes)), np.zeros(len(train_scenes))
     dev_preds, members = [], []
-    for path in paths:
-        teacher, meta = load_teacher(path)
+    for path, (teacher, meta) in zip(paths, loaded, strict=True):
         t = teacher.config.transform
         if t not in sets:
             sets[t] = (GraphSet(train_scenes, t), GraphSet(dev_scenes, t))
