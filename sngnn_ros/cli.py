@@ -332,11 +332,17 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 
 def cmd_heatmap(args: argparse.Namespace) -> int:
+    from .offline.grid_image import draw_published_grid
     from .offline.heatmap import draw_heatmap
 
     try:
-        out = draw_heatmap(args.scene, args.output, index=args.index, model=args.model,
-                           resolution=args.resolution, yaw=args.yaw, headings=args.headings)
+        if args.published:
+            if args.model == "proxemics":
+                raise ValueError("--published draws the node's map: a checkpoint, not proxemics")
+            out = draw_published_grid(args.scene, args.output, index=args.index, model=args.model)
+        else:
+            out = draw_heatmap(args.scene, args.output, index=args.index, model=args.model,
+                               resolution=args.resolution, yaw=args.yaw, headings=args.headings)
     except (OSError, ValueError, RuntimeError, ImportError) as exc:
         print(f"sngnn heatmap: {exc}", file=sys.stderr)
         return 2
@@ -613,7 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "
-                   "against adaptive evaluation, for the maps of issue 12 (see README, Speed)")
+                   "against adaptive evaluation, for the maps of issue 12 (see docs/speed.md)")
     _adaptive_args(b)
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     b.set_defaults(func=cmd_bench)
@@ -642,6 +648,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="robot heading at every cell [rad] (REP 103, 0 = the scene's +x)")
     h.add_argument("--headings", type=int, default=0,
                    help="if > 0, take the worst case over this many headings instead of --yaw")
+    h.add_argument("--published", action="store_true",
+                   help="draw instead the OccupancyGrid the node publishes at its default "
+                   "parameters (8 m x 8 m at 0.05 m, robot at the origin facing +x): cost "
+                   "0..100 white to black, unknown in teal, as a map viewer shows it")
     h.set_defaults(func=cmd_heatmap)
 
     i = sub.add_parser("interactions", help="how well the geometric interaction rule (the "

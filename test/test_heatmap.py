@@ -115,3 +115,30 @@ def test_sngnn_heatmap_command(tmp_path, fixture_path, shipped_model_path, capsy
     rc = sngnn(["heatmap", str(fixture_path), "-o", str(out), "--index", "99"])
     assert rc == 2
     assert "out of range" in capsys.readouterr().err
+
+
+def test_published_grid_colours_costs_as_a_map_viewer_does():
+    from sngnn_ros.offline.grid_image import UNKNOWN_RGB, grid_rgb
+
+    rgb = grid_rgb(np.array([[0, 50, 100, -1]], dtype=np.int8))
+    assert rgb[0, 0].tolist() == [1.0, 1.0, 1.0]  # free: white
+    assert rgb[0, 1].tolist() == pytest.approx([0.5] * 3)
+    assert rgb[0, 2].tolist() == [0.0, 0.0, 0.0]  # 100: black
+    assert rgb[0, 3].tolist() == pytest.approx(list(UNKNOWN_RGB))
+    with pytest.raises(ValueError, match="-1..100"):
+        grid_rgb(np.array([[101]], dtype=np.int16))
+
+
+def test_published_grid_is_the_nodes_map_of_the_scene(fixture_path, shipped_model_path):
+    """The picture's costs are the node's: its grid (centred on the robot, snapped), its
+    heading, the adaptive evaluation and the cap, with cells outside the room unknown."""
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.offline.grid_image import published_costmap
+
+    cfg = EstimatorConfig(grid_width_m=6.0, grid_height_m=4.0, resolution=0.2, max_cost=90)
+    cm = published_costmap(fixture_path, LONE_HUMAN, str(shipped_model_path), cfg)
+    assert (cm.grid.width, cm.grid.height, cm.grid.resolution) == (30, 20, pytest.approx(0.2))
+    assert (cm.grid.origin_x, cm.grid.origin_y) == (pytest.approx(-3.0), pytest.approx(-2.0))
+    assert set(np.unique(cm.cost[~cm.inside])) <= {-1}
+    inside = cm.cost[cm.inside]
+    assert inside.size and inside.min() >= 0 and inside.max() == 90  # capped at max_cost
