@@ -58,7 +58,8 @@ setup(
     # not from pip metadata (a bare `torch` requirement would pull a CUDA build).
     install_requires=["setuptools", "numpy"],
     extras_require={
-        "test": ["pytest", "ruff", "torch-geometric==2.8.1", "colcon-common-extensions"],
+        "test": ["pytest", "pytest-xdist", "ruff", "torch-geometric==2.8.1",
+                 "colcon-common-extensions"],
         "viz": ["matplotlib"],
         "search": ["optuna"],  # sngnn search / sngnn table (Optuna studies); never the node
     },

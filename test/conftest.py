@@ -11,6 +11,7 @@ One section per area; add yours in a section of its own.
 from __future__ import annotations
 
 import os
+import random
 import sys
 from pathlib import Path
 
@@ -19,6 +20,20 @@ import pytest
 import sngnn_ros
 from sngnn_ros.core.resources import DEFAULT_MODEL, ResourceError, find_resource
 from sngnn_ros.core.scene import LabelledScene, read_socnav1
+
+# ============================================================ parallel runs (pytest-xdist)
+# tools/test runs the suite on several worker processes. Each gets a DDS domain of its
+# own, set before any test initialises rclpy (child processes inherit it), so nodes of
+# tests running side by side never see each other's topics.
+# Tests take their domains from `ros_domain.ros_domain()`; without a ROS_DOMAIN_ID
+# (pytest run by hand) the base is drawn at random, away from other runs on the machine.
+_XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+_base = os.environ.get("ROS_DOMAIN_ID", "")
+_base = int(_base) if _base.isdigit() else random.randrange(102)
+if _XDIST_WORKER.startswith("gw"):
+    _base += int(_XDIST_WORKER[2:])
+os.environ["ROS_DOMAIN_ID"] = str(_base % 102)
+
 
 # ============================================================ source-tree runs (node / adapters)
 _REPO = Path(__file__).resolve().parents[1]
@@ -75,11 +90,29 @@ def shipped_model_path() -> Path:
         pytest.skip(f"shipped model not installed: {exc}")
 
 
+# Modules whose tests train models, start the installed executables or build with
+# colcon: all `slow` (tools/test --quick leaves them out).
+SLOW_MODULES = frozenset({"test_cli.py", "test_compare.py", "test_executables.py",
+                          "test_packaging.py", "test_reproducible.py", "test_search.py"})
+# Module-scoped fixtures that take seconds to set up (a colcon build, two trainings, an
+# inference process): the tests that use one share a pytest-xdist worker (tools/test
+# runs --dist loadgroup), so it is set up once, not once per worker.
+SHARED_FIXTURES = ("colcon_ws", "tiny_run", "worker")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark every test that uses `socnav_dir` as `dataset` (deselect with -m "not dataset")."""
+    """Mark every test that uses `socnav_dir` as `dataset` (deselect with -m "not dataset"),
+    every test of `SLOW_MODULES` as `slow`, and group the users of `SHARED_FIXTURES`."""
     for item in items:
-        if "socnav_dir" in getattr(item, "fixturenames", ()):
+        names = getattr(item, "fixturenames", ())
+        if "socnav_dir" in names:
             item.add_marker(pytest.mark.dataset)
+        if item.path.name in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+        for fixture in SHARED_FIXTURES:
+            if fixture in names:
+                item.add_marker(pytest.mark.xdist_group(f"{item.path.name}:{fixture}"))
+                break
 
 
 # ============================================================ stand-ins (packages not on PyPI)

@@ -8,7 +8,6 @@ environment (no PYTHONPATH: the installed package, not the source tree).
 from __future__ import annotations
 
 import os
-import random
 import subprocess
 import sys
 import threading
@@ -17,6 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from ros_domain import ros_domain
 
 BIN = Path(sys.executable).parent
 EXES = {name: BIN / name for name in ("estimator", "scene_player")}
@@ -33,7 +33,7 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def env() -> dict[str, str]:
     e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    e.update(ROS_DOMAIN_ID=str(random.randint(0, 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    e.update(ROS_DOMAIN_ID=str(ros_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
              AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
              RCUTILS_LOGGING_BUFFERED_STREAM="1")
     return e

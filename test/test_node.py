@@ -1,8 +1,8 @@
 """The sngnn_estimator node over a real DDS graph (Fast DDS on localhost).
 
-One rclpy context per module (random ROS_DOMAIN_ID), a MultiThreadedExecutor
-spinning in a thread; each test gets a fresh node in its own namespace, so a
-latched map of one test never reaches another. Publishers in other processes
+One rclpy context per module (the test process's ROS_DOMAIN_ID, test/ros_domain.py),
+a MultiThreadedExecutor spinning in a thread; each test gets a fresh node in its own
+namespace, so a latched map of one test never reaches another. Publishers in other processes
 check the QoS promises across processes. Small grids (4 m at 0.2 m) keep it fast.
 """
 
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import subprocess
 import sys
 import textwrap
@@ -30,6 +29,7 @@ from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from ros_domain import ros_domain  # noqa: E402
 from sngnn_ros.msg_adapters import (  # noqa: E402
     entities_to_pose_array,
     interactions_to_msg,
@@ -65,7 +65,7 @@ WAIT = 20.0  # generous: two cores, someone may be training
 
 @pytest.fixture(scope="module")
 def domain() -> int:
-    dom = random.randint(0, 101)
+    dom = ros_domain()
     os.environ["ROS_DOMAIN_ID"] = str(dom)  # for the publisher subprocesses
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return dom

@@ -37,6 +37,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
+from ros_domain import ros_domain  # noqa: E402
 from sngnn_ros.msg_adapters import (  # noqa: E402
     entities_to_pose_array,
     ns_to_stamp,
@@ -72,7 +73,7 @@ T_MAP_ODOM = Transform2D(0.5, -0.5, math.pi / 2)
 
 @pytest.fixture(scope="module")
 def ros() -> Iterator[Context]:
-    dom = random.randint(0, 101)
+    dom = ros_domain()
     os.environ["ROS_DOMAIN_ID"] = str(dom)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     ctx = Context()
