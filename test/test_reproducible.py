@@ -1,7 +1,7 @@
 """What retraining reproduces (issue #16): a seeded training repeats bit for bit on one machine.
 
 Across CPU types the weights differ (BLAS rounding depends on the instruction
-set); that tolerance is measured and documented (README, "The model"), not
+set); that tolerance is measured and documented (docs/model.md), not
 asserted here. What is asserted is the part that must always hold: the same
 seed, data, thread count and machine give the same weights, the same history
 and the same dev MSE, with and without distillation; and the record of a run

@@ -5,7 +5,7 @@
 Prints one JSON object: sha256 of each file, whether every tensor is bit-identical,
 the largest absolute difference over all tensors (and which tensor), and with
 --data the MSE of each model on that file at full precision. Used to measure what
-retraining reproduces on another CPU (README, "The model").
+retraining reproduces on another CPU (docs/model.md).
 """
 
 from __future__ import annotations

@@ -63,7 +63,7 @@ class EvaluationCancelled(RuntimeError):
 @dataclass(frozen=True)
 class AdaptiveSettings:
     """How hard the adaptive evaluation tries (defaults chosen by `sngnn accuracy` on the
-    SocNav1 dev split, see the README's Speed section).
+    SocNav1 dev split, see docs/speed.md).
 
     Attributes:
         tolerance: largest surplus [cost units, 0..100] at which a block is

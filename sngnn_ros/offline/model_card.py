@@ -72,7 +72,7 @@ derived from it.
 - the test split was not used.
 {distilled}
 Model selection: the size, activation, training options and seed were chosen
-by their dev MSE among a few runs (the README's "The model" lists them);
+by their dev MSE among a few runs (docs/model.md lists them);
 early stopping keeps the epoch with the best dev MSE. Nothing else is fitted
 to the dev split.
 
@@ -94,7 +94,7 @@ model ({host.get('cpu', 'not recorded')}), with torch {host.get('torch', '?')} a
 another CPU type the floating-point kernels round differently (they depend on
 the instruction set), so the weights come out slightly different and the dev
 MSE agrees only within a tolerance; the differences measured between CPU types
-are in the README ("The model").
+are in docs/model.md.
 
 ## Metrics
 

@@ -144,7 +144,8 @@ def render_table(rows: Iterable[dict[str, Any]]) -> str:
     out.append("")
     out.append("Command:")
     out.append("")
-    out.append("```")
+    # a recorded command of an imported record is history, not one to run: a text block
+    out.append("```text" if imported else "```")
     out.extend(sorted({r["command"] for r in rows} - {""}) or ["(not recorded)"])
     out.append("```")
     return "\n".join(out) + "\n"
