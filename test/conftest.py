@@ -94,25 +94,16 @@ def shipped_model_path() -> Path:
 # colcon: all `slow` (tools/test --quick leaves them out).
 SLOW_MODULES = frozenset({"test_cli.py", "test_compare.py", "test_executables.py",
                           "test_packaging.py", "test_reproducible.py", "test_search.py"})
-# Module-scoped fixtures that take seconds to set up (a colcon build, two trainings, an
-# inference process): the tests that use one share a pytest-xdist worker (tools/test
-# runs --dist loadgroup), so it is set up once, not once per worker.
-SHARED_FIXTURES = ("colcon_ws", "tiny_run", "worker")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Mark every test that uses `socnav_dir` as `dataset` (deselect with -m "not dataset"),
-    every test of `SLOW_MODULES` as `slow`, and group the users of `SHARED_FIXTURES`."""
+    """Mark every test that uses `socnav_dir` as `dataset` (deselect with -m "not dataset")
+    and every test of `SLOW_MODULES` as `slow`."""
     for item in items:
-        names = getattr(item, "fixturenames", ())
-        if "socnav_dir" in names:
+        if "socnav_dir" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.dataset)
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
-        for fixture in SHARED_FIXTURES:
-            if fixture in names:
-                item.add_marker(pytest.mark.xdist_group(f"{item.path.name}:{fixture}"))
-                break
 
 
 # ============================================================ stand-ins (packages not on PyPI)
