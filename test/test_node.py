@@ -56,7 +56,12 @@ ROBOT = (0.0, 0.0, 0.0)
 SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
          Parameter("max_input_age_s", value=0.0),
-         Parameter("evaluation", value="exact")]  # compared cell by cell with the core
+         Parameter("evaluation", value="exact"),  # compared cell by cell with the core
+         # the network in this process: most tests here are about topics, the service and
+         # parameters, and a spawned inference process costs each seconds of CPU; the tests
+         # of the default layout ask for it with `WORKER_PROCESS`
+         Parameter("inference_process", value=False)]
+WORKER_PROCESS = Parameter("inference_process", value=True)  # the node's default
 WAIT = 20.0  # generous: two cores, someone may be training
 
 
@@ -400,7 +405,7 @@ def test_latched_costmap_reaches_a_late_subscriber(make) -> None:
 def test_service_answers_while_a_map_is_computed(make) -> None:
     """The timer and the service run in different callback groups and threads."""
     h = make([Parameter("resolution", value=0.04), Parameter("grid_width_m", value=6.0),
-              Parameter("grid_height_m", value=6.0)])  # 22,500 cells: a slow map
+              Parameter("grid_height_m", value=6.0), WORKER_PROCESS])  # 22,500 cells: slow
     h.publish()
     h.next_map()
     n = len(h.maps)
@@ -476,8 +481,9 @@ def test_missing_or_corrupt_model_is_a_startup_error(ros: Ros, tmp_path) -> None
         if path.name == "corrupt.pt":
             path.write_bytes(b"not a checkpoint")
         with pytest.raises(StartupError, match=str(path)):
-            SocialCostmapNode(context=ros.context, namespace="/bad",
-                              parameter_overrides=[Parameter("model_path", value=str(path))])
+            SocialCostmapNode(context=ros.context, namespace="/bad",  # the worker's refusal:
+                              parameter_overrides=[Parameter("model_path", value=str(path)),
+                                                   SMALL[-1]])  # test_executables.py
 
 
 # ------------------------------------------------------------------ lifecycle, diagnostics
@@ -513,7 +519,7 @@ def test_lifecycle_transitions_over_dds(ros: Ros, spinner: Spinner) -> None:
     ns = f"/lc{os.getpid()}_{ros.count}"
     node = spinner.add(SocialCostmapNode(
         context=ros.context, namespace=ns,
-        parameter_overrides=SMALL + [Parameter("autostart", value=False)]))
+        parameter_overrides=SMALL + [Parameter("autostart", value=False), WORKER_PROCESS]))
     client = spinner.add(rclpy.create_node("sngnn_lc_client", namespace=ns, context=ros.context))
     transition, state = _lifecycle_clients(client, ns)
     assert state() == "unconfigured"
@@ -567,7 +573,7 @@ def _statuses(msgs: list[Any], prefix: str) -> dict[str, Any]:
 def test_diagnostics_report_the_map_the_inputs_and_the_model(make) -> None:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    h = make()
+    h = make([WORKER_PROCESS])
     msgs: list[Any] = []
     h.client.create_subscription(DiagnosticArray, "/diagnostics", msgs.append, 10)
     prefix = f"{h.ns.lstrip('/')}/sngnn_estimator: "
@@ -613,7 +619,7 @@ def test_service_refuses_more_poses_than_the_cap_at_once(make) -> None:
 
 def test_a_huge_people_message_does_not_hold_up_the_next_normal_one(make) -> None:
     """20,000 people (a tracker glitch), then a normal message: its map comes promptly."""
-    h = make([Parameter("max_people", value=50)])
+    h = make([Parameter("max_people", value=50), WORKER_PROCESS])
     h.publish()
     h.next_map()
     rng = np.random.default_rng(1)
@@ -634,7 +640,7 @@ def test_a_huge_people_message_does_not_hold_up_the_next_normal_one(make) -> Non
 def test_a_dead_inference_process_is_reported_and_replaced(make) -> None:
     import signal
 
-    h = make()
+    h = make([WORKER_PROCESS])
     h.publish()
     h.next_map()
     pid = h.node._estimation.describe()["pid"]
@@ -681,7 +687,7 @@ def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) ->
     from sngnn_ros.core.adaptive import AdaptiveSettings
 
     h = make([Parameter("evaluation", value="adaptive"), Parameter("resolution", value=0.05),
-              Parameter("adaptive_tolerance", value=2.0)])
+              Parameter("adaptive_tolerance", value=2.0), WORKER_PROCESS])
     people = (PERSON, Entity(0, -1.0, 1.0, 0.5))
     h.publish(people=people)
     grid, cost = occupancy_grid_to_cost(h.next_map())

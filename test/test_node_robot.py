@@ -66,7 +66,11 @@ PERSON = Entity(0, 1.0, 0.4, math.pi)
 SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
          Parameter("max_input_age_s", value=0.0),
-         Parameter("evaluation", value="exact")]  # compared with the core's exact maps
+         Parameter("evaluation", value="exact"),  # compared with the core's exact maps
+         # these tests are about inputs, frames and pose sources, not where the network
+         # runs: in this process, not a spawned worker each (test_node.py and the
+         # executables' tests cover the default inference process)
+         Parameter("inference_process", value=False)]
 WAIT = 20.0
 T_MAP_ODOM = Transform2D(0.5, -0.5, math.pi / 2)
 
