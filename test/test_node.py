@@ -481,9 +481,11 @@ def test_missing_or_corrupt_model_is_a_startup_error(ros: Ros, tmp_path) -> None
         if path.name == "corrupt.pt":
             path.write_bytes(b"not a checkpoint")
         with pytest.raises(StartupError, match=str(path)):
-            SocialCostmapNode(context=ros.context, namespace="/bad",  # the worker's refusal:
+            # loaded in this process (the worker's refusal, through the installed
+            # executable: test_executables.py)
+            SocialCostmapNode(context=ros.context, namespace="/bad",
                               parameter_overrides=[Parameter("model_path", value=str(path)),
-                                                   SMALL[-1]])  # test_executables.py
+                                                   SMALL[-1]])
 
 
 # ------------------------------------------------------------------ lifecycle, diagnostics
