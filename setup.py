@@ -60,7 +60,10 @@ setup(
     extras_require={
         "test": ["pytest", "ruff", "torch-geometric==2.8.1", "colcon-common-extensions"],
         "viz": ["matplotlib"],
-        "search": ["optuna"],  # sngnn search / sngnn table (Optuna studies); never the node
+        # sngnn search / sngnn table (Optuna studies), never the node; psycopg (3) is the
+        # PostgreSQL driver the pinned SQLAlchemy uses for postgresql:// and
+        # postgresql+psycopg:// storage URLs (workers on several machines)
+        "search": ["optuna", "psycopg[binary]"],
     },
     tests_require=["pytest"],
     maintainer="sngnn_ros maintainers",
