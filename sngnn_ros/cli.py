@@ -136,7 +136,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_search(args: argparse.Namespace) -> int:
     from .core.scene import read_socnav1
-    from .offline.search.defaults import NEEDS_OPTUNA
+    from .offline.search.defaults import NEEDS_OPTUNA, hide_password
 
     try:
         from .offline.search.study import ALL_ARCHS, SearchConfig, run_search
@@ -154,7 +154,7 @@ def cmd_search(args: argparse.Namespace) -> int:
             print(f"sngnn search: --import-jsonl: {exc}", file=sys.stderr)
             return 2
         print(f"imported {n} trials of {args.import_jsonl} into study {args.study!r} of "
-              f"{args.storage}")
+              f"{hide_password(args.storage)}")
         return 0
     data = _default_data_dir()
     paths = [Path(args.train or data / "socnav_training.json"),
@@ -172,8 +172,10 @@ def cmd_search(args: argparse.Namespace) -> int:
         run_search(read_socnav1(paths[0]), read_socnav1(paths[1]), archs, transforms,
                    args.trials, search, storage=args.storage, study=args.study,
                    minutes=args.minutes, sampler=args.sampler, pruner=args.pruner,
-                   command="sngnn " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
-                   train_log=sys.stderr if args.verbose else None)
+                   # recorded with every trial and shown by `sngnn table`: no password
+                   command="sngnn " + " ".join(shlex.quote(hide_password(a))
+                                               for a in sys.argv[1:]),
+                   train_log=sys.stderr if args.verbose else None, grace=args.grace)
     except ValueError as exc:
         print(f"sngnn search: {exc}", file=sys.stderr)
         return 2
@@ -214,7 +216,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_table(args: argparse.Namespace) -> int:
-    from .offline.search.defaults import NEEDS_OPTUNA
+    from .offline.search.defaults import NEEDS_OPTUNA, hide_password
 
     try:
         from .offline.search.table import (
@@ -237,7 +239,8 @@ def cmd_table(args: argparse.Namespace) -> int:
             import_jsonl(args.results, args.storage, args.study)
         rows = read_study(args.storage, args.study)
         if not rows:
-            raise ValueError(f"no finished trials in study {args.study!r} of {args.storage}")
+            raise ValueError(f"no finished trials in study {args.study!r} of "
+                             f"{hide_password(args.storage)}")
         if args.pruners:
             text = render_pruners(rows)
             if args.out:
@@ -507,6 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
         DEFAULT_PRUNER,
         DEFAULT_STORAGE,
         DEFAULT_STUDY,
+        GRACE_S,
         PRUNER_NAMES,
         SAMPLERS,
     )
@@ -528,7 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--storage", default=DEFAULT_STORAGE,
                    help="Optuna storage URL shared by all workers (default: %(default)s; "
-                   "e.g. postgresql://user:password@host/db for several machines)")
+                   "for several machines a PostgreSQL database, "
+                   "postgresql+psycopg://USER@HOST:5432/DATABASE, password in ~/.pgpass)")
     s.add_argument("--study", default=DEFAULT_STUDY,
                    help="search name: its studies are <study>:<arch>:t<transform>")
     s.add_argument("--sampler", choices=SAMPLERS, default="paired",
@@ -537,6 +542,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--pruner", choices=PRUNER_NAMES, default=DEFAULT_PRUNER,
                    help="stop losing trials after an epoch (default %(default)s, chosen by "
                    "measurement: docs/architectures.md)")
+    s.add_argument("--grace", type=int, default=GRACE_S, metavar="SECONDS",
+                   help="a running trial without a heartbeat for this long is taken as lost "
+                   "(its worker died) and rerun (default %(default)s; heartbeats every "
+                   "grace/4.5 s)")
     s.add_argument("--import-jsonl", metavar="FILE",
                    help="only import an old JSON-lines results file into the study, then exit")
     s.add_argument("--train", help="training split (default: $SNGNN_DATA or ../shared/socnav1)")

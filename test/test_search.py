@@ -10,6 +10,7 @@ import io
 import json
 import math
 import shutil
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,11 @@ import pytest
 optuna = pytest.importorskip("optuna", reason="needs Optuna (the `search` extra)")
 
 from sngnn_ros.offline.search import study as search_mod  # noqa: E402
-from sngnn_ros.offline.search.defaults import DEFAULT_PRUNER, PRUNER_NAMES  # noqa: E402
+from sngnn_ros.offline.search.defaults import (  # noqa: E402
+    DEFAULT_PRUNER,
+    PRUNER_NAMES,
+    hide_password,
+)
 from sngnn_ros.offline.search.pruners import PRUNERS, make_pruner, replay  # noqa: E402
 from sngnn_ros.offline.search.study import (  # noqa: E402
     SPACES,
@@ -235,3 +240,24 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
     assert main(["search", "--import-jsonl", str(tmp_path / "none.jsonl"), "--storage",
                  _url(tmp_path)]) == 2
     assert "--import-jsonl" in capsys.readouterr().err
+
+
+def test_storage_urls_name_their_problem_and_hide_the_password(tmp_path, capsys):
+    """The issue-27 failure (a postgresql URL whose driver is missing) says which driver to
+    install; an unreachable server is named; a password is never printed."""
+    from sngnn_ros.cli import main
+
+    assert hide_password("postgresql+psycopg://sngnn:s3cr:t@db:5432/search") == \
+        "postgresql+psycopg://sngnn:***@db:5432/search"
+    for url in ("postgresql+psycopg://sngnn@db/search", "sqlite:///a@b.db"):
+        assert hide_password(url) == url
+    with pytest.raises(ValueError, match=r"no database driver .*psycopg2.*pip install"):
+        search_mod.open_storage("postgresql+psycopg2://sngnn:s3cret@127.0.0.1/search")
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["table", "--storage", f"postgresql+psycopg://sngnn:s3cret@127.0.0.1:{port}/x",
+                 "--study", "s"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot open the storage postgresql+psycopg://sngnn:***@127.0.0.1" in err, err
+    assert "s3cret" not in err

@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import socket
 import sys
 import time
 import warnings
@@ -49,7 +50,14 @@ from ...core.archs import ARCHS, make_config
 from ...core.scene import LabelledScene
 from ..host import host_info
 from ..train import TrainConfig, train
-from .defaults import DEFAULT_PRUNER, DEFAULT_STORAGE, DEFAULT_STUDY, SAMPLERS
+from .defaults import (
+    DEFAULT_PRUNER,
+    DEFAULT_STORAGE,
+    DEFAULT_STUDY,
+    GRACE_S,
+    SAMPLERS,
+    hide_password,
+)
 from .pruners import PRUNERS, make_pruner
 
 ALL_ARCHS = ("gat", *ARCHS)
@@ -61,8 +69,8 @@ SPACES: dict[str, dict[str, tuple[int, int]]] = {
 LR_RANGES = {"paper": (1e-6, 1e-4), "wide": (1e-4, 5e-3)}  # log-uniform
 WEIGHT_DECAY = (0.0, 1e-6)
 ALPHA = (0.1, 0.3)  # GAT attention LeakyReLU slope
-HEARTBEAT_S = 20  # a running trial writes a heartbeat this often [s] ...
-GRACE_S = 90  # ... and one silent for this long [s] counts as lost (its worker died): rerun
+HEARTBEATS_PER_GRACE = 4.5  # a running trial writes a heartbeat every grace / 4.5 s (20 s of 90)
+WAIT_POLL_S = 2.0  # a worker waiting for others' trials looks this often whether they ended [s]
 STORAGE_TRIES = 5  # attempts to open a storage whose tables another worker is creating
 READY_WAIT_S = 60.0  # how long a worker waits for another to finish setting up a new study [s]
 
@@ -140,15 +148,29 @@ def study_name(study: str, arch: str, transform: int) -> str:
     return f"{study}:{arch}:t{transform}"
 
 
-def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
+def heartbeat_s(grace: int) -> int:
+    """How often a running trial writes its heartbeat [s], for a grace period of `grace` s."""
+    return max(1, round(grace / HEARTBEATS_PER_GRACE))
+
+
+def open_storage(url: str, create: bool = True, grace: int = GRACE_S
+                 ) -> optuna.storages.RDBStorage:
     """An Optuna RDB storage for `url`, with heartbeats (so lost trials are rerun).
+
+    A running trial writes a heartbeat every `heartbeat_s(grace)` seconds; one
+    silent for `grace` seconds (its worker was killed, or lost its machine or
+    network) is failed by the next worker that looks, and its k queued again.
 
     A relative SQLite path (`sqlite:///docs/x.db`) is relative to the current
     directory; its folder is created (with `create`; else a missing file is a
     ValueError). SQLite waits up to 60 s for a lock held by another process
     instead of failing, and every transaction on it takes the write lock at once
     (`_serialise_sqlite`), so that two workers can never both pop one queued trial.
+    A database that cannot be reached, or whose driver is missing, is a ValueError
+    naming it (the password left out).
     """
+    if grace < 1:
+        raise ValueError(f"the grace period must be at least 1 s (got {grace})")
     engine_kwargs: dict[str, Any] = {}
     if url.startswith("sqlite:///"):
         path = Path(url.removeprefix("sqlite:///"))
@@ -161,15 +183,24 @@ def open_storage(url: str, create: bool = True) -> optuna.storages.RDBStorage:
             with warnings.catch_warnings():  # heartbeats are "experimental" since Optuna 2.9
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 storage = optuna.storages.RDBStorage(url, engine_kwargs=engine_kwargs,
-                                                     heartbeat_interval=HEARTBEAT_S,
-                                                     grace_period=GRACE_S)
+                                                     heartbeat_interval=heartbeat_s(grace),
+                                                     grace_period=grace)
             if url.startswith("sqlite:///"):
                 _serialise_sqlite(storage.engine)
             return storage
-        except sqlalchemy.exc.SQLAlchemyError:
+        except ImportError as exc:  # Optuna's "Failed to import DB access module ..."
+            raise ValueError(
+                f"no database driver for {hide_password(url)} ({exc.__cause__ or exc}); for "
+                "PostgreSQL install psycopg 3 (pip install 'sngnn_ros[search]', or "
+                "'psycopg[binary]') and use postgresql+psycopg://USER@HOST:5432/DATABASE"
+            ) from exc
+        except sqlalchemy.exc.SQLAlchemyError as exc:
             # workers starting together on a new database race to create its tables
             # ("table studies already exists"): the loser finds them there next time
             if attempt == STORAGE_TRIES - 1:
+                if isinstance(exc, sqlalchemy.exc.OperationalError):  # unreachable, refused
+                    raise ValueError(f"cannot open the storage {hide_password(url)}: "
+                                     f"{str(exc.orig or exc).strip()}") from exc
                 raise
             time.sleep(0.5 * (attempt + 1))
     raise AssertionError("unreachable")
@@ -280,6 +311,17 @@ class _Cell:
     def n_trials(self) -> int:
         return sum(_covered(t) for t in self.study.get_trials(deepcopy=False))
 
+    def n_running(self, trials: int, sampler: str) -> int:
+        """Trials running now (in other workers, when this one is between trials); paired:
+        those of k < trials (a larger k is left to a run with a larger --trials)."""
+        return sum(sampler != "paired" or t.user_attrs.get("k", -1) < trials
+                   for t in self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
+
+    def requeue_lost(self, search: SearchConfig, sampler: str, trials: int) -> None:
+        """Fail the running trials whose worker fell silent, and queue their k again."""
+        optuna.storages.fail_stale_trials(self.study)
+        _queue(self.study, search, sampler, trials)
+
 
 def run_search(
     train_scenes: list[LabelledScene],
@@ -296,12 +338,16 @@ def run_search(
     command: str = "",
     log: TextIO | None = None,
     train_log: TextIO | None = None,
+    grace: int = GRACE_S,
 ) -> list[optuna.trial.FrozenTrial]:
     """Run trials 0..trials-1 of every (arch, transform) on the shared study, round-robin.
 
     Trials already recorded (by any process) are not run again. No trial is
     started after `minutes`; a running one stops at the end of an epoch past its
-    own cap (`search.trial_minutes`). Returns the trials this call finished.
+    own cap (`search.trial_minutes`). With nothing left to start while other
+    workers still run trials, this one waits for them, and reruns any whose
+    worker fell silent for `grace` seconds, so that the search is complete when
+    its last worker returns. Returns the trials this call finished.
     """
     log = log or sys.stdout  # looked up per call: a caller may have replaced sys.stdout
     for a in archs:
@@ -310,29 +356,46 @@ def run_search(
     if sampler not in SAMPLERS or pruner not in PRUNERS:
         raise ValueError(f"sampler must be in {SAMPLERS}, pruner in {sorted(PRUNERS)}")
     quiet_optuna()
-    rdb = open_storage(storage)
+    rdb = open_storage(storage, grace=grace)
     cells = [_Cell(a, t, open_study(rdb, study_name(study, a, t), a, t, search, sampler, pruner,
                                     trials))
              for t in transforms for a in archs]
     total = trials * len(cells)
     done = sum(c.n_trials() for c in cells) if sampler == "tpe" else \
         total - sum(len(c.waiting_ks(trials)) for c in cells)
-    print(f"search: {done} of {total} trials done or running in study {study!r} of {storage}, "
+    print(f"search: {done} of {total} trials done or running in study {study!r} of "
+          f"{hide_password(storage)}, "
           f"{total - done} to run (budget {minutes if minutes else '∞'} min; sampler {sampler}, "
           f"pruner {pruner})", file=log, flush=True)
     t0 = time.monotonic()
     finished: list[optuna.trial.FrozenTrial] = []
     quiet_cm = open(os.devnull, "w") if train_log is None else contextlib.nullcontext(train_log)
+    waiting, next_check = False, 0.0  # said so already; when to look for lost trials next
     with quiet_cm as quiet:
         while True:
             elapsed = (time.monotonic() - t0) / 60
             cell = _next_cell(cells, trials, sampler)
-            if cell is None:
+            running = 0 if cell is not None else sum(c.n_running(trials, sampler)
+                                                      for c in cells)
+            if cell is None and not running:
                 break
             if minutes is not None and elapsed >= minutes:
                 print(f"search: budget of {minutes} min reached (rerun the same command to "
                       "continue)", file=log, flush=True)
                 break
+            if cell is None:  # the rest is running elsewhere: wait, take over what is lost
+                if not waiting:
+                    waiting = True
+                    print(f"search: nothing left to start; waiting for {running} trial(s) "
+                          f"running in other workers (one silent for {grace} s is rerun here)",
+                          file=log, flush=True)
+                time.sleep(min(WAIT_POLL_S, heartbeat_s(grace)))
+                if time.monotonic() >= next_check:  # heartbeats change no faster than this
+                    next_check = time.monotonic() + heartbeat_s(grace)
+                    for c in cells:
+                        c.requeue_lost(search, sampler, trials)
+                continue
+            waiting = False
             cap = search.trial_minutes if minutes is None else min(search.trial_minutes,
                                                                    minutes - elapsed)
             ran: list[optuna.trial.FrozenTrial] = []
@@ -349,10 +412,8 @@ def run_search(
                 print(f"[{len(finished)}] {cell.arch} T{cell.transform} trial "
                       f"{t.user_attrs.get('k')}: {_outcome(t)} ({seconds:.0f} s; "
                       f"{(time.monotonic() - t0) / 60:.1f} min in all)", file=log, flush=True)
-            if sampler == "paired":  # re-queue what a dead worker lost meanwhile
-                for c in cells:
-                    optuna.storages.fail_stale_trials(c.study)
-                    _queue(c.study, search, sampler, trials)
+            for c in cells:  # re-queue what a dead worker lost meanwhile
+                c.requeue_lost(search, sampler, trials)
     return finished
 
 
@@ -423,6 +484,8 @@ class _Objective:
         return int(k)
 
     def __call__(self, trial: optuna.Trial) -> float:
+        # first: a trial whose worker dies names it (host:pid) in the record
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
         k = self._k(trial)
         h = suggest(trial, self.search)
         mc, tc = trial_configs(self.arch, self.transform, k, self.search, h)
