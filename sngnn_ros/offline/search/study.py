@@ -312,9 +312,15 @@ class _Cell:
         return sum(_covered(t) for t in self.study.get_trials(deepcopy=False))
 
     def n_running(self, trials: int, sampler: str) -> int:
-        """Trials running now (in other workers, when this one is between trials); paired:
-        those of k < trials (a larger k is left to a run with a larger --trials)."""
-        return sum(sampler != "paired" or t.user_attrs.get("k", -1) < trials
+        """Trials running now in a worker (in others, when this one is between trials); paired:
+        those of k < trials (a larger k is left to a run with a larger --trials).
+
+        Only trials that name their worker count: a trial whose worker died between
+        Optuna's pop and its first heartbeat (a few ms) has no heartbeat that could go
+        stale, and waiting for it would never end.
+        """
+        return sum("worker" in t.user_attrs
+                   and (sampler != "paired" or t.user_attrs.get("k", -1) < trials)
                    for t in self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
 
     def requeue_lost(self, search: SearchConfig, sampler: str, trials: int) -> None:
