@@ -84,26 +84,27 @@ def _table(url: str, study: str, capsys) -> str:
 
 def test_two_workers_split_the_trials(pg, fixture_path, capsys):
     """Two workers on one study: every (arch, k) complete exactly once, both did some."""
+    # 6 trials of 15 epochs: enough that the later of the two to start still finds some
     archs, storage = ("gcn", "rgcn"), open_storage(pg.url)
     workers = [_worker(pg.url, fixture_path, "split", "--arch", ",".join(archs), "--trials",
-                       "2") for _ in range(2)]
+                       "3") for _ in range(2)]
     outs = [w.communicate(timeout=240)[0] for w in workers]
     assert [w.returncode for w in workers] == [0, 0], outs
     ran_by: dict[str, int] = {}
     for arch in archs:
         trials = _trials(storage, "split", arch)
         complete = [t for t in trials if t.state == TrialState.COMPLETE]
-        assert sorted(t.user_attrs["k"] for t in complete) == [0, 1], [
+        assert sorted(t.user_attrs["k"] for t in complete) == [0, 1, 2], [
             (t.number, t.state, t.user_attrs.get("k"), t.user_attrs.get("worker")) for t in trials]
         assert all("skipped" in t.user_attrs for t in trials if t.state != TrialState.COMPLETE)
         for t in complete:
             ran_by[t.user_attrs["worker"]] = ran_by.get(t.user_attrs["worker"], 0) + 1
     assert set(ran_by) == {_worker_id(w) for w in workers}, (ran_by, outs)  # both took trials
-    assert sum(ran_by.values()) == 4
+    assert sum(ran_by.values()) == 6
     lines = [sum(line.startswith("[") for line in out.splitlines()) for out in outs]
     assert sorted(lines) == sorted(ran_by.values()), outs  # each reported what it ran
     table = _table(pg.url, "split", capsys)
-    assert "| gcn | 2 | 2 |" in table and "| rgcn | 2 | 2 |" in table, table
+    assert "| gcn | 2 | 3 |" in table and "| rgcn | 2 | 3 |" in table, table
     # the password is in no output and in no record (the table shows the recorded command)
     assert all(pg.password not in out for out in outs) and pg.password not in table
     assert "sngnn:***@127.0.0.1" in table
