@@ -18,7 +18,7 @@ from sngnn_ros.estimator.tracks import Observation
 from .common import AdapterError, Stamped, stamp_to_ns
 
 __all__ = ["PERSON_FRAME_PREFIX", "group_to_members", "ids_list_to_ids", "person_frame",
-           "person_observations"]
+           "person_id_of_frame", "person_observations"]
 
 PERSON_FRAME_PREFIX = "person_"
 
@@ -26,6 +26,14 @@ PERSON_FRAME_PREFIX = "person_"
 def person_frame(person_id: str) -> str:
     """The tf frame of a tracked person: ``person_<id>`` (REP 155)."""
     return PERSON_FRAME_PREFIX + person_id
+
+
+def person_id_of_frame(frame: str) -> str | None:
+    """The id of a ``person_<id>`` frame (`person_frame`'s inverse); None for other frames."""
+    frame = normalize_frame(frame)
+    if frame.startswith(PERSON_FRAME_PREFIX) and len(frame) > len(PERSON_FRAME_PREFIX):
+        return frame[len(PERSON_FRAME_PREFIX):]
+    return None
 
 
 def _clean_ids(ids: Sequence[str], what: str) -> tuple[str, ...]:
@@ -61,7 +69,9 @@ def person_observations(ids: Sequence[str], transformer: FrameTransformer,
     """Each person's pose from its ``person_<id>`` frame, in the transformer's target frame.
 
     Uses the same safe lookup (and fall-back) as every other input. A person
-    whose frame cannot be looked up is left out and its `FrameError` returned.
+    whose frame cannot be looked up is left out and its `FrameError` returned
+    (its ``source`` is the person's frame: `person_id_of_frame` gives the id;
+    the tracker keeps such a listed person's last pose, see `Tracker.update`).
 
     Returns:
         (observations with their yaw, in ``transformer.target`` at `stamp_ns`; errors).

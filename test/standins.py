@@ -27,6 +27,7 @@ Field lists (from the .msg files):
 
 from __future__ import annotations
 
+import math
 import types
 from dataclasses import dataclass, field
 from typing import Any
@@ -162,9 +163,13 @@ class InvalidArgumentException(TransformException):
 class Buffer:
     """tf2_ros.Buffer's constructor, set_transform(_static) and lookup_transform.
 
-    Holds TransformStamped messages per (parent, child); a lookup serves direct
-    edges only: the latest for time 0, else a sample with exactly that stamp
-    (any other time -> ExtrapolationException, as tf2 outside its history).
+    Holds TransformStamped messages per (parent, child) and serves direct edges
+    only, with tf2's rules in time: time 0 is the latest sample; a time between
+    two samples is interpolated (translation linearly, yaw along the shorter
+    arc; z, roll and pitch are not kept); a time after the newest sample, or
+    before the oldest, raises ExtrapolationException with tf2's wording ("into
+    the future" / "into the past"). A transform that has not arrived yet is
+    simply not there: a test delivers it after the data, as a busy CPU does.
     """
 
     def __init__(self, cache_time: Any = None, node: Any = None) -> None:
@@ -173,9 +178,15 @@ class Buffer:
         self._edges: dict[tuple[str, str], list[TransformStamped]] = {}
         self.calls: list[tuple[str, str, int, int]] = []  # target, source, time ns, timeout ns
 
+    @staticmethod
+    def _ns(t: TransformStamped) -> int:
+        return t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+
     def set_transform(self, transform: TransformStamped, authority: str) -> bool:
         key = (transform.header.frame_id, transform.child_frame_id)
-        self._edges.setdefault(key, []).append(transform)
+        samples = self._edges.setdefault(key, [])
+        samples.append(transform)
+        samples.sort(key=self._ns)
         return True
 
     def set_transform_static(self, transform: TransformStamped, authority: str) -> bool:
@@ -198,10 +209,38 @@ class Buffer:
                                         f"and '{source_frame}'")
         if ns == 0:
             return samples[-1]
-        for s in samples:
-            if s.header.stamp.sec * 1_000_000_000 + s.header.stamp.nanosec == ns:
-                return s
-        raise ExtrapolationException("Lookup would require extrapolation")
+        stamps = [self._ns(s) for s in samples]
+        where = (f"when looking up transform from frame [{source_frame}] to frame "
+                 f"[{target_frame}]")
+        if ns > stamps[-1]:
+            raise ExtrapolationException(
+                f"Lookup would require extrapolation into the future.  Requested time "
+                f"{ns * 1e-9:.6f} but the latest data is at time {stamps[-1] * 1e-9:.6f}, {where}")
+        if ns < stamps[0]:
+            raise ExtrapolationException(
+                f"Lookup would require extrapolation into the past.  Requested time "
+                f"{ns * 1e-9:.6f} but the earliest data is at time {stamps[0] * 1e-9:.6f}, "
+                f"{where}")
+        k = next(i for i, st in enumerate(stamps) if st >= ns)
+        if stamps[k] == ns:
+            return samples[k]
+        a, b = samples[k - 1], samples[k]
+        f = (ns - stamps[k - 1]) / (stamps[k] - stamps[k - 1])
+
+        def yaw(t: TransformStamped) -> float:
+            q = t.transform.rotation
+            return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+        ya, yb = yaw(a), yaw(b)
+        y = ya + f * math.remainder(yb - ya, 2 * math.pi)
+        out = TransformStamped()
+        out.header.frame_id, out.child_frame_id = target_frame, source_frame
+        out.header.stamp.sec, out.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        ta, tb = a.transform.translation, b.transform.translation
+        out.transform.translation.x = ta.x + f * (tb.x - ta.x)
+        out.transform.translation.y = ta.y + f * (tb.y - ta.y)
+        out.transform.rotation.z, out.transform.rotation.w = math.sin(y / 2), math.cos(y / 2)
+        return out
 
 
 class TransformListener:

@@ -45,7 +45,7 @@ from sngnn_ros.msg_adapters import (  # noqa: E402
     xyyaw_to_pose_stamped,
     yaw_to_quaternion,
 )
-from std_msgs.msg import Empty, Header  # noqa: E402
+from std_msgs.msg import Empty, Float32, Header  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap  # noqa: E402
@@ -54,7 +54,12 @@ from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
 from sngnn_ros.core.scene import Entity, Scene  # noqa: E402
 from sngnn_ros.estimator.frames import InMemoryTransformSource, Transform2D  # noqa: E402
 from sngnn_ros.estimator.pipeline import INTERACTIONS, PEOPLE, ROBOT, InteractionRef  # noqa: E402
-from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
+from sngnn_ros.ros.node import (  # noqa: E402
+    COMPLIANCE_QOS,
+    MAP_QOS,
+    SocialCostmapNode,
+    StartupError,
+)
 
 srv = pytest.importorskip("sngnn_interfaces.srv")
 
@@ -504,6 +509,75 @@ def test_hri_persons_from_tf_frames_and_groups_as_interactions(rig, monkeypatch,
     ids(standins.IdsList(header=header("", r.now()), ids=["p2"]))  # complete list: p1 gone
     assert len(r.node.inputs.latest(PEOPLE)) == 1
     assert r.node.inputs.latest(INTERACTIONS) == ()
+
+
+HRI_PEOPLE = {"p1": Transform2D(1.0, 0.5, math.pi), "p2": Transform2D(-1.0, 1.0, 0.0),
+              "p3": Transform2D(0.5, -1.2, 1.0)}  # person_<id> in odom
+HRI_OBJECTS = (Entity(0, 0.8, 1.6, 0.0), Entity(0, -1.5, -1.0, 0.0))  # in map
+
+
+@pytest.mark.parametrize("pattern", ["late", "stale", "partial"])
+def test_hri_persons_whose_tf_comes_after_the_ids_keep_their_pose_in_every_map(
+        rig, monkeypatch, standin_subscriptions, oracle, pattern) -> None:
+    """Issue 25: a ROS4HRI IdsList arrives before the person_<id> transforms of its stamp
+    (tf behind the ids on a busy CPU). Each person keeps the last pose the node had, so
+    every map and score of the unchanged scene is the same, and is the core's.
+
+    late: each stamp's transforms come right after its ids (the lookup at the stamp
+    fails, the latest is 50 ms old: a fall-back); stale: none for 0.6 s, twice
+    (further than transform_tolerance from the ids' stamps: the lookups fail); partial:
+    one person's transforms stop for 0.6 s while the others keep coming.
+    """
+    standins.install_hri_msgs(monkeypatch)
+    src = odom_source()
+    src.set_transform("odom", "base_link", Transform2D(0.3, -0.2, 0.4), static=True)
+    r = rig([Parameter("people_type", value="hri"), Parameter("global_frame", value="map"),
+             Parameter("robot_pose_source", value="tf"),
+             Parameter("infer_interactions", value=False),
+             Parameter("track_timeout_s", value=2.0)], source=src)
+    scores: list[float] = []
+    r.client.create_subscription(Float32, "compliance", lambda m: scores.append(m.data),
+                                 COMPLIANCE_QOS)
+    cbs = r.node._subs.callbacks
+    cbs["room"](room_to_polygon(ROOM, "map", 0))
+    cbs["objects"](entities_to_pose_array(HRI_OBJECTS, "map", 0))
+    ids = cbs["/humans/persons/tracked"]
+
+    def deliver(stamp: int, who: tuple[str, ...] = tuple(HRI_PEOPLE)) -> None:
+        for pid in who:
+            src.set_transform("odom", f"person_{pid}", HRI_PEOPLE[pid], stamp_ns=stamp)
+
+    t0 = r.now()
+    deliver(t0)
+    ids(standins.IdsList(header=header("", t0), ids=list(HRI_PEOPLE)))
+    wait_for(lambda: r.node.inputs.latest(ROBOT), what="the robot pose from tf")
+    first = r.next_map(0, lambda m: max(m.data) > 0)  # a map with people (not the blank one)
+    wait_for(lambda: scores, what="a compliance score")
+    n_maps, n_scores = r.maps.index(first), len(scores)
+    for k in range(40):
+        stamp = r.now()
+        ids(standins.IdsList(header=header("", stamp), ids=list(HRI_PEOPLE)))
+        gap = pattern in ("stale", "partial") and 8 <= k % 20 < 20
+        if not gap:
+            deliver(stamp)  # after the ids, as tf does when it is behind
+        elif pattern == "partial":
+            deliver(stamp, ("p1", "p3"))
+        time.sleep(0.05)
+    time.sleep(0.3)
+    if pattern != "late":  # the lookups did fail: the persons were kept, not dropped
+        assert r.node.rejected[(PEOPLE, "frame_stale")] > 0
+    maps = r.maps[n_maps:]
+    assert len(maps) >= 10 and len(scores) - n_scores >= 10
+    assert all(m.data.tolist() == first.data.tolist() for m in maps)
+    assert len(set(scores[n_scores - 1:])) == 1, sorted(set(scores))
+    # ... and it is the core's score of the scene
+    humans = tuple(Entity(1 + k, *(T_MAP_ODOM @ t).apply_pose(0.0, 0.0, 0.0))
+                   for k, t in enumerate(HRI_PEOPLE.values()))
+    objects = tuple(Entity(4 + k, o.x, o.y, o.yaw) for k, o in enumerate(HRI_OBJECTS))
+    scene = Scene(humans, objects, (), np.asarray(ROOM, np.float32).astype(np.float64))
+    robot = T_MAP_ODOM @ Transform2D(0.3, -0.2, 0.4)
+    want = oracle.score(scene, np.array([[robot.x, robot.y, robot.yaw]]))[0]
+    assert scores[-1] == pytest.approx(want, abs=1e-4)
 
 
 def test_detection3d_people_and_objects_with_class_filters(rig, monkeypatch,

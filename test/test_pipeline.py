@@ -274,3 +274,33 @@ def test_latched_objects_with_an_old_stamp_never_age_people_do() -> None:
     assert len(snap.objects) == 1 and len(snap.people) == 1
     with pytest.raises(InputError, match="people is .* old"):
         inp.put(PEOPLE, Stamped((), "map", old), now, max_age_s=2.0)
+
+
+def test_a_scene_without_people_is_the_empty_room_not_a_lethal_one(fixture_scenes,
+                                                                   shipped_model_path) -> None:
+    """Issue 25's 0.0: every person gone at once (a late tf, or all beyond the radius).
+
+    No SocNav1 scene has objects without people, and the model scores one as if the
+    robot disturbed somebody; the node scores the empty room instead.
+    """
+    from sngnn_ros.core.engine import ComplianceEstimator
+    from sngnn_ros.core.scene import Scene
+
+    est = ComplianceEstimator.load(shipped_model_path)
+    origin = np.zeros((1, 3))
+
+    def objects_only(sc: Scene) -> float:
+        return float(est.score(Scene((), sc.objects, (), sc.room), origin)[0])
+
+    scene = min((s.scene for s in fixture_scenes if s.scene.objects), key=objects_only)
+    inp = SceneInputs()
+    inp.put(PEOPLE, Stamped((), "map", 0), now_ns=0)
+    inp.put(OBJECTS, Stamped(scene.objects, "map", 0), now_ns=0)
+    inp.put(ROOM, Stamped(scene.room, "map", 0), now_ns=0)
+    inp.put(ROBOT, Stamped((0.0, 0.0, 0.0), "map", 0), now_ns=0)
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 0, True),), "", 0), now_ns=0)
+    built, warnings = build_scene(inp.snapshot(0), EstimatorConfig())
+    assert (built.humans, built.objects, built.interactions, warnings) == ((), (), (), [])
+    empty_room = float(est.score(Scene((), (), (), scene.room), origin)[0])
+    assert float(est.score(built, origin)[0]) == empty_room > 0.9
+    assert objects_only(scene) < 0.1  # what the map said before: (nearly) lethal

@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from sngnn_ros.core.scene import Entity
 from sngnn_ros.estimator.tracks import (
     DEFAULT_HEADING,
     HEADING_DEFAULTS,
@@ -148,6 +149,19 @@ def test_a_complete_message_drops_missing_ids_at_once() -> None:
     t.update([Observation("a", 1.0, 0.0, yaw=0.0), Observation("b", 2.0, 0.0, yaw=0.0)], 1 * S)
     t.update([Observation("b", 2.0, 0.0, yaw=0.0)], 2 * S, complete=True)
     assert [e.x for e in t.entities(2 * S)] == [2.0]
+
+
+def test_a_listed_id_without_an_observation_keeps_its_last_pose_until_its_timeout() -> None:
+    """ROS4HRI: an id in the IdsList whose person_<id> frame is not there yet (issue 25)."""
+    t = Tracker(TrackerConfig(timeout_s=1.0))
+    t.update([Observation("a", 1.0, 0.0, yaw=0.5), Observation("b", 2.0, 0.0, yaw=0.0)], 1 * S)
+    t.update([Observation("b", 2.0, 0.0, yaw=0.0)], 1 * S + S // 2, complete=True,
+             listed=["a"])
+    assert t.snapshot(1 * S + S // 2) == (("a", "b"), (Entity(0, 1.0, 0.0, 0.5),
+                                                       Entity(1, 2.0, 0.0, 0.0)))
+    t.update([Observation("b", 2.0, 0.0, yaw=0.0)], 2 * S + S // 10, complete=True,
+             listed=["a"])  # a's last pose is 1.1 s old: gone, as any track
+    assert [e.x for e in t.entities(2 * S + S // 10)] == [2.0]
 
 
 def test_untracked_observations_last_one_message() -> None:

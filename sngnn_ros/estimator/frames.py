@@ -414,8 +414,10 @@ class InMemoryTransformSource:
         if edge.static or stamp_ns == 0:
             return edge.transforms[-1]
         st = edge.stamps
-        if stamp_ns < st[0] or stamp_ns > st[-1]:
+        if stamp_ns < st[0] or stamp_ns > st[-1]:  # tf2's words, which the logs show
+            when = "future" if stamp_ns > st[-1] else "past"
             raise FrameError(target, source, "extrapolation",
+                             f"Lookup would require extrapolation into the {when}: "
                              f"'{parent}' -> '{child}' is known from {st[0] * 1e-9:.3f} s to "
                              f"{st[-1] * 1e-9:.3f} s, asked for {stamp_ns * 1e-9:.3f} s")
         k = bisect.bisect_left(st, stamp_ns)

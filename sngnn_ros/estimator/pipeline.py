@@ -250,15 +250,25 @@ def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[st
     Interactions: the explicit ones when a message is in use, else inferred
     (`infer_interactions` with the configured thresholds) when enabled, else none.
 
+    With nobody in it, the scene is the empty room: its objects are left out.
+    No SocNav1 scene has objects without people (an object matters through the
+    people who use it), and the shipped model scores such a scene as if the
+    robot disturbed somebody, down to 0.0 (dev scene 05129 B without its 11
+    people: 0.0 at the robot; the empty room: 0.97-1.0). Every person of a
+    tracker dropping out at once (a ROS4HRI message whose tf frames come late),
+    or all people beyond `relevance_radius_m`, must not turn the map lethal.
+
     Raises:
         SceneError: the scene is unusable (see `Scene.validate`).
     """
     n = len(snap.people)
     humans = tuple(replace(e, id=1 + k) for k, e in enumerate(snap.people))
-    objects = tuple(replace(e, id=1 + n + k) for k, e in enumerate(snap.objects))
+    objects = tuple(replace(e, id=1 + n + k) for k, e in enumerate(snap.objects)) if n else ()
     warnings: list[str] = []
     inters: tuple[Interaction, ...]
-    if snap.interactions is not None:
+    if not n:
+        inters = ()  # nobody: nothing to interact (explicit pairs all index people)
+    elif snap.interactions is not None:
         kept = []
         for r in snap.interactions:
             limit = len(objects) if r.other_is_object else n

@@ -212,12 +212,16 @@ class Tracker:
             self._untracked = ()
 
     def update(self, observations: Iterable[Observation], stamp_ns: int,
-               complete: bool = False) -> None:
+               complete: bool = False, listed: Iterable[str] = ()) -> None:
         """Merge one message's observations, all made at `stamp_ns` [ns] (> 0).
 
         Args:
             complete: the message lists every current track (ROS4HRI's tracked
                 ids): tracks not in it are dropped now.
+            listed: with `complete`, ids the message lists but has no observation
+                of (a ROS4HRI person whose tf frame is not there yet): such a
+                track keeps its last state and stamp, so it stays until
+                ``timeout_s`` after its last observation instead of leaving.
 
         Raises:
             ValueError: a non-positive stamp, a non-finite number, or an id twice.
@@ -238,7 +242,7 @@ class Tracker:
             self._untracked = tuple(o for o in obs if not o.key)
             self._untracked_ns = stamp_ns
             if complete:
-                for k in set(self._tracks) - set(keys):
+                for k in set(self._tracks) - set(keys) - set(listed):
                     del self._tracks[k]
             for o in obs:
                 if not o.key:

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sngnn_ros.msg_adapters import Stamped, polygon_to_room, pose_array_to_entities
+from sngnn_ros.msg_adapters.hri import person_id_of_frame
 from sngnn_ros.msg_adapters.registry import (
     GROUPS_TYPE,
     AdapterOptions,
@@ -185,7 +186,9 @@ class RobotInputs:
             self.person_errors(errors)
         now = self._now_ns()
         stamp = obs.stamp_ns or now
-        tracker.update(obs.value, stamp, complete=kind.complete)
+        # hri: a listed person whose frame is not there (yet) keeps its last pose
+        listed = [i for i in map(person_id_of_frame, (e.source for e in errors)) if i]
+        tracker.update(obs.value, stamp, complete=kind.complete, listed=listed)
         return self._show(what, tracker, normalize_frame(obs.frame_id), stamp, now)
 
     def _show(self, what: str, tracker: Tracker, frame: str, stamp_ns: int,
