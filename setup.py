@@ -70,7 +70,7 @@ setup(
     entry_points={
         "console_scripts": [
             "sngnn = sngnn_ros.cli:main",
-            "estimator = sngnn_ros.ros.node:main",
+            "estimator = sngnn_ros.ros.estimator_main:main",
             "scene_player = sngnn_ros.ros.player:main",
         ],
     },

@@ -29,7 +29,7 @@ PREFIX = Path(sys.prefix)
 # console script -> module whose main() it runs
 EXECUTABLES = {
     "sngnn": "sngnn_ros.cli",
-    "estimator": "sngnn_ros.ros.node",
+    "estimator": "sngnn_ros.ros.estimator_main",
     "scene_player": "sngnn_ros.ros.player",
 }
 # Folders that make up the ament_python package (copied into a colcon workspace).

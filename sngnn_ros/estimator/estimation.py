@@ -78,6 +78,8 @@ class Estimation:
         now_ns: the clock input stamps are judged by (the node's ROS clock) [ns].
         warn: ``warn(key, message)``, a rate-limited warning (dropped entities, bad links).
         log_error: an unthrottled error line (the inference process died / restarted).
+        abort: True once the node is shutting down: a start-up or a call waiting for
+            the inference process ends at once (`ScorerError`).
 
     Raises:
         ScorerError: the model cannot be loaded.
@@ -85,7 +87,8 @@ class Estimation:
 
     def __init__(self, model_path: str, inputs: SceneInputs, stats: MapStats,
                  config: Callable[[], EstimatorConfig], now_ns: Callable[[], int],
-                 warn: Callable[[str, str], None], log_error: Callable[[str], None]) -> None:
+                 warn: Callable[[str, str], None], log_error: Callable[[str], None],
+                 abort: Callable[[], bool] | None = None) -> None:
         self.model_path = model_path
         self.inputs = inputs
         self.stats = stats
@@ -93,6 +96,7 @@ class Estimation:
         self._now_ns = now_ns
         self._warn = warn
         self._log_error = log_error
+        self._abort = abort
         self._lock = threading.Lock()  # guards _prepared, _generation, _restart_at, _scorer
         self._prepared: _Prepared | None = None
         self._generation = 0
@@ -103,7 +107,7 @@ class Estimation:
     def _new_scorer(self) -> Scorer:
         cfg = self._config()
         return make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
-                           in_process=not cfg.inference_process)
+                           in_process=not cfg.inference_process, abort=self._abort)
 
     def describe(self) -> dict[str, Any]:
         """What the scorer reports: model, backend, process, pid, alive."""
@@ -121,7 +125,12 @@ class Estimation:
                 pass  # a dead process: its replacement takes the chunk from the configuration
 
     def close(self) -> None:
-        self._scorer.close()
+        """Stop the scorer (bounded: `ProcessScorer.close`); an abnormal exit is logged."""
+        scorer = self._scorer
+        scorer.close()
+        code = getattr(scorer, "exitcode", None)
+        if code not in (None, 0) and not getattr(scorer, "killed", False):
+            self._log_error(f"the inference process ended with exit code {code}")
 
     # ------------------------------------------------------------------ scenes
     def _scene(self, snap: Snapshot, region: Region) -> _Prepared:
@@ -155,8 +164,8 @@ class Estimation:
         """The scorer; a dead inference process is replaced (at most every RESTART_PERIOD_S)."""
         with self._lock:
             scorer = self._scorer
-            if scorer.describe().get("alive", True):
-                return scorer
+            if scorer.describe().get("alive", True) or (self._abort and self._abort()):
+                return scorer  # alive, or shutting down: no new process
             now = time.monotonic()
             if now - self._restart_at < RESTART_PERIOD_S:
                 return scorer

@@ -77,7 +77,10 @@ class MapScheduler:
             self._cond.notify()
 
     def stop(self, timeout_s: float = 10.0) -> None:
-        """End the thread (after the map in progress); idempotent."""
+        """End the thread; the map in progress is abandoned (``should_stop()`` turns True).
+
+        Idempotent; waits at most `timeout_s` [s] for the thread.
+        """
         with self._cond:
             self._stopped = True
             self._cond.notify()
@@ -109,6 +112,8 @@ class MapScheduler:
 
             def should_stop(start: float = start, v0: int = v0, allowed: bool = allowed,
                             period: float = period) -> bool:
+                if self._stopped:  # stop(): abandon the map in progress
+                    return True
                 return (allowed and self._clock() - start > period and self._version() != v0)
 
             try:

@@ -20,15 +20,23 @@ Plans (`ComplianceEstimator.plan`) are cached per scene ``key``: a map and the
 service calls made on the same inputs plan the scene once per thread.
 
 The worker process is started with the ``spawn`` method (never fork a process
-that has started DDS threads), ignores SIGINT (the parent shuts it down) and
-exits when its parent's end of the pipes closes.
+that has started DDS threads). It ignores SIGINT and SIGTERM from its first
+instruction (they are blocked while it is spawned, so a Ctrl-C that reaches the
+whole process group during start-up cannot interrupt its imports): the parent
+stops it. It exits when its parent's end of the pipes closes, or when the
+parent is gone (a watchdog thread), with ``os._exit``: no interpreter
+finalisation, whose C++ destructors could run while a daemon thread is inside
+torch ("terminate called without an active exception", SIGABRT, issue #25).
+`ProcessScorer.close` closes the pipes, waits `CLOSE_GRACE_S` and kills it.
 """
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing as mp
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Hashable
@@ -45,6 +53,7 @@ from ..core.scene import Scene
 
 __all__ = [
     "Cancelled",
+    "close_all",
     "LocalScorer",
     "MapJob",
     "MapResult",
@@ -56,6 +65,10 @@ __all__ = [
 
 SLICE_POSES = 4096  # a map is scored in slices of this many poses; cancellation point
 POLL_S = 0.005  # how often a waiting ProcessScorer call looks at should_stop [s]
+CLOSE_GRACE_S = 0.5  # close(): how long the worker may take to exit by itself [s]
+PARENT_CHECK_S = 0.5  # how often the worker checks that its parent is alive [s]
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_LIVE: set[ProcessScorer] = set()  # not closed yet: killed at exit (see close_all)
 
 
 class ScorerError(RuntimeError):
@@ -195,10 +208,37 @@ class LocalScorer:
 
 
 # ------------------------------------------------------------- the worker process
+def _watch_parent(parent_pid: int) -> None:
+    """The worker's watchdog: exit when the parent is gone (killed: no EOF may come)."""
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_CHECK_S)
+    os._exit(0)
+
+
 def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any,
-                 score_conn: Any, cancel: Any) -> None:
-    """Entry point of the worker process: load, say ready, serve both pipes until EOF."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+                 score_conn: Any, cancel: Any, parent_pid: int = 0) -> None:
+    """Entry point of the worker process: load, say ready, serve both pipes until EOF.
+
+    Never returns: the process ends with ``os._exit`` (module docstring).
+    """
+    for sig in _STOP_SIGNALS:  # blocked since the spawn (ProcessScorer): ignored from now on
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+    if parent_pid:
+        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    try:
+        _serve(model_path, chunk, workers, map_conn, score_conn, cancel)
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os._exit(0)
+
+
+def _serve(model_path: str, chunk: int, workers: int | None, map_conn: Any,
+           score_conn: Any, cancel: Any) -> None:
     try:
         est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which fails to start
@@ -250,41 +290,81 @@ def _portable(exc: Exception) -> Exception:
         return RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
+def close_all() -> None:
+    """Kill the worker of every scorer not closed yet (a start-up or a close cut short).
+
+    Runs at exit too: registered after multiprocessing's own exit hook, so it
+    runs first (that one would terminate() and then wait for a worker that
+    ignores SIGTERM).
+    """
+    for scorer in list(_LIVE):
+        scorer.close(grace_s=0.0)
+
+
+atexit.register(close_all)
+
+
 class ProcessScorer:
     """The model in a worker process of its own (see the module docstring).
 
+    Args:
+        abort: polled while the worker loads the model and while a call waits
+            for it; True (the node is shutting down) ends the wait with
+            `ScorerError` (the worker is killed when it was starting).
+
     Raises:
-        ScorerError: the worker did not start or could not load the model.
+        ScorerError: the worker did not start or could not load the model, or
+            `abort` turned True meanwhile.
     """
 
     def __init__(self, model_path: str, chunk: int, workers: int | None,
-                 start_timeout_s: float = 120.0) -> None:
+                 start_timeout_s: float = 120.0,
+                 abort: Callable[[], bool] | None = None) -> None:
         ctx = mp.get_context("spawn")
+        self._abort = abort or (lambda: False)
         self._map, map_child = ctx.Pipe()
         self._score, score_child = ctx.Pipe()
         self._cancel = ctx.Value("q", -1, lock=False)
         self._proc = ctx.Process(target=_worker_main, name="sngnn-inference", daemon=True,
                                  args=(model_path, chunk, workers, map_child, score_child,
-                                       self._cancel))
-        self._proc.start()
-        map_child.close()
-        score_child.close()
+                                       self._cancel, os.getpid()))
         self._map_lock = threading.Lock()
         self._score_lock = threading.Lock()
         self._next_id = 0
         self._dead = False
+        self._closed = False
+        self._killed = False
+        self.exitcode: int | None = None  # the worker's, once closed
+        # the worker inherits this thread's signal mask: SIGINT/SIGTERM stay blocked in
+        # it until its first instruction ignores them (the parent stops it)
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+        try:
+            self._proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _LIVE.add(self)
+        try:
+            map_child.close()
+            score_child.close()
+            self._await_ready(model_path, start_timeout_s)
+        except BaseException:  # KeyboardInterrupt included: never leave the worker behind
+            self.close(grace_s=0.0)
+            raise
+
+    def _await_ready(self, model_path: str, start_timeout_s: float) -> None:
         deadline = time.monotonic() + start_timeout_s
         while not self._map.poll(0.05):
             if not self._proc.is_alive():
                 raise ScorerError(f"the inference process exited with code "
                                   f"{self._proc.exitcode} before loading the model")
+            if self._abort():
+                raise ScorerError("start-up interrupted (shutting down) while the inference "
+                                  "process loaded the model")
             if time.monotonic() > deadline:
-                self.close()
                 raise ScorerError(f"the inference process did not load the model within "
                                   f"{start_timeout_s:g} s")
         kind, payload = self._map.recv()
         if kind != "ready":
-            self.close()
             raise ScorerError(payload)
         self._info = dict(payload)
 
@@ -304,12 +384,15 @@ class ProcessScorer:
                                       f"{self._proc.exitcode})")
                 if poll is not None:
                     poll()
+                if self._abort():  # shutting down: the worker is about to be stopped
+                    raise ScorerError("shutting down")
             return conn.recv()
         except (EOFError, OSError) as exc:
             self._dead = True
             raise ScorerError(f"the inference process went away: {exc!r}") from exc
         except ScorerError:
-            self._dead = True
+            if not self._abort():
+                self._dead = True
             raise
 
     def costmap(self, job: MapJob, should_stop: Callable[[], bool] | None = None) -> MapResult:
@@ -352,18 +435,36 @@ class ProcessScorer:
     def alive(self) -> bool:
         return not self._dead and self._proc.is_alive()
 
-    def close(self) -> None:
+    @property
+    def killed(self) -> bool:
+        """close() had to kill the worker (it did not exit within its grace time)."""
+        return self._killed
+
+    def close(self, grace_s: float = CLOSE_GRACE_S) -> None:
+        """Stop the worker: close the pipes (it exits at EOF), kill it after `grace_s` [s].
+
+        Bounded (about `grace_s` + a kill), whatever the worker is doing: one busy
+        with a large request or a map does not read its pipe until it is done,
+        and it ignores SIGTERM. Idempotent; `exitcode` is the worker's.
+        """
+        if self._closed:
+            return
         for conn in (self._map, self._score):
             conn.close()
-        self._proc.join(timeout=5)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=5)
+        if self._proc.pid is not None:  # started
+            self._proc.join(timeout=grace_s)
+            if self._proc.is_alive():
+                self._killed = True
+                self._proc.kill()
+                self._proc.join(timeout=5)
+            self.exitcode = self._proc.exitcode
+        self._closed = True  # only now: a close cut short is done again at exit
+        _LIVE.discard(self)
 
 
 def make_scorer(model_path: str, chunk: int, workers: int | None,
-                in_process: bool = False) -> Scorer:
-    """The node's scorer: a worker process unless `in_process`."""
+                in_process: bool = False, abort: Callable[[], bool] | None = None) -> Scorer:
+    """The node's scorer: a worker process unless `in_process` (`abort`: `ProcessScorer`)."""
     if in_process:
         return LocalScorer(model_path, chunk, workers)
-    return ProcessScorer(model_path, chunk, workers)
+    return ProcessScorer(model_path, chunk, workers, abort=abort)

@@ -2,11 +2,31 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+
+_STOP = threading.Event()
+
+
+def request_stop(signum: int, frame: Any) -> None:
+    """Signal handler for SIGINT and SIGTERM alike: a stop, as Ctrl-C (KeyboardInterrupt).
+
+    Remembered, so that whatever the interrupt turns into where it lands (an
+    exception raised inside a message's conversion comes out as another error)
+    is known to be the stop (`run_node`). rclpy's handlers call it after
+    shutting their context down, which they do in a thread of their own.
+    """
+    _STOP.set()
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def stopping() -> bool:
+    """A stop was asked for (`request_stop`), or rclpy's context is shut down."""
+    return _STOP.is_set() or not rclpy.ok()
 
 
 def run_node(name: str, build: Callable[[], Any], spin: Callable[[Any], None],
@@ -16,17 +36,26 @@ def run_node(name: str, build: Callable[[], Any], spin: Callable[[Any], None],
     One of `startup_errors` raised by `build` or `spin` is logged as fatal
     ("cannot start: ...") and gives status 1; Ctrl-C and an external shutdown end
     quietly with 0. The node is destroyed and rclpy shut down in every case.
+
+    SIGINT and SIGTERM (rclpy's signal handlers: SIGINT also raises
+    KeyboardInterrupt, SIGTERM only shuts the context down) are a clean stop at
+    any moment, start-up included: whatever a node's construction raises once
+    the context is shut down (an interrupted model load, "publisher's context is
+    invalid" from a lifecycle transition) is the stop, not an error: status 0.
     """
     node = None
     status = 0
     try:
         node = build()
         spin(node)
-    except startup_errors as exc:
-        rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
-        status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:
+        if not stopping():
+            if not isinstance(exc, startup_errors):
+                raise
+            rclpy.logging.get_logger(name).fatal(f"cannot start: {exc}")
+            status = 1
     finally:
         if node is not None:
             node.destroy_node()

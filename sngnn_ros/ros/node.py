@@ -146,11 +146,15 @@ class SocialCostmapNode(LifecycleNode):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         if cfg.autostart:
-            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
-                reason = self._configure_error or "configure failed"
+            try:
+                if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                    raise StartupError(self._configure_error or "configure failed")
+                if not self.context.ok():  # SIGTERM during configure: no exception by itself
+                    raise StartupError("shut down during start-up")
+                self.trigger_activate()
+            except BaseException:  # Ctrl-C included: stop the inference process, then raise
                 self.destroy_node()
-                raise StartupError(reason)
-            self.trigger_activate()
+                raise
 
     @property
     def config(self) -> EstimatorConfig:
@@ -179,7 +183,8 @@ class SocialCostmapNode(LifecycleNode):
         try:
             self._estimation = Estimation(
                 self.model_path, self.inputs, self.stats, lambda: self.config,
-                lambda: self.get_clock().now().nanoseconds, self._log, self.get_logger().error)
+                lambda: self.get_clock().now().nanoseconds, self._log, self.get_logger().error,
+                abort=lambda: not self.context.ok())
         except ScorerError as exc:
             return self._fail_configure(str(exc))
         try:
@@ -285,9 +290,9 @@ class SocialCostmapNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def _teardown(self) -> None:
-        """Undo configure (safe to call in any state, and more than once)."""
+        """Undo configure (safe to call in any state, and more than once); bounded in time."""
         if self._scheduler is not None:
-            self._scheduler.stop()
+            self._scheduler.stop(timeout_s=2.0)  # abandons the map in progress
             self._scheduler = None
         if self._robot_timer is not None:
             self.destroy_timer(self._robot_timer)
@@ -389,6 +394,8 @@ class SocialCostmapNode(LifecycleNode):
             self._log("map/scene", f"costmap not updated, unusable scene: {exc}")
             return True
         except Exception as exc:  # noqa: BLE001 - keep serving whatever goes wrong in a cycle
+            if not self.context.ok():
+                return True  # shutting down: the inference process is being stopped
             self.stats.map_failed(time.monotonic(), "error", f"{type(exc).__name__}: {exc}")
             self._log("map/error", f"costmap not updated: {type(exc).__name__}: {exc}",
                       level="error")

@@ -1,0 +1,284 @@
+"""Issue 25: SIGINT or SIGTERM at any moment of its life stops the installed `estimator`.
+
+Every stop must end every process of the estimator (the node and its inference
+process) within `STOP_LIMIT_S` of the signal, with exit status 0, no traceback,
+no C++ abort ("terminate called ...") and no error line. The signal goes either
+to the estimator alone (what ``ros2 launch`` and ``kill PID`` do) or to its whole
+process group (Ctrl-C in a terminal, ``kill -- -PGID``, a service manager).
+
+Moments: during start-up (before, and while, ``configure`` loads the model and
+starts the inference process), while active with maps being made from a
+scene_player's inputs, and while a `get_compliance` request of the largest
+allowed size is being answered. `test_many_stops` (marked slow) draws many
+random moments in one go, since the failures this guards against were
+intermittent (1 stop in 3 to 6).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+BIN = Path(sys.executable).parent
+ESTIMATOR, PLAYER = BIN / "estimator", BIN / "scene_player"
+STOP_LIMIT_S = 2.0  # issue 25: every process gone within 2 s of the signal
+SMALL = ["-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.1",
+         "-p", "rate_hz:=10.0"]
+BAD_WORDS = ("Traceback", "terminate called", "RCLError", "exit code", "Aborted",
+             "[ERROR]", "[FATAL]")
+
+pytestmark = [
+    pytest.mark.ros,
+    pytest.mark.skipif(not (ESTIMATOR.is_file() and PLAYER.is_file()),
+                       reason="estimator/scene_player not installed next to sys.executable "
+                              "(run tools/test, which installs the package)"),
+]
+
+
+def session_pids(sid: int) -> list[int]:
+    """Processes of session `sid` still there (zombies not counted: they are gone)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if fields[0] != "Z" and int(fields[3]) == sid:  # state, ppid, pgrp, session
+            out.append(int(entry))
+    return out
+
+
+def children_of(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+class Estimator:
+    """The installed executable in a session of its own, its output collected."""
+
+    def __init__(self, env: dict[str, str], cwd: Path, params: list[str]) -> None:
+        self.p = subprocess.Popen([str(ESTIMATOR), "--ros-args", *SMALL, *params], env=env,
+                                  cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  text=True, start_new_session=True)
+        self.started = time.monotonic()
+        self.lines: list[str] = []
+        self._pump = threading.Thread(target=self._read, daemon=True)
+        self._pump.start()
+
+    def _read(self) -> None:
+        assert self.p.stdout is not None
+        for line in self.p.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for(self, cond, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            assert self.p.poll() is None, f"estimator exited before {what}:\n{self.output}"
+            assert time.monotonic() < deadline, f"no {what} in {timeout:g} s:\n{self.output}"
+            time.sleep(0.01)
+
+    def stop(self, sig: int, group: bool) -> tuple[int | None, float, list[int]]:
+        """Send `sig`; (exit status or None, seconds until every process was gone, left)."""
+        t0 = time.monotonic()
+        if group:
+            os.killpg(self.p.pid, sig)
+        else:
+            self.p.send_signal(sig)
+        status = None
+        left = session_pids(self.p.pid)
+        while time.monotonic() - t0 < STOP_LIMIT_S + 3.0:
+            if status is None:
+                status = self.p.poll()
+            left = session_pids(self.p.pid)
+            if status is not None and not left:
+                break
+            time.sleep(0.01)
+        elapsed = time.monotonic() - t0
+        for pid in left:  # never leave anything behind, even when the test fails
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if status is None:
+            self.p.kill()
+        self.p.wait()
+        self._pump.join(timeout=5)
+        return status, elapsed, left
+
+
+@pytest.fixture(scope="module")
+def env() -> dict[str, str]:
+    e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    e.update(ROS_DOMAIN_ID=str(random.randint(0, 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+             AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
+             RCUTILS_LOGGING_BUFFERED_STREAM="1")
+    return e
+
+
+@pytest.fixture(scope="module")
+def player(env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Inputs for every estimator of the module: a SocNav1 scene at 20 Hz."""
+    p = subprocess.Popen([str(PLAYER), "--rate", "20"], env=env,
+                         cwd=tmp_path_factory.mktemp("player"), stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+    yield
+    p.send_signal(signal.SIGINT)
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+
+
+@pytest.fixture(scope="module")
+def client(env: dict[str, str]) -> Iterator[object]:
+    """A node of this process: sees the maps, sends requests (spun in a thread)."""
+    import rclpy
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from sngnn_interfaces.srv import GetCompliance
+    from sngnn_ros.ros.node import MAP_QOS
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("stop_test", context=ctx)
+    node.maps = 0  # type: ignore[attr-defined]
+
+    def count(_msg: object) -> None:
+        node.maps += 1  # type: ignore[attr-defined]
+
+    node.create_subscription(OccupancyGrid, "social_costmap", count, MAP_QOS)
+    node.srv = node.create_client(GetCompliance, "get_compliance")  # type: ignore[attr-defined]
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    t = threading.Thread(target=spin, daemon=True)
+    t.start()
+    yield node
+    stop.set()
+    t.join(timeout=5)
+    ex.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+def big_request(n: int) -> object:
+    from geometry_msgs.msg import PoseStamped
+
+    from sngnn_interfaces.srv import GetCompliance
+
+    req = GetCompliance.Request()
+    poses = []
+    for k in range(n):
+        ps = PoseStamped()
+        ps.header.frame_id = "map"
+        ps.pose.position.x = -2.0 + 4.0 * (k % 200) / 200
+        ps.pose.position.y = -2.0 + 4.0 * (k // 200) / (n // 200 + 1)
+        ps.pose.orientation.w = 1.0
+        poses.append(ps)
+    req.poses = poses
+    return req
+
+
+@dataclass(frozen=True)
+class Moment:
+    """When to stop: `after_s` past the start, or past an event of the estimator's life."""
+
+    event: str  # 'start' | 'inference' (its inference process exists) | 'maps' | 'service'
+    after_s: float = 0.0
+
+    def __str__(self) -> str:
+        return f"{self.event}+{self.after_s:.2f}s"
+
+
+def stop_at(env: dict[str, str], tmp_path: Path, client: object, moment: Moment, sig: int,
+            group: bool, params: list[str]) -> None:
+    """Start the estimator, signal it at `moment`, check the stop (see the module doc)."""
+    est = Estimator(env, tmp_path, params)
+    try:
+        if moment.event == "inference":
+            est.wait_for(lambda: children_of(est.p.pid), 60, "inference process")
+        elif moment.event in ("maps", "service"):
+            m0 = client.maps  # type: ignore[attr-defined]
+            est.wait_for(lambda: "active: publishing" in est.output, 60, "activation")
+            est.wait_for(lambda: client.maps >= m0 + 3, 30, "maps")  # type: ignore[attr-defined]
+        if moment.event == "service":
+            srv = client.srv  # type: ignore[attr-defined]
+            est.wait_for(lambda: srv.service_is_ready(), 10, "the service")
+            srv.call_async(big_request(20000))
+        time.sleep(moment.after_s)
+    except BaseException:
+        est.stop(signal.SIGKILL, True)
+        raise
+    status, elapsed, left = est.stop(sig, group)
+    what = (f"{signal.Signals(sig).name} to the {'group' if group else 'process'} at {moment} "
+            f"({' '.join(params) or 'defaults'})")
+    out = est.output
+    assert status == 0, f"{what}: exit status {status}\n{out}"
+    assert not left, f"{what}: processes left after {elapsed:.1f} s: {left}\n{out}"
+    assert elapsed < STOP_LIMIT_S, f"{what}: took {elapsed:.2f} s\n{out}"
+    bad = [w for w in BAD_WORDS if w in out]
+    assert not bad, f"{what}: {bad} in the output\n{out}"
+
+
+INT, TERM = signal.SIGINT, signal.SIGTERM
+CASES = [  # (moment, signal, to the group, parameters)
+    (Moment("start", 0.3), INT, True, []),
+    (Moment("start", 1.5), TERM, False, []),
+    (Moment("inference", 0.0), INT, True, []),
+    (Moment("inference", 0.6), TERM, False, []),
+    (Moment("start", 2.5), TERM, True, ["-p", "inference_process:=false"]),
+    (Moment("maps", 0.05), INT, False, []),
+    (Moment("maps", 0.13), TERM, True, []),
+    (Moment("service", 0.05), INT, True, []),
+    (Moment("service", 0.02), TERM, False, []),
+    (Moment("maps", 0.1), INT, False, ["-p", "inference_process:=false"]),
+]
+
+
+@pytest.mark.parametrize("moment, sig, group, params", CASES,
+                         ids=[f"{m}-{signal.Signals(s).name}-{'group' if g else 'proc'}"
+                              f"{'-inproc' if p else ''}" for m, s, g, p in CASES])
+def test_a_stop_is_clean(env, player, client, tmp_path, moment, sig, group, params) -> None:
+    stop_at(env, tmp_path, client, moment, sig, group, params)
+
+
+@pytest.mark.slow
+def test_many_stops(env, player, client, tmp_path) -> None:
+    """`STOPS` stops at random moments, signals and targets (env SNGNN_STOPS to change)."""
+    rng = random.Random(int(os.environ.get("SNGNN_STOPS_SEED", "25")))
+    for _ in range(int(os.environ.get("SNGNN_STOPS", "30"))):
+        event = rng.choice(["start", "inference", "maps", "maps", "service"])
+        after = rng.uniform(0.0, 3.0 if event == "start" else 0.5)
+        params = ["-p", "inference_process:=false"] if rng.random() < 0.2 else []
+        if params and event == "inference":  # no inference process: during start-up
+            event, after = "start", rng.uniform(1.0, 4.0)
+        stop_at(env, tmp_path, client, Moment(event, after), rng.choice([INT, TERM]),
+                rng.random() < 0.5, params)
