@@ -186,3 +186,16 @@ def test_sngnn_soak_measures_the_installed_estimator(env) -> None:
     assert r["cpu_percent_inference"] > 0 and r["rss_end_mib"] > 100
     assert r["published"]["people"] > 30 and r["burst_recovery_ms"] is not None
     assert r["burst_recovery_ms"] != float("inf")
+
+
+@pytest.mark.slow
+def test_sngnn_soak_still_scene_gives_the_same_map_every_time(env) -> None:
+    """Issue 25: unchanged inputs (freshly stamped at 30 Hz) give unchanged maps."""
+    import json
+
+    proc = subprocess.run(
+        [str(BIN / "sngnn"), "soak", "--still", "--rate", "30", "--duration", "4", "--warmup",
+         "1", "--json", *SMALL], env=env, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert r["maps"] >= 5 and r["steady_percent"] == 100.0, r

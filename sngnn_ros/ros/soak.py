@@ -20,7 +20,10 @@ input-to-costmap latency (observer clock at receipt minus the map's
 p50/p95/p99/max, service round-trip p50/p95, the estimator's CPU (% of one
 core) and its RSS at the start and end of the window. ``--idle`` publishes
 nothing (the cost of an idle node). With ``--burst``: the time from the first
-normal message after the oversized one to the first map made from it.
+normal message after the oversized one to the first map made from it. With
+``--still`` nobody moves (the inputs are still stamped and sent at ``--rate``):
+the steadiness, the share of maps whose cells equal the previous map's, must
+be 100 % (issue #25).
 
 All processes use one ROS domain: a random one in 0..101 unless --attach
 (then the environment's), with discovery limited to localhost.
@@ -30,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import faulthandler
+import hashlib
 import json
 import math
 import multiprocessing as mp
@@ -68,6 +72,7 @@ class SoakResult:
     rss_start_mib: float = math.nan
     rss_end_mib: float = math.nan
     rss_peak_mib: float = math.nan  # sum of the processes' peaks (VmHWM) at the end
+    steady_percent: float | None = None  # --still: maps equal to the previous one [%]
     big_request_ms: float | None = None
     big_request_result: str | None = None
     published: dict[str, int] = field(default_factory=dict)
@@ -121,6 +126,12 @@ def _rss_mib(pid: int, field: str = "VmRSS") -> float:
     return total
 
 
+def steadiness(digests: Sequence[bytes]) -> float:
+    """Share [%] of maps equal to the one before (of an unchanged scene: must be 100)."""
+    pairs = list(zip(digests, digests[1:], strict=False))
+    return 100.0 * sum(a == b for a, b in pairs) / len(pairs) if pairs else math.nan
+
+
 def _percentiles(values: Sequence[float], qs: Sequence[int]) -> dict[str, float]:
     if not values:
         return {f"p{q}": math.nan for q in qs} | {"max": math.nan}
@@ -143,6 +154,7 @@ class PublisherPlan:
     seed: int = 0
     objects: int = 2
     room_vertices: int = 4  # the room is a square, or a regular polygon of this many corners
+    still: bool = False  # nobody moves (the robot neither): the same scene, freshly stamped
 
 
 def room_polygon(vertices: int = 4) -> np.ndarray:
@@ -229,7 +241,8 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
             if now - t0 > plan.seconds or stop.is_set():
                 break
             if due["people"] <= now:
-                step(people, now - last_step)
+                if not plan.still:
+                    step(people, now - last_step)
                 last_step = now
                 msg = PoseArray(header=make_header(plan.frame, clock.now().nanoseconds))
                 msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in people[:, :3]]
@@ -245,7 +258,8 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
                 counts[0] += 1
                 due["people"] += periods["people"]
             if due["robot"] <= now:
-                pose = xyyaw_to_pose_stamped(*robot_pose(now - t0), plan.frame,
+                pose = xyyaw_to_pose_stamped(*robot_pose(0.0 if plan.still else now - t0),
+                                             plan.frame,
                                              clock.now().nanoseconds)
                 robot_pub.publish(pose)
                 counts[1] += 1
@@ -289,6 +303,7 @@ class _Observer:
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.maps: list[tuple[float, int, int]] = []  # (monotonic s, stamp ns, wall ns) per map
         self.latencies: list[tuple[float, float]] = []  # (monotonic s, latency ms)
+        self.digests: list[tuple[float, bytes]] = []  # (monotonic s, digest of the cells)
         self._lock = threading.Lock()
         self.node.create_subscription(OccupancyGrid, "social_costmap", self._on_map, qos)
         self.client = self.node.create_client(GetCompliance, "get_compliance")
@@ -311,7 +326,10 @@ class _Observer:
         now_ns = time.time_ns()
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
         t = time.monotonic()
+        digest = hashlib.blake2b(msg.data.tobytes() if hasattr(msg.data, "tobytes")
+                                 else bytes(msg.data), digest_size=16).digest()
         with self._lock:
+            self.digests.append((t, digest))
             self.maps.append((t, stamp, now_ns))
             self.latencies.append((t, (now_ns - stamp) * 1e-6))
 
@@ -421,7 +439,8 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
                                  seconds=total + args.start_timeout + 5.0,  # ended below
                                  burst_people=args.burst,
                                  burst_after_s=args.warmup + BURST_AT * args.duration,
-                                 objects=args.objects, room_vertices=args.room_vertices)
+                                 objects=args.objects, room_vertices=args.room_vertices,
+                                 still=args.still)
             pub = ctx.Process(target=publisher_main,
                               args=(plan, counts, started, burst_stamp, stop_pub), daemon=True)
             pub.start()
@@ -460,6 +479,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
             maps = [m for m in observer.maps if warm_end <= m[0] <= end]
             lat = [ms for t, ms in observer.latencies if warm_end <= t <= end]
             svc = [(ms, ok) for sent, ms, ok in observer.service if warm_end <= sent <= end]
+            digests = [d for t, d in observer.digests if warm_end <= t <= end]
         recovery = None
         if args.burst and burst_stamp.value:
             # the first map made from the normal message stamped right after the burst (or later)
@@ -486,6 +506,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
             rss_end_mib=rss1,
             published={"people": int(counts[0]), "robot_pose": int(counts[1])},
             burst_recovery_ms=recovery,
+            steady_percent=steadiness(digests) if args.still else None,
         )
     finally:
         if pub is not None:
@@ -524,6 +545,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--service-hz", type=float, default=0.0,
                     help="get_compliance calls (1 pose) per second (default 0: none)")
     ap.add_argument("--idle", action="store_true", help="publish nothing: an idle node's cost")
+    ap.add_argument("--still", action="store_true",
+                    help="nobody moves (the robot neither), inputs still stamped and sent at "
+                         "--rate: report the share of maps equal to the previous one "
+                         "(steadiness, issue 25: must be 100 %%)")
     ap.add_argument("--burst", type=int, default=0, metavar="N",
                     help="send one people message with N people halfway through the window "
                          "and report how long the next normal map took")
@@ -562,6 +587,9 @@ def format_result(r: SoakResult) -> str:
     if r.big_request_ms is not None:
         lines.append(f"  big request   {c['big_request']} poses: {r.big_request_ms:.0f} ms, "
                      f"{r.big_request_result}")
+    if r.steady_percent is not None:
+        lines.append(f"  steadiness    {r.steady_percent:.1f} % of maps equal to the previous one "
+                     "(the scene does not move)")
     if r.burst_recovery_ms is not None:
         lines.append(f"  burst         next normal map {r.burst_recovery_ms:.0f} ms after it")
     lines.append(f"  published     {r.published}")
