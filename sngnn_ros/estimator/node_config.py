@@ -15,7 +15,7 @@ from typing import Any
 
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 
-__all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
+__all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
 GRID_MODES = ("robot", "fixed", "map")
 ROBOT_POSE_SOURCES = ("pose_stamped", "pose_with_covariance", "odometry", "tf")
@@ -46,6 +46,11 @@ class ParamSpec:
             return f"{self.range[0]} .. {self.range[1]}"
         return ""
 
+
+#: The bound of ``poses`` in sngnn_interfaces/srv/GetCompliance.srv (``PoseStamped[<=N]``):
+#: type support refuses a longer request before any Python object is built for it, in
+#: the client (before sending) and in the node (test_node.py checks the two agree).
+SERVICE_POSES_BOUND = 20_000
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("model_path", "", "SNGNN checkpoint (.pt); '' = the model shipped with the package "
@@ -111,8 +116,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("executor", "single_threaded", "the rclpy executor of the estimator executable: "
               "'single_threaded' (measured cheapest per message) or 'multi_threaded' (2 threads)",
               choices=EXECUTORS, read_only=True),
-    ParamSpec("max_service_poses", 20_000, "most poses in one get_compliance request; a larger "
-              "one is refused at once", (1, 10_000_000)),
+    ParamSpec("max_service_poses", SERVICE_POSES_BOUND, "most poses in one get_compliance "
+              "request; a larger one is refused at once (at most the interface's bound, "
+              f"{SERVICE_POSES_BOUND}, which the type itself enforces before deserialising)",
+              (1, SERVICE_POSES_BOUND)),
     # --- robot integration (issue 11): frames, trackers, robot pose, markers -------------
     ParamSpec("global_frame", "", "frame of the costmap and the scene; inputs in other frames "
               "are transformed with tf2 at their stamp; '' = adopt the first input's frame and "
@@ -184,7 +191,7 @@ class EstimatorConfig:
     max_objects: int = 50
     max_room_vertices: int = 100
     executor: str = "single_threaded"
-    max_service_poses: int = 20_000
+    max_service_poses: int = SERVICE_POSES_BOUND
     # robot integration (issue 11)
     global_frame: str = ""
     robot_base_frame: str = "base_link"
