@@ -253,7 +253,10 @@ def over_cap_run(unbounded_prefix: Path, est: subprocess.Popen, dom: int, n: int
 @pytest.mark.slow
 def test_an_unbounded_client_cannot_stall_the_node(unbounded_prefix, estimator) -> None:
     est, dom = estimator
-    r = over_cap_run(unbounded_prefix, est, dom, 200_000, timeout_s=8.0)
+    n = int(os.environ.get("SNGNN_OVERCAP_POSES", "200000"))  # docs/node.md: 2,000,000 too
+    r = over_cap_run(unbounded_prefix, est, dom, n, timeout_s=8.0)
+    print(f"\nover-cap request of {n} poses: " + json.dumps(
+        {k: round(v, 2) if isinstance(v, float) else v for k, v in r.items()}))
     assert r["node_alive"], r
     assert not (r["answered"] and r["success"]), r  # never scored
     # the maps kept coming (at the rate this machine gave just before: it may be loaded)

@@ -253,8 +253,8 @@ def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[st
     With nobody in it, the scene is the empty room: its objects are left out.
     No SocNav1 scene has objects without people (an object matters through the
     people who use it), and the shipped model scores such a scene as if the
-    robot disturbed somebody, down to 0.0 (dev scene 05129 B without its 11
-    people: 0.0 at the robot; the empty room: 0.97-1.0). Every person of a
+    robot disturbed somebody, down to 0.0 (test_pipeline.py: under 0.1 for a
+    fixture scene's objects alone, over 0.9 for its empty room). Every person of a
     tracker dropping out at once (a ROS4HRI message whose tf frames come late),
     or all people beyond `relevance_radius_m`, must not turn the map lethal.
 

@@ -31,7 +31,8 @@ def _leave(status: int) -> NoReturn:
     down, its log flushed, the inference process stopped). What finalisation
     would still do is destroy torch's and DDS's C++ state while threads may
     be alive, which is where "terminate called without an active exception"
-    comes from, and it took 1.1-1.5 s after the node's own teardown here.
+    comes from, and it took longer than the node's own teardown (over a
+    second on a loaded machine, against test_stop.py's 2 s limit).
     """
     for stream in (sys.stdout, sys.stderr):
         try:
