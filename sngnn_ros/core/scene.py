@@ -47,12 +47,18 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class Entity:
-    """A human or an object: an id, a position [m] and a facing yaw [rad]."""
+    """A human or an object: an id, a position [m], a facing yaw [rad] and a velocity [m/s].
+
+    The velocity (default 0: standing, or unknown) is in the same frame as the
+    position; only people's is used (`sngnn_ros.core.motion`).
+    """
 
     id: int
     x: float
     y: float
     yaw: float
+    vx: float = 0.0
+    vy: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -104,9 +110,9 @@ class Scene:
         """Raise `SceneError` with the reason if the scene is unusable; return self."""
         for kind, ents in (("human", self.humans), ("object", self.objects)):
             for e in ents:
-                vals = (e.x, e.y, e.yaw)
+                vals = (e.x, e.y, e.yaw, e.vx, e.vy)
                 if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
-                    raise SceneError(f"{kind} {e.id} has a non-finite pose {vals}")
+                    raise SceneError(f"{kind} {e.id} has a non-finite pose or velocity {vals}")
         ids = [e.id for e in self.humans] + [e.id for e in self.objects]
         if len(set(ids)) != len(ids):
             dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -150,7 +156,8 @@ class Scene:
         c, s = math.cos(yaw), math.sin(yaw)
 
         def move(e: Entity) -> Entity:
-            return Entity(e.id, c * e.x - s * e.y + x, s * e.x + c * e.y + y, e.yaw + yaw)
+            return Entity(e.id, c * e.x - s * e.y + x, s * e.x + c * e.y + y, e.yaw + yaw,
+                          c * e.vx - s * e.vy, s * e.vx + c * e.vy)
 
         rot = np.array([[c, -s], [s, c]])
         return Scene(
@@ -271,8 +278,8 @@ def mirror(ls: LabelledScene) -> LabelledScene:
     return LabelledScene(
         ls.identifier + " mirrored",
         Scene(
-            tuple(Entity(e.id, e.x, -e.y, -e.yaw) for e in sc.humans),
-            tuple(Entity(e.id, e.x, -e.y, -e.yaw) for e in sc.objects),
+            tuple(Entity(e.id, e.x, -e.y, -e.yaw, e.vx, -e.vy) for e in sc.humans),
+            tuple(Entity(e.id, e.x, -e.y, -e.yaw, e.vx, -e.vy) for e in sc.objects),
             sc.interactions,
             sc.room * flip,
         ),

@@ -5,7 +5,9 @@
 node publishes or answers:
 
 - `make_map(should_stop)`: snapshot the inputs, bound the scene to the grid
-  (`sngnn_ros.estimator.bounds`), build it, and have the scorer make the costmap and
+  (`sngnn_ros.estimator.bounds`), build it, add the predicted positions of the
+  people who walk (`sngnn_ros.core.motion`, ``motion_horizon_s``), and have
+  the scorer make the costmap and
   the score at the robot pose; `Cancelled` when ``should_stop`` turned True;
 - `score(poses, frames)`: the same scene, bounded to the poses, scored at them.
 
@@ -28,6 +30,7 @@ from numpy.typing import NDArray
 
 from ..core.adaptive import AdaptiveSettings
 from ..core.costmap import GridGeometry
+from ..core.motion import movers, with_predictions
 from ..core.scene import Scene
 from .bounds import Bounds, Region, bound_snapshot
 from .health import MapStats
@@ -44,8 +47,10 @@ RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this oft
 class _Prepared:
     """A scene ready to score and the key it was built for."""
 
-    scene: Scene
+    scene: Scene  # the people as given (with their velocities)
     key: tuple[int, int, Region]  # (inputs version, config generation, region)
+    scored: Scene  # what the network scores: `scene` with its walkers' predicted positions
+    moving: int  # people treated as moving (core.motion)
 
 
 @dataclass(frozen=True)
@@ -141,7 +146,9 @@ class Estimation:
         scene, warnings = build_scene(bounded, cfg)
         for w in warnings:
             self._warn("interactions/range", w)
-        prepared = _Prepared(scene, key)
+        motion = cfg.motion
+        prepared = _Prepared(scene, key, with_predictions(scene, motion),
+                             len(movers(scene, motion)))
         with self._lock:
             if generation == self._generation:
                 self._prepared = prepared
@@ -185,7 +192,8 @@ class Estimation:
         snap = self.snapshot(cfg.needs_robot)
         grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
-        job = map_job(prep.key, prep.scene, grid, cfg, snap.robot)
+        self.stats.scene_people(len(prep.scene.humans), prep.moving)
+        job = map_job(prep.key, prep.scored, grid, cfg, snap.robot)
         return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
                        grid)
 
@@ -217,4 +225,4 @@ class Estimation:
                                           f"in frame '{snap.frame_id}' (not transformed: no "
                                           "tf2 or no global_frame)")
         prep = self._scene(snap, Region.around(poses[:, :2]))
-        return self._retrying(lambda s: s.score(prep.key, prep.scene, poses))
+        return self._retrying(lambda s: s.score(prep.key, prep.scored, poses))

@@ -54,6 +54,8 @@ class MapStats:
         self.abandoned = 0
         self.problem: tuple[float, str, str] | None = None  # (time, kind, message) of the last
         self.dropped_total: dict[str, int] = {}
+        self.people = 0  # people in the latest map's scene
+        self.moving = 0  # of them, treated as moving (core.motion)
 
     def map_done(self, now: float, compute_s: float, latency_s: float) -> None:
         with self._lock:
@@ -66,6 +68,11 @@ class MapStats:
         with self._lock:
             for k, n in counts.items():
                 self.dropped_total[k] = self.dropped_total.get(k, 0) + n
+
+    def scene_people(self, people: int, moving: int) -> None:
+        """The latest map's scene: how many people, how many treated as moving."""
+        with self._lock:
+            self.people, self.moving = people, moving
 
     def map_abandoned(self) -> None:
         with self._lock:
@@ -132,6 +139,8 @@ def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
     values = {k: _fmt(v) for k, v in s.items()} | {
         "state": state, "rate_hz (target)": f"{config.rate_hz:g}",
         "maps abandoned (inputs overtook them)": str(stats.abandoned),
+        "people (latest map)": str(stats.people),
+        "people moving (latest map)": str(stats.moving),
     } | {f"left out ({k})": str(n) for k, n in sorted(stats.dropped_total.items())}
     if state != "active":
         costmap = Status("costmap", OK, f"{state}: no maps (lifecycle)", values)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 
 __all__ = ["PARAMETERS", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -146,6 +147,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "object's yaw"),
     ParamSpec("markers", False, "publish the scene as a visualization_msgs/MarkerArray on "
               "social_markers with each map"),
+    # --- walking people (issue 24; docs/node.md "Walking people") ------------------------
+    ParamSpec("motion_horizon_s", DEFAULT_HORIZON_S, "people walking with a known velocity "
+              "also cost where they will be over this horizon [s] (predicted person nodes); "
+              "0 = off", (0.0, 10.0)),
+    ParamSpec("motion_steps", DEFAULT_STEPS, "predicted person nodes per walking person, "
+              "evenly spaced over the horizon", (1, 10)),
+    ParamSpec("motion_min_speed", DEFAULT_MIN_SPEED, "people slower than this [m/s] are "
+              "standing (scored exactly as without velocities)", (0.0, 10.0)),
 )
 
 _SPECS = {s.name: s for s in PARAMETERS}
@@ -200,6 +209,10 @@ class EstimatorConfig:
     people_yaw_from_z: bool = False
     objects_yaw_from_box: bool = True
     markers: bool = False
+    # walking people (issue 24)
+    motion_horizon_s: float = DEFAULT_HORIZON_S
+    motion_steps: int = DEFAULT_STEPS
+    motion_min_speed: float = DEFAULT_MIN_SPEED
 
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> EstimatorConfig:
@@ -213,6 +226,11 @@ class EstimatorConfig:
     def target_frame(self) -> str:
         """The scene's frame: global_frame, else its older name frame_id ('' = adopt the first)."""
         return (self.global_frame or self.frame_id).strip().lstrip("/")
+
+    @property
+    def motion(self) -> Motion:
+        """How walking people enter the scored scene (`sngnn_ros.core.motion`)."""
+        return Motion(self.motion_horizon_s, self.motion_steps, self.motion_min_speed)
 
     @property
     def needs_tf(self) -> bool:

@@ -307,7 +307,7 @@ class Tracker:
                         t.assumed = default_heading(cfg.default_heading, t.x, t.y, robot,
                                                     positions)
                     yaw = t.assumed
-            out.append(Entity(first_id + len(out), t.x, t.y, yaw))
+            out.append(Entity(first_id + len(out), t.x, t.y, yaw, t.vx or 0.0, t.vy or 0.0))
         for o in untracked:
             yaw = o.yaw
             if yaw is None and o.vx is not None and o.vy is not None \
@@ -315,7 +315,8 @@ class Tracker:
                 yaw = math.atan2(o.vy, o.vx)
             if yaw is None:
                 yaw = default_heading(cfg.default_heading, o.x, o.y, robot, positions)
-            out.append(Entity(first_id + len(out), o.x, o.y, _wrap(yaw)))
+            out.append(Entity(first_id + len(out), o.x, o.y, _wrap(yaw), o.vx or 0.0,
+                              o.vy or 0.0))
         keys = tuple(t_key for t_key, _ in sorted(keyed, key=lambda kv: kv[1].order))
         return keys + ("",) * len(untracked), tuple(out)
 
