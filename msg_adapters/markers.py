@@ -10,7 +10,9 @@ label over each person (e.g. the tracker id).
 The array starts with one ``DELETEALL`` marker, so RViz drops everything the
 previous array drew (no ghosts when people leave), then every marker with a
 stable id per namespace: the k-th person is id k in ``people``,
-``people_heading`` and ``people_labels``; the k-th object id k in ``objects``;
+``people_heading``, ``people_labels`` and ``people_velocity`` (an arrow along
+the person's velocity, as long as the distance covered in one second, for
+people with a non-zero velocity); the k-th object id k in ``objects``;
 ``interactions``, ``room`` and ``robot`` are one marker each, id 0.
 Positions [m], headings [rad]; markers lie on the ground plane (z up).
 """
@@ -37,9 +39,10 @@ __all__ = [
 ]
 
 NAMESPACES = ("people", "people_heading", "people_labels", "objects", "interactions", "room",
-              "robot")
+              "robot", "people_velocity")
 PERSON_COLOUR = (0.2, 0.4, 1.0, 0.9)
 HEADING_COLOUR = (1.0, 1.0, 1.0, 1.0)
+VELOCITY_COLOUR = (1.0, 0.2, 0.8, 1.0)  # a person's velocity (magenta)
 OBJECT_COLOUR = (0.6, 0.4, 0.2, 0.9)
 GIVEN_COLOUR = (0.1, 0.8, 0.1, 1.0)  # interactions from a message (interactions topic, groups)
 INFERRED_COLOUR = (1.0, 0.55, 0.0, 1.0)  # interactions inferred from the geometry
@@ -52,6 +55,8 @@ HEADING_LENGTH = 0.7  # [m]
 OBJECT_SIZE = 0.5  # [m]
 LINE_WIDTH = 0.05  # [m]
 LINE_Z = 1.0  # [m] height of interaction lines and heading arrows
+VELOCITY_Z = 0.3  # [m] height of velocity arrows (below the heading arrows)
+VELOCITY_SECONDS = 1.0  # [s] a velocity arrow is as long as one second of walking
 
 
 def _colour(rgba: tuple[float, float, float, float]) -> ColorRGBA:
@@ -91,6 +96,11 @@ def scene_markers(scene: Scene, frame_id: str, stamp_ns: int, interactions_given
                            (0.0, 0.0, 0.3), h.x, h.y, PERSON_HEIGHT + 0.3)
             text.text = str(labels[k])
             out.append(text)
+        speed = math.hypot(h.vx, h.vy)
+        if speed > 0.0:
+            out.append(_marker("people_velocity", k, Marker.ARROW, header, VELOCITY_COLOUR,
+                               (speed * VELOCITY_SECONDS, 0.1, 0.1), h.x, h.y, VELOCITY_Z,
+                               math.atan2(h.vy, h.vx)))
     for k, o in enumerate(scene.objects):
         out.append(_marker("objects", k, Marker.CUBE, header, OBJECT_COLOUR,
                            (OBJECT_SIZE, OBJECT_SIZE, OBJECT_SIZE), o.x, o.y, OBJECT_SIZE / 2,

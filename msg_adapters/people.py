@@ -23,12 +23,16 @@ __all__ = ["people_to_observations"]
 
 
 def people_to_observations(msg: Any, what: str = "People", yaw_from_z: bool = False,
-                           min_reliability: float = 0.0) -> Stamped[tuple[Observation, ...]]:
+                           min_reliability: float = 0.0,
+                           zero_velocity_unknown: bool = False) -> Stamped[tuple[Observation, ...]]:
     """The people of a people_msgs/People message, in its header's frame.
 
     Args:
         yaw_from_z: take the facing yaw [rad] from ``position.z``.
         min_reliability: people with a lower ``reliability`` are left out.
+        zero_velocity_unknown: a velocity of exactly (0, 0) means the tracker does not
+            fill it (many do not): the observation's velocity is None, so the tracker
+            estimates it from successive positions of the same name.
 
     Raises:
         AdapterError: an empty frame, NaN/inf in a position or velocity (the whole
@@ -51,6 +55,9 @@ def people_to_observations(msg: Any, what: str = "People", yaw_from_z: bool = Fa
         if float(p.reliability) < min_reliability:
             continue
         yaw = math.atan2(math.sin(pos.z), math.cos(pos.z)) if yaw_from_z else None
-        out.append(Observation(p.name, float(pos.x), float(pos.y), yaw,
-                               float(vel.x), float(vel.y)))
+        vx, vy = float(vel.x), float(vel.y)
+        if zero_velocity_unknown and vx == 0.0 and vy == 0.0:
+            out.append(Observation(p.name, float(pos.x), float(pos.y), yaw))
+        else:
+            out.append(Observation(p.name, float(pos.x), float(pos.y), yaw, vx, vy))
     return Stamped(tuple(out), normalize_frame(frame), stamp)

@@ -152,11 +152,12 @@ PEOPLE_TYPES: dict[str, InputType] = {
     "people_msgs": InputType(
         "people_msgs", "people_msgs", "people_msgs.msg", "People",
         lambda m, o: people_to_observations(m, yaw_from_z=o.yaw_from_z,
-                                            min_reliability=o.min_reliability),
-        default_topic="/people"),
+                                            min_reliability=o.min_reliability,
+                                            zero_velocity_unknown=True),
+        velocity_from_positions=True, default_topic="/people"),
     "hri": InputType("hri", "hri_msgs", "hri_msgs.msg", "IdsList",
                      lambda m, o: ids_list_to_ids(m), needs_tf=True, complete=True,
-                     default_topic="/humans/persons/tracked"),
+                     velocity_from_positions=True, default_topic="/humans/persons/tracked"),
     "detection3d": InputType(
         "detection3d", "vision_msgs", "vision_msgs.msg", "Detection3DArray",
         lambda m, o: detections_to_observations(m, o.classes, o.min_score, o.yaw_from_box),

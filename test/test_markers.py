@@ -23,7 +23,9 @@ ROOM = np.array([[-3.0, -3.0], [3.0, -3.0], [3.0, 3.0], [-3.0, 3.0]])
 
 
 def _scene(n_people: int = 2) -> Scene:
-    people = tuple(Entity(1 + k, float(k), 1.0, 0.3 * k) for k in range(n_people))
+    """People along y = 1; the second one walks (0.6, 0.8) m/s."""
+    people = tuple(Entity(1 + k, float(k), 1.0, 0.3 * k, *((0.6, 0.8) if k == 1 else (0, 0)))
+                   for k in range(n_people))
     objects = (Entity(1 + n_people, 2.0, -1.0, 0.0),)
     inter = (Interaction(1, 2), Interaction(2, 1), Interaction(2, 1 + n_people))
     return Scene(people, objects, inter if n_people >= 2 else (), ROOM)
@@ -85,9 +87,19 @@ def test_interactions_given_and_inferred_differ_in_colour() -> None:
     assert ends == [(0.0, 1.0), (1.0, 1.0), (1.0, 1.0), (2.0, -1.0)]
 
 
+def test_velocity_arrows_only_for_people_who_move() -> None:
+    ns = _by_ns(scene_markers(_scene(), "map", 0, interactions_given=False))
+    (arrow,) = ns["people_velocity"]
+    assert arrow.id == 1 and arrow.type == Marker.ARROW  # the second person's id
+    assert (arrow.pose.position.x, arrow.pose.position.y) == (1.0, 1.0)
+    assert quaternion_to_yaw(arrow.pose.orientation) == pytest.approx(np.arctan2(0.8, 0.6))
+    assert arrow.scale.x == pytest.approx(1.0)  # 1 m/s: one second of walking
+
+
 def test_fewer_people_fewer_markers_no_empty_line_list() -> None:
     ns = _by_ns(scene_markers(_scene(1), "odom", 0, interactions_given=False))
     assert "interactions" not in ns and "robot" not in ns and "people_labels" not in ns
+    assert "people_velocity" not in ns
     assert len(ns["people"]) == 1
 
 

@@ -161,3 +161,23 @@ def test_tracker_hands_out_velocities_given_or_estimated():
     still = Tracker(TrackerConfig(timeout_s=5.0))
     still.update([Observation("c", 0.0, 0.0)], sec)  # no velocity known
     assert (still.entities(sec)[0].vx, still.entities(sec)[0].vy) == (0.0, 0.0)
+
+
+def test_people_msgs_zero_velocity_is_unknown_only_when_asked():
+    standins = pytest.importorskip("standins")
+    from geometry_msgs.msg import Point
+    from sngnn_ros.msg_adapters.people import people_to_observations
+    from sngnn_ros.msg_adapters.registry import people_input
+    from std_msgs.msg import Header
+
+    msg = standins.People(header=Header(frame_id="map"), people=[
+        standins.Person(name="a", position=Point(x=1.0), velocity=Point(x=0.5)),
+        standins.Person(name="b", position=Point(x=2.0))])
+    kept = people_to_observations(msg).value
+    assert [(o.vx, o.vy) for o in kept] == [(0.5, 0.0), (0.0, 0.0)]
+    unknown = people_to_observations(msg, zero_velocity_unknown=True).value
+    assert [(o.vx, o.vy) for o in unknown] == [(0.5, 0.0), (None, None)]
+    kind = people_input("people_msgs")
+    assert kind.velocity_from_positions  # so b's velocity is estimated from its positions
+    assert people_input("hri").velocity_from_positions
+    assert not people_input("pose_array").velocity_from_positions  # no ids: no velocity
