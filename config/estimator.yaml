@@ -57,5 +57,5 @@ sngnn_estimator:
     markers: false            # publish social_markers (MarkerArray) with each map
     # --- walking people (docs/node.md "Walking people") ---
     motion_horizon_s: 1.2     # [s] walking people also cost where they will be this far ahead; 0 = off
-    motion_steps: 3           # predicted person nodes per walking person over the horizon
+    motion_steps: 1           # predicted person nodes per walking person over the horizon
     motion_min_speed: 0.2     # [m/s] slower people are standing (scored as without velocity)

@@ -181,3 +181,25 @@ def test_people_msgs_zero_velocity_is_unknown_only_when_asked():
     assert kind.velocity_from_positions  # so b's velocity is estimated from its positions
     assert people_input("hri").velocity_from_positions
     assert not people_input("pose_array").velocity_from_positions  # no ids: no velocity
+
+
+def test_predicted_people_are_people_but_not_counted_by_the_room(estimator):
+    from sngnn_ros.core.graph import HUMAN, build_topology, featurize_blocks
+    from sngnn_ros.core.graph import ROOM as ROOM_NODE
+
+    walking = with_predictions(walker_scene(1.25), Motion(horizon_s=1.2, steps=1))
+    assert walking.predicted == 1 and len(walking.humans) == 3
+    topo = build_topology(walking)
+    assert (topo.n_humans, topo.n_present) == (3, 2)
+    poses = np.array([[1.5, 0.0, 0.0], [-1.0, 2.5, 1.0]])
+    blocks = featurize_blocks(topo, poses)
+    present = featurize_blocks(build_topology(walker_scene(1.25)), poses)
+    np.testing.assert_array_equal(blocks[ROOM_NODE], present[ROOM_NODE])  # 2 people, closest
+    assert blocks[HUMAN].shape[0] == 3
+    # the C kernel (when built) and the general edge-list GAT agree on such a scene
+    np.testing.assert_allclose(estimator.score(walking, grid_poses()),
+                               estimator.score_reference(walking, grid_poses()), atol=2e-5)
+    with pytest.raises(SceneError, match="predicted"):
+        Scene(walking.humans, (), (), walking.room, predicted=4).validate()
+    moved = walking.transformed(1.0, 2.0, 0.5)
+    assert moved.predicted == 1

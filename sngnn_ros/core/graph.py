@@ -23,7 +23,8 @@ the candidate robot's frame (REP 103), distances in metres, angles as sin/cos:
 
 - human / object: distance, bearing from the robot (sin, cos), the entity's
   orientation relative to the robot's heading (sin, cos);
-- room: distance to the closest human (0 with nobody), number of humans;
+- room: distance to the closest human (0 with nobody), number of humans (both
+  without the predicted positions of walking people, `Scene.predicted`);
 - wall: distance to the side's centre, the side's tangent orientation (sin, cos);
 - interaction: distance to the midpoint of its parties, orientation of the
   line from the first party to the second (sin, cos).
@@ -77,6 +78,7 @@ class Topology:
     ent_xy: NDArray[np.float64]  # (H+O, 2) humans then objects
     ent_yaw: NDArray[np.float64]  # (H+O,)
     n_humans: int
+    n_present: int  # humans counted by the room node's features (not `Scene.predicted` ones)
     wall_mid: NDArray[np.float64]  # (W, 2)
     wall_dir: NDArray[np.float64]  # (W,) tangent angle [rad]
     int_ends: NDArray[np.int64]  # (I, 2) indices into ent_xy
@@ -161,6 +163,7 @@ def build_topology(scene: Scene, transform: int = 1) -> Topology:
         ent_xy=ent_xy,
         ent_yaw=ent_yaw,
         n_humans=n_h,
+        n_present=n_h - scene.predicted,
         wall_mid=wall_mid,
         wall_dir=wall_dir,
         int_ends=int_ends,
@@ -218,14 +221,15 @@ def featurize_blocks(
     n_h = topo.n_humans
     blocks: dict[int, NDArray[np.float64]] = {ROBOT: np.zeros((1, n_p, 0))}
     ent = np.zeros((n_e, n_p, 5))
+    n_present = topo.n_present  # predicted positions do not count for the room
     room = np.zeros((1, n_p, 2))
-    room[0, :, 1] = n_h
+    room[0, :, 1] = n_present
     if n_e:
         d, sb, cb = _polar(topo.ent_xy, poses)
         so, co = _relative_angle(topo.ent_yaw, poses)
         ent = np.stack([d, sb, cb, so, co], axis=-1)  # (n_e, P, 5)
-        if n_h:
-            room[0, :, 0] = d[:n_h].min(axis=0)
+        if n_present:
+            room[0, :, 0] = d[:n_present].min(axis=0)
     blocks[ROOM] = room
     d, _, _ = _polar(topo.wall_mid, poses)
     so, co = _relative_angle(topo.wall_dir, poses)

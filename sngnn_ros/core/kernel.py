@@ -157,7 +157,7 @@ class KernelPlan:
         workspace = (n0 * block * (weights.max_spad + weights.max_hc)
                      + (max_h * max_deg + 2 + max_h) * BLOCK + 4 * block + 1)
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
-                   geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_humans]),
+                   geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
                    block=block, workspace=workspace)
 
 

@@ -31,7 +31,7 @@ __all__ = ["DEFAULT_HORIZON_S", "DEFAULT_MIN_SPEED", "DEFAULT_STEPS", "Motion", 
            "with_predictions"]
 
 DEFAULT_HORIZON_S = 1.2  # [s] chosen by `sngnn walkers` (docs/node.md, "Walking people")
-DEFAULT_STEPS = 3  # predicted nodes per walker
+DEFAULT_STEPS = 1  # predicted nodes per walker (at the horizon)
 DEFAULT_MIN_SPEED = 0.2  # [m/s] slower people are standing (trackers jitter, people sway)
 
 
@@ -90,4 +90,5 @@ def with_predictions(scene: Scene, motion: Motion) -> Scene:
             t = motion.horizon_s * step / motion.steps
             extra.append(Entity(next_id, h.x + h.vx * t, h.y + h.vy * t, h.yaw))
             next_id += 1
-    return Scene(scene.humans + tuple(extra), scene.objects, scene.interactions, scene.room)
+    return Scene(scene.humans + tuple(extra), scene.objects, scene.interactions, scene.room,
+                 predicted=scene.predicted + len(extra))

@@ -88,12 +88,17 @@ class Scene:
         interactions: human-human and human-object interactions by id.
         room: the room boundary, (M, 2) [m]; closed (first point repeated
             last) or not — it is closed on construction.
+        predicted: the last `predicted` humans are where walking people will be
+            (`sngnn_ros.core.motion`): people to the network, but the room
+            node's features (how many people, the closest one) count only
+            the others, the people who are there now. 0 in every SocNav1 scene.
     """
 
     humans: tuple[Entity, ...] = ()
     objects: tuple[Entity, ...] = ()
     interactions: tuple[Interaction, ...] = ()
     room: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    predicted: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "humans", tuple(self.humans))
@@ -108,6 +113,9 @@ class Scene:
     # ------------------------------------------------------------------ checks
     def validate(self) -> Scene:
         """Raise `SceneError` with the reason if the scene is unusable; return self."""
+        if not 0 <= self.predicted <= len(self.humans):
+            raise SceneError(f"predicted must be in 0..{len(self.humans)} (the humans), got "
+                             f"{self.predicted}")
         for kind, ents in (("human", self.humans), ("object", self.objects)):
             for e in ents:
                 vals = (e.x, e.y, e.yaw, e.vx, e.vy)
@@ -165,6 +173,7 @@ class Scene:
             objects=tuple(move(e) for e in self.objects),
             interactions=self.interactions,
             room=self.room @ rot.T + np.array([x, y]),
+            predicted=self.predicted,
         )
 
 
@@ -282,6 +291,7 @@ def mirror(ls: LabelledScene) -> LabelledScene:
             tuple(Entity(e.id, e.x, -e.y, -e.yaw, e.vx, -e.vy) for e in sc.objects),
             sc.interactions,
             sc.room * flip,
+            sc.predicted,
         ),
         ls.score,
     )
