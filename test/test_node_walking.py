@@ -227,3 +227,31 @@ def test_detection3d_person_moving_between_messages(rig, monkeypatch) -> None:
     assert ahead > behind + 20, (ahead, behind)
     r.node._publish_diagnostics()
     assert wait_for(lambda: moving_count(r) == "1", what="diagnostics: 1 moving")
+
+
+@pytest.mark.slow
+def test_sngnn_soak_walking_runs_standing_then_walking() -> None:
+    """`sngnn soak --walking` end to end: both runs make maps; the ratio is reported (no
+    timing asserted). Needs people_msgs (a ROS workspace, or tools/build_people_msgs)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    try:
+        import people_msgs.msg  # noqa: F401
+    except ImportError:
+        pytest.skip("people_msgs not installed (tools/build_people_msgs)")
+    sngnn = Path(sys.executable).parent / "sngnn"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.run(
+        [str(sngnn), "soak", "--walking", "--rate", "20", "--duration", "2", "--warmup", "1",
+         "--json", "-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0",
+         "-p", "resolution:=0.2"], env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    r = json.loads(proc.stdout.strip().splitlines()[-1])
+    for label in ("standing", "walking"):
+        assert r[label]["maps"] > 0 and r[label]["published"]["people"] > 10
+        assert "people_type:=people_msgs" in r[label]["config"]["param"]
+    assert r["latency_p95_ratio"] > 0

@@ -112,3 +112,19 @@ def test_command_off_and_on(tmp_path, capsys, shipped_model_path):
     assert on["overall"]["ahead_costlier"] == 1.0
     assert "overall" in out and "ahead costlier" in out
     assert main(["walkers", "--data", str(tmp_path / "none")]) == 2
+
+
+# ------------------------------------------------------------------ the picture (docs/node.md)
+def test_walking_figure_maps_and_png(tmp_path, estimator, shipped_model_path):
+    pytest.importorskip("matplotlib")
+    from sngnn_ros.offline.walking_figure import corridor_pair, draw_walking_figure, pair_maps
+
+    grid, still, moving = pair_maps(estimator, resolution=0.25, headings=4)
+    first = corridor_pair().humans[0]  # at (-2, 0.6) walking +x at 1.3 m/s
+    ahead = grid.cell_of(first.x + 1.3, first.y)
+    behind = grid.cell_of(first.x - 1.3, first.y)
+    assert moving[ahead] < still[ahead] - 0.2
+    assert abs(moving[behind] - still[behind]) < 0.1
+    out = draw_walking_figure(tmp_path / "w.png", str(shipped_model_path), resolution=0.25,
+                              dpi=40)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

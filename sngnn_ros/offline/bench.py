@@ -25,7 +25,7 @@ from __future__ import annotations
 import statistics
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -35,6 +35,7 @@ import torch
 from ..core.costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, compute_costmap
 from ..core.engine import ComplianceEstimator, ScenePlan, union_edges, union_features
 from ..core.graph import TYPE_COLUMNS
+from ..core.motion import Motion, with_predictions
 from ..core.resources import default_scene_path
 from ..core.scene import Entity, LabelledScene, Scene, read_socnav1
 
@@ -258,6 +259,21 @@ def crowd_scene(n: int = 100, side_m: float = 10.0, seed: int = 0) -> Scene:
     return Scene(people, (), (), [(-half, -half), (half, -half), (half, half), (-half, half)])
 
 
+def walking_crowd(n: int = 8, side_m: float = 12.0, seed: int = 0) -> Scene:
+    """n people walking (0.8..1.4 m/s along their facing) in a side_m room, as the soak's
+    walkers (issue 24); `Scene` velocities set, no interactions (reproducible from `seed`)."""
+    rng = np.random.default_rng(seed)
+    half = 0.5 * side_m - 1.0
+    xy = rng.uniform(-half, half, (n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    speed = rng.uniform(0.8, 1.4, n)
+    people = tuple(Entity(i + 1, float(xy[i, 0]), float(xy[i, 1]), float(yaw[i]),
+                          float(speed[i] * np.cos(yaw[i])), float(speed[i] * np.sin(yaw[i])))
+                   for i in range(n))
+    h = 0.5 * side_m
+    return Scene(people, (), (), [(-h, -h), (h, -h), (h, h), (-h, h)])
+
+
 # (scene, map size [m], resolution [m/cell], headings (1 = fixed), target [ms] from issue 12)
 ADAPTIVE_ROWS = (
     ("typical", 8.0, 0.1, 1, None),
@@ -266,6 +282,8 @@ ADAPTIVE_ROWS = (
     ("typical", 13.0, 0.05, 1, 100.0),
     ("typical", 8.0, 0.1, 8, 60.0),
     ("crowd", 8.0, 0.1, 1, 60.0),
+    ("standing", 8.0, 0.05, 1, None),  # issue 24: the same 8 people standing and walking
+    ("walking", 8.0, 0.05, 1, None),
 )
 
 
@@ -291,6 +309,11 @@ def run_adaptive_bench(
     (tname, typical), (lname, largest) = pick_scenes(read_socnav1(data))
     scenes = {"typical": (tname, typical.scene), "largest": (lname, largest.scene),
               "crowd": ("crowd of 100 (seed 0)", crowd_scene())}
+    walking = walking_crowd()
+    standing = Scene(tuple(replace(e, vx=0.0, vy=0.0) for e in walking.humans), (), (),
+                     walking.room)
+    scenes["standing"] = ("8 standing (seed 0)", standing)
+    scenes["walking"] = ("8 walking, motion on", with_predictions(walking, Motion()))
     print(f"engine {backend_name(est)}, workers {est.workers}; adaptive {settings}", file=log)
     print(f"{'scene':<22}{'map':>16}{'cells':>7}{'exact ms':>10}{'adapt ms':>10}{'x':>6}"
           f"{'poses %':>9}{'max d':>6}{'target':>8}", file=log)

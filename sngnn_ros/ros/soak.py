@@ -143,6 +143,10 @@ class PublisherPlan:
     seed: int = 0
     objects: int = 2
     room_vertices: int = 4  # the room is a square, or a regular polygon of this many corners
+    # --walking (issue 24): people as people_msgs/People (named tracks with velocities),
+    # walking (`moving`) or standing still where they start (velocity 0)
+    people_msgs: bool = False
+    moving: bool = True
 
 
 def room_polygon(vertices: int = 4) -> np.ndarray:
@@ -216,6 +220,9 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     objects_pub.publish(objects)
 
     people = walkers(plan.people, plan.seed)
+    if not plan.moving:
+        people[:, 3:5] = 0.0  # standing where they start, facing as they would walk
+    tracked = _people_msgs_publisher(node, STREAM_QOS) if plan.people_msgs else None
     burst = walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
     t0 = time.monotonic()
     started.set()
@@ -231,6 +238,11 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
             if due["people"] <= now:
                 step(people, now - last_step)
                 last_step = now
+                if tracked is not None:
+                    tracked[0].publish(tracked[1](people, plan.frame, clock.now().nanoseconds))
+                    counts[0] += 1
+                    due["people"] += periods["people"]
+                    continue
                 msg = PoseArray(header=make_header(plan.frame, clock.now().nanoseconds))
                 msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in people[:, :3]]
                 if burst is not None and now - t0 >= plan.burst_after_s:
@@ -261,6 +273,24 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _people_msgs_publisher(node: Any, qos: Any) -> tuple[Any, Any]:
+    """A people_msgs/People publisher on ``people`` and a function walkers -> message (each
+    walker a named track with its velocity [m/s], no orientation)."""
+    from geometry_msgs.msg import Point
+    from people_msgs.msg import People, Person
+
+    from sngnn_ros.msg_adapters import make_header
+
+    def message(w: np.ndarray, frame: str, stamp_ns: int) -> Any:
+        return People(header=make_header(frame, stamp_ns), people=[
+            Person(name=f"p{i}", position=Point(x=float(x), y=float(y)),
+                   velocity=Point(x=float(v * math.cos(yaw)), y=float(v * math.sin(yaw))),
+                   reliability=1.0)
+            for i, (x, y, yaw, v) in enumerate(w[:, :4])])
+
+    return node.create_publisher(People, "people", qos), message
 
 
 def _pose(x: float, y: float, yaw: float, yaw_to_quaternion: Any) -> Any:
@@ -421,7 +451,9 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
                                  seconds=total + args.start_timeout + 5.0,  # ended below
                                  burst_people=args.burst,
                                  burst_after_s=args.warmup + BURST_AT * args.duration,
-                                 objects=args.objects, room_vertices=args.room_vertices)
+                                 objects=args.objects, room_vertices=args.room_vertices,
+                                 people_msgs=getattr(args, "moving", None) is not None,
+                                 moving=getattr(args, "moving", None) is not False)
             pub = ctx.Process(target=publisher_main,
                               args=(plan, counts, started, burst_stamp, stop_pub), daemon=True)
             pub.start()
@@ -537,6 +569,11 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
                     help="wait this long for the estimator's service [s]")
     ap.add_argument("--verbose", action="store_true", help="show the estimator's log")
     ap.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    ap.add_argument("--walking", action="store_true",
+                    help="issue 24: two runs side by side, the --people as people_msgs/People "
+                         "(named tracks, people_type people_msgs) standing still, then walking "
+                         "with their velocities; reports both and the latency p95 ratio (needs "
+                         "people_msgs: a ROS workspace, or tools/build_people_msgs)")
 
 
 def format_result(r: SoakResult) -> str:
@@ -573,8 +610,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_arguments(ap)
     args = ap.parse_args(argv)
     # a benchmark must end: past this, print where every thread is and exit
-    faulthandler.dump_traceback_later(args.start_timeout + args.warmup + args.duration + 60,
-                                      exit=True)
+    faulthandler.dump_traceback_later((2 if args.walking else 1) * (
+        args.start_timeout + args.warmup + args.duration + 60), exit=True)
+    if args.walking:
+        runs = {}
+        for label, moving in (("standing", False), ("walking", True)):
+            one = argparse.Namespace(**vars(args), moving=moving)
+            one.param = [*args.param, "people_type:=people_msgs"]
+            runs[label] = run_soak(one)
+        ratio = runs["walking"].latency_ms["p95"] / runs["standing"].latency_ms["p95"]
+        if args.json:
+            print(json.dumps({k: asdict(v) for k, v in runs.items()}
+                             | {"latency_p95_ratio": ratio}), flush=True)
+        else:
+            for label, r in runs.items():
+                print(f"{label}:\n{format_result(r)}")
+            print(f"latency p95 walking / standing: {ratio:.2f}", flush=True)
+        faulthandler.cancel_dump_traceback_later()
+        return 0
     result = run_soak(args)
     print(json.dumps(asdict(result)) if args.json else format_result(result), flush=True)
     faulthandler.cancel_dump_traceback_later()
