@@ -3,8 +3,8 @@
 On the cases of `sngnn walkers` (sngnn_ros.offline.walkers: every 10th annotated frame,
 walkers faster than 0.5 m/s, ahead = 1.2 s later, behind = reflected, 8 headings), each
 alternative's share of cases where ahead costs more, mean gap, ahead / behind means, the
-compliance at the walker's present position ("now": a person is there), and the scoring
-time per case relative to no motion:
+compliance at the walker's present position ("now": a person is there), and what it costs
+per map: person nodes added per walker and network passes (scenes scored) per map:
 
 - off: velocities unused (today);
 - nodes k: the shipped design, k predicted person nodes per walker over the horizon,
@@ -23,7 +23,6 @@ import argparse
 import dataclasses
 import math
 import sys
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -51,39 +50,39 @@ def moved(scene: Scene, t: float, motion: Motion) -> Scene:
     return Scene(humans, scene.objects, scene.interactions, scene.room)
 
 
-def alternatives(est: ComplianceEstimator, horizon: float) -> dict[str, Scorer]:
+def alternatives(est: ComplianceEstimator, horizon: float
+                 ) -> dict[str, tuple[Scorer, int, int]]:
+    """name -> (scorer, person nodes added per walker, scenes scored per map)."""
     m = Motion(horizon_s=horizon)
-    out: dict[str, Scorer] = {"off": lambda sc, p: est.score(sc, p)}
+    out: dict[str, tuple[Scorer, int, int]] = {"off": (lambda sc, p: est.score(sc, p), 0, 1)}
     for k in (1, 2, 3):
         mk = Motion(horizon_s=horizon, steps=k)
-        out[f"nodes {k}"] = lambda sc, p, mk=mk: est.score(with_predictions(sc, mk), p)
-        out[f"nodes {k}, room counts them"] = lambda sc, p, mk=mk: est.score(
-            dataclasses.replace(with_predictions(sc, mk), predicted=0), p)
+        out[f"nodes {k}"] = (lambda sc, p, mk=mk: est.score(with_predictions(sc, mk), p), k, 1)
+        out[f"nodes {k}, room counts them"] = (lambda sc, p, mk=mk: est.score(
+            dataclasses.replace(with_predictions(sc, mk), predicted=0), p), k, 1)
     for frac in (0.5, 2 / 3):
         t = frac * horizon
-        out[f"moved to {t:g} s"] = lambda sc, p, t=t: est.score(moved(sc, t, m), p)
+        out[f"moved to {t:g} s"] = (lambda sc, p, t=t: est.score(moved(sc, t, m), p), 0, 1)
     for n in (2, 3):
         times = np.linspace(0.0, horizon, n)
-        out[f"{n} scenes, min"] = lambda sc, p, times=times: np.min(
-            [est.score(moved(sc, float(t), m), p) for t in times], axis=0)
+        out[f"{n} scenes, min"] = (lambda sc, p, times=times: np.min(
+            [est.score(moved(sc, float(t), m), p) for t in times], axis=0), 0, n)
     return out
 
 
 def measure(score: Scorer, cases: list[WalkerCase], headings: int = 8
-            ) -> tuple[np.ndarray, np.ndarray, float]:
-    """(n, 2) ahead / behind means, (n,) now means, seconds spent scoring."""
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 2) ahead / behind means and (n,) now means."""
     yaws = 2 * math.pi * np.arange(headings) / headings
-    pairs, now, spent = [], [], 0.0
+    pairs, now = [], []
     for c in cases:
         centre = (0.5 * (c.ahead[0] + c.behind[0]), 0.5 * (c.ahead[1] + c.behind[1]))
         pts = np.repeat(np.array([c.ahead, c.behind, centre]), headings, axis=0)
         poses = np.column_stack([pts, np.tile(yaws, 3)])
-        t0 = time.perf_counter()
         comp = np.asarray(score(c.scene, poses), dtype=np.float64).reshape(3, headings)
-        spent += time.perf_counter() - t0
         pairs.append(comp[:2].mean(axis=1))
         now.append(comp[2].mean())
-    return np.array(pairs), np.array(now), spent
+    return np.array(pairs), np.array(now)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -99,14 +99,14 @@ def draw_walking_figure(output: str | Path, model: str | None = None,
     est = ComplianceEstimator.load(model)
     grid, still, moving = pair_maps(est, motion, resolution)
     scene = corridor_pair()
-    fig = Figure(figsize=(11.0, 3.3), dpi=dpi, layout="constrained")
+    fig = Figure(figsize=(11.0, 3.0), dpi=dpi, layout="constrained")
     FigureCanvasAgg(fig)
     cmap = matplotlib.colormaps["viridis"]
     axes = fig.subplots(1, 2)
     _panel(axes[0], grid, still, scene, False, "standing (no velocity): today's map", cmap)
     im = _panel(axes[1], grid, moving, scene, True,
-                f"walking 1.3 and 1.0 m/s (magenta: 1 s of walking), motion_horizon_s "
-                f"{motion.horizon_s:g}, {motion.steps} steps", cmap)
+                f"walking 1.3 / 1.0 m/s (magenta: 1 s), horizon {motion.horizon_s:g} s, "
+                f"{motion.steps} step{'s' if motion.steps > 1 else ''}", cmap)
     cbar = fig.colorbar(im, ax=list(axes), shrink=0.9)
     cbar.set_label("compliance, mean of 8 headings")
     out = Path(output)
