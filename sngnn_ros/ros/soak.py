@@ -208,7 +208,8 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     node = rclpy.create_node("sngnn_soak_publisher")
     room_pub = node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
     objects_pub = node.create_publisher(PoseArray, "objects", LATCHED_QOS)
-    people_pub = node.create_publisher(PoseArray, "people", STREAM_QOS)
+    people_pub = (None if plan.people_msgs  # --walking: people_msgs/People on "people"
+                  else node.create_publisher(PoseArray, "people", STREAM_QOS))
     robot_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
     clock = node.get_clock()
 
