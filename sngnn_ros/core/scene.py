@@ -47,12 +47,18 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class Entity:
-    """A human or an object: an id, a position [m] and a facing yaw [rad]."""
+    """A human or an object: an id, a position [m], a facing yaw [rad] and a velocity [m/s].
+
+    The velocity (default 0: standing, or unknown) is in the same frame as the
+    position; only people's is used (`sngnn_ros.core.motion`).
+    """
 
     id: int
     x: float
     y: float
     yaw: float
+    vx: float = 0.0
+    vy: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -82,12 +88,17 @@ class Scene:
         interactions: human-human and human-object interactions by id.
         room: the room boundary, (M, 2) [m]; closed (first point repeated
             last) or not — it is closed on construction.
+        predicted: the last `predicted` humans are where walking people will be
+            (`sngnn_ros.core.motion`): people to the network, but the room
+            node's features (how many people, the closest one) count only
+            the others, the people who are there now. 0 in every SocNav1 scene.
     """
 
     humans: tuple[Entity, ...] = ()
     objects: tuple[Entity, ...] = ()
     interactions: tuple[Interaction, ...] = ()
     room: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    predicted: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "humans", tuple(self.humans))
@@ -102,11 +113,14 @@ class Scene:
     # ------------------------------------------------------------------ checks
     def validate(self) -> Scene:
         """Raise `SceneError` with the reason if the scene is unusable; return self."""
+        if not 0 <= self.predicted <= len(self.humans):
+            raise SceneError(f"predicted must be in 0..{len(self.humans)} (the humans), got "
+                             f"{self.predicted}")
         for kind, ents in (("human", self.humans), ("object", self.objects)):
             for e in ents:
-                vals = (e.x, e.y, e.yaw)
+                vals = (e.x, e.y, e.yaw, e.vx, e.vy)
                 if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
-                    raise SceneError(f"{kind} {e.id} has a non-finite pose {vals}")
+                    raise SceneError(f"{kind} {e.id} has a non-finite pose or velocity {vals}")
         ids = [e.id for e in self.humans] + [e.id for e in self.objects]
         if len(set(ids)) != len(ids):
             dup = sorted({i for i in ids if ids.count(i) > 1})
@@ -150,7 +164,8 @@ class Scene:
         c, s = math.cos(yaw), math.sin(yaw)
 
         def move(e: Entity) -> Entity:
-            return Entity(e.id, c * e.x - s * e.y + x, s * e.x + c * e.y + y, e.yaw + yaw)
+            return Entity(e.id, c * e.x - s * e.y + x, s * e.x + c * e.y + y, e.yaw + yaw,
+                          c * e.vx - s * e.vy, s * e.vx + c * e.vy)
 
         rot = np.array([[c, -s], [s, c]])
         return Scene(
@@ -158,6 +173,7 @@ class Scene:
             objects=tuple(move(e) for e in self.objects),
             interactions=self.interactions,
             room=self.room @ rot.T + np.array([x, y]),
+            predicted=self.predicted,
         )
 
 
@@ -271,10 +287,11 @@ def mirror(ls: LabelledScene) -> LabelledScene:
     return LabelledScene(
         ls.identifier + " mirrored",
         Scene(
-            tuple(Entity(e.id, e.x, -e.y, -e.yaw) for e in sc.humans),
-            tuple(Entity(e.id, e.x, -e.y, -e.yaw) for e in sc.objects),
+            tuple(Entity(e.id, e.x, -e.y, -e.yaw, e.vx, -e.vy) for e in sc.humans),
+            tuple(Entity(e.id, e.x, -e.y, -e.yaw, e.vx, -e.vy) for e in sc.objects),
             sc.interactions,
             sc.room * flip,
+            sc.predicted,
         ),
         ls.score,
     )
