@@ -293,10 +293,17 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
 def _people_msgs_publisher(node: Any, qos: Any) -> tuple[Any, Any]:
     """A people_msgs/People publisher on ``people`` and a function walkers -> message (each
     walker a named track with its velocity [m/s], no orientation)."""
+    import importlib
+
     from geometry_msgs.msg import Point
-    from people_msgs.msg import People, Person
 
     from sngnn_ros.msg_adapters import make_header
+    from sngnn_ros.msg_adapters.registry import people_input
+
+    # people_msgs is optional (not on PyPI): imported as the node imports it, by name
+    kind = people_input("people_msgs")
+    People = kind.message_type("sngnn soak --walking")  # noqa: N806 (a message class)
+    Person = importlib.import_module(kind.module).Person  # noqa: N806
 
     def message(w: np.ndarray, frame: str, stamp_ns: int) -> Any:
         return People(header=make_header(frame, stamp_ns), people=[
