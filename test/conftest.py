@@ -90,10 +90,12 @@ def shipped_model_path() -> Path:
         pytest.skip(f"shipped model not installed: {exc}")
 
 
-# Modules whose tests train models, start the installed executables or build with
-# colcon: all `slow` (tools/test --quick leaves them out).
+# Modules whose tests train models, start the installed executables or inference
+# processes, or build with colcon: all `slow` (tools/test --quick leaves them out).
 SLOW_MODULES = frozenset({"test_cli.py", "test_compare.py", "test_executables.py",
-                          "test_packaging.py", "test_reproducible.py", "test_search.py"})
+                          "test_packaging.py", "test_reproducible.py", "test_scorer.py",
+                          "test_search.py", "test_search_pg.py", "test_stop.py",
+                          "test_service_bound.py"})
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -192,6 +192,7 @@ def raw_outputs(model: torch.nn.Module, ls: LabelledScene, poses: np.ndarray) ->
         return np.array([float(model(x[:, i], src, dst, robot, et)) for i in range(len(poses))])
 
 
+@pytest.mark.slow  # a second or more per architecture; up to 17 s on a busy machine
 @pytest.mark.parametrize(("arch", "transform"), MODEL_CASES)
 def test_model_shape_checkpoint_engine(arch, transform, fixture_scenes, tmp_path):
     scenes = fixture_scenes[::12]  # 5 scenes: large, empty, linked ones

@@ -125,6 +125,7 @@ def _png_size(path: Path) -> tuple[int, int]:
     return struct.unpack(">II", head[16:24])
 
 
+@pytest.mark.slow  # two maps of the shipped model at 0.05 m
 def test_the_readme_pictures_are_made_by_their_commands(tmp_path):
     """The two picture commands of the README run as shown (into a temporary folder) and
     write PNGs of the size of the committed pictures."""
