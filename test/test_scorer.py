@@ -134,3 +134,27 @@ def test_a_worker_dead_before_the_request_is_sent_is_a_scorer_error(model) -> No
         assert s.describe()["alive"] is False
     finally:
         s.close()
+
+
+def test_a_worker_ignores_a_ctrl_c_from_its_first_instant(capfd) -> None:
+    """Issue 25: SIGINT/SIGTERM sent to the worker while it is still starting (what a
+    Ctrl-C to the process group does during the node's start-up) neither stops it nor
+    prints a KeyboardInterrupt traceback; the parent stops it. A signal mask would not do
+    this: the spawn resets it in the child."""
+    import multiprocessing as mp
+    import signal
+    import time
+
+    from sngnn_ros.estimator.scorer import _start_shielded
+
+    for sig, delay in ((signal.SIGINT, 0.0), (signal.SIGINT, 0.05), (signal.SIGTERM, 0.02)):
+        proc = mp.get_context("spawn").Process(target=time.sleep, args=(0.3,))
+        _start_shielded(proc)
+        time.sleep(delay)
+        os.kill(proc.pid, sig)
+        proc.join(10)
+        # within the first instant (before the shell's first line) the default action
+        # ends it silently; from then on the signal is ignored
+        assert proc.exitcode in ((0, -sig) if delay == 0 else (0,)), (sig, delay, proc.exitcode)
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err

@@ -20,10 +20,13 @@ Plans (`ComplianceEstimator.plan`) are cached per scene ``key``: a map and the
 service calls made on the same inputs plan the scene once per thread.
 
 The worker process is started with the ``spawn`` method (never fork a process
-that has started DDS threads). It ignores SIGINT and SIGTERM from its first
-instruction (they are blocked while it is spawned, so a Ctrl-C that reaches the
-whole process group during start-up cannot interrupt its imports): the parent
-stops it. It exits when its parent's end of the pipes closes, or when the
+that has started DDS threads). It ignores SIGINT and SIGTERM from the start:
+it is spawned through a small ``/bin/sh`` script that ignores both and then
+executes this Python (an ignored signal stays ignored across ``exec``, and
+Python then installs no KeyboardInterrupt handler), so a Ctrl-C that reaches
+the whole process group during start-up cannot interrupt its imports with a
+traceback (a signal mask would not do: the spawn resets it in the child).
+The parent stops it. It exits when its parent's end of the pipes closes, or when the
 parent is gone (a watchdog thread), with ``os._exit``: no interpreter
 finalisation, whose C++ destructors could run while a daemon thread is inside
 torch ("terminate called without an active exception", SIGABRT, issue #25).
@@ -35,8 +38,11 @@ from __future__ import annotations
 import atexit
 import multiprocessing as mp
 import os
+import shlex
+import shutil
 import signal
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Hashable
@@ -69,6 +75,8 @@ CLOSE_GRACE_S = 0.5  # close(): how long the worker may take to exit by itself [
 PARENT_CHECK_S = 0.5  # how often the worker checks that its parent is alive [s]
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _LIVE: set[ProcessScorer] = set()  # not closed yet: killed at exit (see close_all)
+_SPAWN_LOCK = threading.Lock()  # the spawn's executable is a module global of multiprocessing
+_SHIELD: list[str | None] = []  # the script of _shielded_python, once made (None: cannot be)
 
 
 class ScorerError(RuntimeError):
@@ -221,9 +229,8 @@ def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any
 
     Never returns: the process ends with ``os._exit`` (module docstring).
     """
-    for sig in _STOP_SIGNALS:  # blocked since the spawn (ProcessScorer): ignored from now on
-        signal.signal(sig, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+    for sig in _STOP_SIGNALS:  # ignored since the spawn (_shielded_python); and where it
+        signal.signal(sig, signal.SIG_IGN)  # could not be made, from here on
     if parent_pid:
         threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     try:
@@ -304,6 +311,40 @@ def close_all() -> None:
 atexit.register(close_all)
 
 
+def _shielded_python() -> str | None:
+    """A ``/bin/sh`` script that runs this Python with SIGINT and SIGTERM ignored (made once,
+    in a temporary folder removed at exit); None where none can run (no /bin/sh, a
+    temporary folder mounted noexec): the worker then ignores them from its first line."""
+    if _SHIELD:
+        return _SHIELD[0]
+    path = None
+    if os.access("/bin/sh", os.X_OK):
+        folder = tempfile.mkdtemp(prefix="sngnn-spawn-")
+        atexit.register(shutil.rmtree, folder, True)
+        if not os.statvfs(folder).f_flag & os.ST_NOEXEC:
+            path = os.path.join(folder, "python")
+            with open(path, "w", encoding="utf-8") as f:
+                f.write(f"#!/bin/sh\ntrap '' INT TERM\nexec {shlex.quote(sys.executable)} \"$@\"\n")
+            os.chmod(path, 0o700)
+    _SHIELD.append(path)
+    return path
+
+
+def _start_shielded(proc: Any) -> None:
+    """Start a spawn-context process through `_shielded_python` (see the module docstring)."""
+    from multiprocessing import spawn
+
+    with _SPAWN_LOCK:
+        shield = _shielded_python()
+        before = spawn.get_executable()
+        if shield:
+            spawn.set_executable(shield)
+        try:
+            proc.start()
+        finally:
+            spawn.set_executable(before)
+
+
 class ProcessScorer:
     """The model in a worker process of its own (see the module docstring).
 
@@ -335,13 +376,7 @@ class ProcessScorer:
         self._closed = False
         self._killed = False
         self.exitcode: int | None = None  # the worker's, once closed
-        # the worker inherits this thread's signal mask: SIGINT/SIGTERM stay blocked in
-        # it until its first instruction ignores them (the parent stops it)
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-        try:
-            self._proc.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _start_shielded(self._proc)
         _LIVE.add(self)
         try:
             map_child.close()
