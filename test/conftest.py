@@ -25,7 +25,7 @@ from sngnn_ros.core.scene import LabelledScene, read_socnav1
 # tools/test runs the suite on several worker processes. Each gets a DDS domain of its
 # own, set before any test initialises rclpy (child processes inherit it), so nodes of
 # tests running side by side never see each other's topics.
-# Tests take their domains from `ros_domain.ros_domain()`; without a ROS_DOMAIN_ID
+# Tests take their domains from `harness.ros_domain()`; without a ROS_DOMAIN_ID
 # (pytest run by hand) the base is drawn at random, away from other runs on the machine.
 _XDIST_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
 _base = os.environ.get("ROS_DOMAIN_ID", "")

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from ros_domain import ros_domain
+from harness import ros_domain
 
 BIN = Path(sys.executable).parent
 EXES = {name: BIN / name for name in ("estimator", "scene_player")}

@@ -1,6 +1,6 @@
 """The sngnn_estimator node over a real DDS graph (Fast DDS on localhost).
 
-One rclpy context per module (the test process's ROS_DOMAIN_ID, test/ros_domain.py),
+One rclpy context per module (the test process's ROS_DOMAIN_ID, test/harness.py),
 a MultiThreadedExecutor spinning in a thread; each test gets a fresh node in its own
 namespace, so a latched map of one test never reaches another. Publishers in other processes
 check the QoS promises across processes. Small grids (4 m at 0.2 m) keep it fast.
@@ -25,11 +25,11 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped  # noqa: E402
+from harness import ros_domain, wait_for  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from ros_domain import ros_domain  # noqa: E402
 from sngnn_ros.msg_adapters import (  # noqa: E402
     entities_to_pose_array,
     interactions_to_msg,
@@ -130,16 +130,6 @@ class Spinner:
 def oracle() -> ComplianceEstimator:
     """An independent estimator on the same model file as the node's."""
     return ComplianceEstimator.load()
-
-
-def wait_for(cond: Callable[[], Any], timeout: float = WAIT, what: str = "condition") -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
 
 
 @dataclass

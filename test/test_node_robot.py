@@ -33,11 +33,11 @@ from geometry_msgs.msg import (  # noqa: E402
     PoseStamped,
     PoseWithCovarianceStamped,
 )
+from harness import ros_domain, wait_for  # noqa: E402
 from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from ros_domain import ros_domain  # noqa: E402
 from sngnn_ros.msg_adapters import (  # noqa: E402
     entities_to_pose_array,
     ns_to_stamp,
@@ -94,16 +94,6 @@ def ros() -> Iterator[Context]:
 @pytest.fixture(scope="module")
 def oracle() -> ComplianceEstimator:
     return ComplianceEstimator.load()
-
-
-def wait_for(cond: Callable[[], Any], timeout: float = WAIT, what: str = "condition") -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
 
 
 @dataclass

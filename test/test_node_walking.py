@@ -25,6 +25,7 @@ import standins  # noqa: E402
 from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point, PolygonStamped, PoseStamped  # noqa: E402
+from harness import ros_domain, wait_for  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
@@ -54,19 +55,9 @@ AHEAD, BEHIND = (1.4, 0.0), (-1.4, 0.0)
 WAIT = 20.0
 
 
-def wait_for(cond: Callable[[], Any], timeout: float = WAIT, what: str = "condition") -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = cond()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
-
-
 @pytest.fixture(scope="module")
 def ros() -> Iterator[Context]:
-    dom = random.randint(0, 101)
+    dom = ros_domain()
     os.environ["ROS_DOMAIN_ID"] = str(dom)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     ctx = Context()

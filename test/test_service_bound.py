@@ -18,7 +18,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import random
 import shutil
 import subprocess
 import sys
@@ -32,6 +31,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 srv = pytest.importorskip("sngnn_interfaces.srv")
+from harness import ros_domain  # noqa: E402
 
 from sngnn_ros.estimator.node_config import SERVICE_POSES_BOUND  # noqa: E402
 
@@ -60,7 +60,7 @@ def test_a_client_cannot_send_more_than_the_bound(capfd: pytest.CaptureFixture[s
     assert len(serialize_message(req)) > 24 * SERVICE_POSES_BOUND
     req.poses = [PoseStamped()] * (SERVICE_POSES_BOUND + 1)
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=random.randint(0, 101))
+    rclpy.init(context=ctx, domain_id=ros_domain())
     try:
         node = rclpy.create_node("bound_client", context=ctx)
         cli = node.create_client(srv.GetCompliance, "get_compliance")
@@ -164,7 +164,7 @@ def _rss_tree_mib(pid: int, field: str) -> float:
 
 @pytest.fixture
 def estimator(tmp_path: Path) -> Iterator[tuple[subprocess.Popen, int]]:
-    dom = random.randint(0, 101)
+    dom = ros_domain()
     env = _env(dom)
     player = subprocess.Popen([str(BIN / "scene_player"), "--rate", "20"], env=env,
                               cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

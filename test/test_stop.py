@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from harness import ros_domain
 
 BIN = Path(sys.executable).parent
 ESTIMATOR, PLAYER = BIN / "estimator", BIN / "scene_player"
@@ -129,7 +130,7 @@ class Estimator:
 @pytest.fixture(scope="module")
 def env() -> dict[str, str]:
     e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    e.update(ROS_DOMAIN_ID=str(random.randint(0, 101)), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    e.update(ROS_DOMAIN_ID=str(ros_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
              AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
              RCUTILS_LOGGING_BUFFERED_STREAM="1")
     return e
