@@ -16,6 +16,7 @@ spawned: this module keeps that cheap too.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import sys
@@ -39,6 +40,10 @@ def _leave(status: int) -> NoReturn:
             stream.flush()
         except (OSError, ValueError):
             pass
+    try:  # and C's: rcutils logs through C stdio, buffered with RCUTILS_LOGGING_BUFFERED_STREAM
+        ctypes.CDLL(None).fflush(None)  # (a fatal "cannot start" line was lost at times)
+    except (OSError, AttributeError):
+        pass
     os._exit(status)
 
 
