@@ -36,6 +36,7 @@ torch ("terminate called without an active exception", SIGABRT, issue #25).
 from __future__ import annotations
 
 import atexit
+import functools
 import multiprocessing as mp
 import os
 import shlex
@@ -76,7 +77,6 @@ PARENT_CHECK_S = 0.5  # how often the worker checks that its parent is alive [s]
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _LIVE: set[ProcessScorer] = set()  # not closed yet: killed at exit (see close_all)
 _SPAWN_LOCK = threading.Lock()  # the spawn's executable is a module global of multiprocessing
-_SHIELD: list[str | None] = []  # the script of _shielded_python, once made (None: cannot be)
 
 
 class ScorerError(RuntimeError):
@@ -311,12 +311,11 @@ def close_all() -> None:
 atexit.register(close_all)
 
 
+@functools.cache
 def _shielded_python() -> str | None:
     """A ``/bin/sh`` script that runs this Python with SIGINT and SIGTERM ignored (made once,
     in a temporary folder removed at exit); None where none can run (no /bin/sh, a
     temporary folder mounted noexec): the worker then ignores them from its first line."""
-    if _SHIELD:
-        return _SHIELD[0]
     path = None
     if os.access("/bin/sh", os.X_OK):
         folder = tempfile.mkdtemp(prefix="sngnn-spawn-")
@@ -326,7 +325,6 @@ def _shielded_python() -> str | None:
             with open(path, "w", encoding="utf-8") as f:
                 f.write(f"#!/bin/sh\ntrap '' INT TERM\nexec {shlex.quote(sys.executable)} \"$@\"\n")
             os.chmod(path, 0o700)
-    _SHIELD.append(path)
     return path
 
 
