@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import signal
+import tempfile
 import time
 from pathlib import Path
 
@@ -149,12 +151,62 @@ def test_a_worker_ignores_a_ctrl_c_from_its_first_instant(capfd) -> None:
 
     for sig, delay in ((signal.SIGINT, 0.0), (signal.SIGINT, 0.05), (signal.SIGTERM, 0.02)):
         proc = mp.get_context("spawn").Process(target=time.sleep, args=(0.3,))
-        _start_shielded(proc)
+        folder = _start_shielded(proc)
         time.sleep(delay)
         os.kill(proc.pid, sig)
         proc.join(10)
         # within the first instant (before the shell's first line) the default action
         # ends it silently; from then on the signal is ignored
         assert proc.exitcode in ((0, -sig) if delay == 0 else (0,)), (sig, delay, proc.exitcode)
+        if folder:
+            shutil.rmtree(folder)
     err = capfd.readouterr().err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+
+
+def test_a_ctrl_c_to_the_parent_during_the_spawn_lets_the_child_start(capfd) -> None:
+    """Issue 25, seen in CI: a Ctrl-C to the node between the child's spawn and the write
+    of its start-up data left the child reading an empty pipe ("EOFError: Ran out of
+    input" with a traceback). The start completes and the interrupt comes after it."""
+    import multiprocessing as mp
+    import signal
+    import time
+
+    from sngnn_ros.estimator.scorer import _start_shielded
+
+    class InterruptedMidStart:  # what _start_shielded calls: start()
+        def __init__(self) -> None:
+            self.proc = mp.get_context("spawn").Process(target=time.sleep, args=(0.1,))
+            self.completed = False
+
+        def start(self) -> None:
+            self.proc.start()  # spawned, its data written; then the signal lands early
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.3)  # the rest of the start, with the interrupt pending
+            self.completed = True
+
+    start = InterruptedMidStart()
+    with pytest.raises(KeyboardInterrupt):
+        _start_shielded(start)
+    assert start.completed, "the interrupt cut the start short"
+    start.proc.join(10)
+    assert start.proc.exitcode == 0
+    err = capfd.readouterr().err
+    assert "Traceback" not in err, err
+
+
+def test_a_scorer_leaves_no_start_script_behind(model) -> None:
+    # the /bin/sh script of the spawn lives only until the worker runs Python: the
+    # estimator exits with os._exit (no atexit), and each start used to leave a folder
+    # in /tmp
+    def scripts() -> set[Path]:
+        return set(Path(tempfile.gettempdir()).glob("sngnn-spawn-*"))
+
+    before = scripts()
+    s = ProcessScorer(model, 1024, 1)
+    try:
+        assert scripts() - before == set()
+        assert s.score("k", SCENE, np.array([(0.5, 0.0, 0.0)])).shape == (1,)
+    finally:
+        s.close()
+    assert scripts() - before == set()

@@ -36,7 +36,6 @@ torch ("terminate called without an active exception", SIGABRT, issue #25).
 from __future__ import annotations
 
 import atexit
-import functools
 import multiprocessing as mp
 import os
 import shlex
@@ -77,6 +76,8 @@ PARENT_CHECK_S = 0.5  # how often the worker checks that its parent is alive [s]
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _LIVE: set[ProcessScorer] = set()  # not closed yet: killed at exit (see close_all)
 _SPAWN_LOCK = threading.Lock()  # the spawn's executable is a module global of multiprocessing
+_EXITING = threading.Event()  # set by close_all: no new worker starts
+_SCRIPTS: set[str] = set()  # folders of `_shield_script` not removed yet (close_all does)
 
 
 class ScorerError(RuntimeError):
@@ -229,7 +230,7 @@ def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any
 
     Never returns: the process ends with ``os._exit`` (module docstring).
     """
-    for sig in _STOP_SIGNALS:  # ignored since the spawn (_shielded_python); and where it
+    for sig in _STOP_SIGNALS:  # ignored since the spawn (_shield_script); and where it
         signal.signal(sig, signal.SIG_IGN)  # could not be made, from here on
     if parent_pid:
         threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
@@ -298,49 +299,103 @@ def _portable(exc: Exception) -> Exception:
 
 
 def close_all() -> None:
-    """Kill the worker of every scorer not closed yet (a start-up or a close cut short).
+    """Kill the worker of every scorer not closed yet (a start-up or a close cut short);
+    no new one starts from now on (a process exiting must not leave a child half
+    spawned, reading an empty pipe, `_start_shielded`).
 
     Runs at exit too: registered after multiprocessing's own exit hook, so it
     runs first (that one would terminate() and then wait for a worker that
     ignores SIGTERM).
     """
+    with _SPAWN_LOCK:  # a start in progress completes first
+        _EXITING.set()
     for scorer in list(_LIVE):
         scorer.close(grace_s=0.0)
+    for folder in list(_SCRIPTS):  # one whose removal an interrupt cut short
+        _drop_script(folder)
 
 
 atexit.register(close_all)
 
 
-@functools.cache
-def _shielded_python() -> str | None:
-    """A ``/bin/sh`` script that runs this Python with SIGINT and SIGTERM ignored (made once,
-    in a temporary folder removed at exit); None where none can run (no /bin/sh, a
-    temporary folder mounted noexec): the worker then ignores them from its first line."""
-    path = None
-    if os.access("/bin/sh", os.X_OK):
-        folder = tempfile.mkdtemp(prefix="sngnn-spawn-")
-        atexit.register(shutil.rmtree, folder, True)
-        if not os.statvfs(folder).f_flag & os.ST_NOEXEC:
-            path = os.path.join(folder, "python")
-            with open(path, "w", encoding="utf-8") as f:
-                f.write(f"#!/bin/sh\ntrap '' INT TERM\nexec {shlex.quote(sys.executable)} \"$@\"\n")
-            os.chmod(path, 0o700)
-    return path
+def _shield_script() -> tuple[str | None, str | None]:
+    """A ``/bin/sh`` script that runs this Python with SIGINT and SIGTERM ignored, and its
+    temporary folder (the caller removes it once the child runs Python); (None, folder or
+    None) where none can run (no /bin/sh, a temporary folder mounted noexec): the worker
+    then ignores them from its first line."""
+    if not os.access("/bin/sh", os.X_OK):
+        return None, None
+    folder = tempfile.mkdtemp(prefix="sngnn-spawn-")
+    _SCRIPTS.add(folder)
+    if os.statvfs(folder).f_flag & os.ST_NOEXEC:
+        return None, folder
+    path = os.path.join(folder, "python")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(f"#!/bin/sh\ntrap '' INT TERM\nexec {shlex.quote(sys.executable)} \"$@\"\n")
+    os.chmod(path, 0o700)
+    return path, folder
 
 
-def _start_shielded(proc: Any) -> None:
-    """Start a spawn-context process through `_shielded_python` (see the module docstring)."""
+def _drop_script(folder: str | None) -> None:
+    """Remove a folder of `_shield_script` (None: nothing)."""
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
+        _SCRIPTS.discard(folder)
+
+
+def _start_shielded(proc: Any) -> str | None:
+    """Start a spawn-context process through `_shield_script` (see the module docstring);
+    returns the script's folder, for the caller to remove once the child runs Python
+    (None: there is none).
+
+    The start runs in a thread of its own and always completes: a signal
+    handler raises in the main thread only, and a KeyboardInterrupt there
+    between the child's spawn and the write of its start-up data would leave
+    the child reading an empty pipe ("EOFError: Ran out of input", with a
+    traceback, issue #25). An interrupt of the wait is re-raised once the
+    start is done, so the caller then stops a child that started properly.
+    Starts are serialised (`_SPAWN_LOCK`), and `close_all` takes the same lock:
+    the process never exits between a child's spawn and its start-up data.
+    """
     from multiprocessing import spawn
 
-    with _SPAWN_LOCK:
-        shield = _shielded_python()
-        before = spawn.get_executable()
-        if shield:
-            spawn.set_executable(shield)
+    failure: list[BaseException] = []
+    folder: list[str | None] = [None]
+    done = threading.Event()  # not Thread.join: Python 3.11's join, interrupted, can
+                              # mark a thread still running as stopped
+
+    def start() -> None:
         try:
-            proc.start()
+            with _SPAWN_LOCK:
+                if _EXITING.is_set():
+                    raise ScorerError("the process is exiting: no new inference process")
+                shield, folder[0] = _shield_script()
+                before = spawn.get_executable()
+                if shield:
+                    spawn.set_executable(shield)
+                try:
+                    proc.start()
+                finally:
+                    spawn.set_executable(before)
+        except BaseException as exc:  # handed to the caller
+            failure.append(exc)
         finally:
-            spawn.set_executable(before)
+            done.set()
+
+    threading.Thread(target=start, name="sngnn-spawn", daemon=True).start()
+    interrupt: KeyboardInterrupt | None = None
+    while not done.is_set():
+        try:
+            done.wait(0.05)
+        except KeyboardInterrupt as exc:  # a stop: finish the start first
+            interrupt = exc
+    if failure:
+        _drop_script(folder[0])
+        raise failure[0]
+    if interrupt is not None:
+        _drop_script(folder[0])  # the caller kills the child
+        raise interrupt
+    return folder[0]
 
 
 class ProcessScorer:
@@ -374,12 +429,15 @@ class ProcessScorer:
         self._closed = False
         self._killed = False
         self.exitcode: int | None = None  # the worker's, once closed
-        _start_shielded(self._proc)
         _LIVE.add(self)
         try:
-            map_child.close()
-            score_child.close()
-            self._await_ready(model_path, start_timeout_s)
+            folder = _start_shielded(self._proc)
+            try:
+                map_child.close()
+                score_child.close()
+                self._await_ready(model_path, start_timeout_s)
+            finally:  # ready (it runs Python) or stopped: the script is not needed any more
+                _drop_script(folder)
         except BaseException:  # KeyboardInterrupt included: never leave the worker behind
             self.close(grace_s=0.0)
             raise
