@@ -77,7 +77,8 @@ def cmd_train(args: argparse.Namespace) -> int:
                          threads=args.threads, teachers=tuple(args.teacher or ()),
                          teacher_weight=args.teacher_weight, augment=args.augment,
                          augment_m=args.augment_m, augment_deg=args.augment_deg,
-                         folds=args.folds, fold=args.fold, relink=args.relink)
+                         folds=args.folds, fold=args.fold, relink=args.relink,
+                         unlink=args.unlink)
     except ValueError as exc:
         print(f"sngnn train: {exc}", file=sys.stderr)
         return 2
@@ -525,6 +526,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="one more copy of every labelled training graph with the interactions "
                    "the node infers instead of the hand-made ones, trained to the original's "
                    "target (for trackers that publish no interactions)")
+    t.add_argument("--unlink", action="store_true",
+                   help="one more copy of every labelled training graph without any "
+                   "interactions, trained to the original's target (link dropout)")
     t.add_argument("--folds", type=int, default=0, metavar="K",
                    help="cross-fitting: train on the training scenes outside fold --fold of K "
                    "(a fixed split); as a --teacher, such a model scores only its own fold's "

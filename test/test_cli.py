@@ -573,6 +573,39 @@ def test_relink_adds_each_labelled_scene_with_inferred_links_and_its_target(
     assert "the interactions the node infers" in card
 
 
+def test_unlink_adds_each_labelled_scene_without_links_and_its_target(
+        tmp_path, fixture_path, fixture_scenes):
+    """--unlink (link dropout): one more copy of every labelled graph with no interactions,
+    trained to its original's target; with --relink both copies are added."""
+    import io
+
+    from sngnn_ros.core.model import GATConfig
+    from sngnn_ros.offline.train import TrainConfig, train, unlinked
+
+    copies = unlinked(fixture_scenes)
+    assert [c.scene.humans for c in copies] == [ls.scene.humans for ls in fixture_scenes]
+    assert all(c.scene.interactions == () and math.isnan(c.score) for c in copies)
+    assert any(ls.scene.interactions for ls in fixture_scenes)
+    n = len(fixture_scenes)
+    for relink in (False, True):  # labels only: a copy without its original's target is NaN
+        _, info = train(fixture_scenes, fixture_scenes, GATConfig(hidden=8, layers=2),
+                        TrainConfig(epochs=1, threads=1, unlink=True, relink=relink),
+                        log=io.StringIO())
+        assert info["train_graphs"] == 2 * n * (3 if relink else 2)
+        assert math.isfinite(info["history"][0]["train_mse"])
+    out = tmp_path / "u.pt"
+    assert main(["train", "--train", str(fixture_path), "--dev", str(fixture_path), "--out",
+                 str(out), "--epochs", "1", "--hidden", "8", "--layers", "2", "--relink",
+                 "--unlink", "--teacher", str(constant_teacher(tmp_path / "t.pt", 0.15)),
+                 "--augment", "1"]) == 0
+    _, meta = load_checkpoint(out)
+    assert meta["train_graphs"] == 2 * n * 4  # mirrored; displaced, relinked, unlinked
+    assert meta["train_config"]["unlink"] is True
+    card = out.with_suffix(".md").read_text()
+    assert f"{n} scenes plus their left-right mirror images" in card
+    assert "without any interactions" in card
+
+
 def test_augmented_distillation_fits_the_teacher_on_the_displaced_copies(tmp_path,
                                                                          fixture_scenes):
     import io

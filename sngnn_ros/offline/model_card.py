@@ -27,8 +27,8 @@ def write_model_card(
     )
     arch = getattr(est.model, "ARCH", "gat")
     copies = 1 + tc.get("augment", 0)  # the labelled graphs and their displaced copies
-    n_train = (info["train_graphs"] // (copies + (1 if tc.get("relink") else 0))
-               // (2 if tc["mirror"] else 1))
+    relinks = (1 if tc.get("relink") else 0) + (1 if tc.get("unlink") else 0)
+    n_train = info["train_graphs"] // (copies + relinks) // (2 if tc["mirror"] else 1)
     scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
                    else f"{n_train} scenes, no mirror augmentation")
     if copies > 1:
@@ -39,6 +39,9 @@ def write_model_card(
         scenes_line += (", and one more copy of each labelled graph with the interactions the "
                         "node infers by default in place of the hand-made ones, trained to the "
                         "original's target")
+    if tc.get("unlink"):
+        scenes_line += (", and one more copy of each labelled graph without any interactions, "
+                        "trained to the original's target")
     fold = info.get("fold")
     if fold:
         scenes_line += (f"; a fold model: only the scenes outside fold {fold['fold']} of "

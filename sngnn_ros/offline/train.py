@@ -8,7 +8,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -46,6 +46,9 @@ class TrainConfig:
     # the hand-made ones (what a tracker without interactions gives), trained to the original's
     # target: the score of the scene, not of its inferred links
     relink: bool = False
+    # one more copy of every labelled graph with no interactions at all (link dropout: what a
+    # tracker gives when the node's inference finds none, or is off), trained the same way
+    unlink: bool = False
     # cross-fitting: with folds = K >= 2, train on the training scenes outside fold `fold`
     # (the split of `fold_of`); such a teacher then scores only the scenes of its own fold
     folds: int = 0
@@ -116,6 +119,12 @@ def relinked(scenes: list[LabelledScene]) -> list[LabelledScene]:
     it is, which is what the node should say when a tracker gives no links.
     """
     return [LabelledScene(ls.identifier + " relinked", with_inferred_interactions(ls.scene),
+                          math.nan) for ls in scenes]
+
+
+def unlinked(scenes: list[LabelledScene]) -> list[LabelledScene]:
+    """Each scene without any interactions (unlabelled, as in `relinked`)."""
+    return [LabelledScene(ls.identifier + " unlinked", replace(ls.scene, interactions=()),
                           math.nan) for ls in scenes]
 
 
@@ -255,13 +264,16 @@ def train(
     n_labelled = len(scenes)
     if cfg.augment:
         scenes += displaced(scenes, cfg.augment, cfg.augment_m, cfg.augment_deg, cfg.seed)
-    n_unlinked = len(scenes)
+    n_own_links = len(scenes)  # from here on: copies with other links, the originals' targets
     if cfg.relink:
         scenes += relinked(scenes[:n_labelled])
+    n_relinked = len(scenes) - n_own_links
+    if cfg.unlink:
+        scenes += unlinked(scenes[:n_labelled])
     tr = GraphSet(scenes, model_config.transform)
     dev = GraphSet(dev_scenes, model_config.transform)
-    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {n_unlinked - n_labelled} displaced, "
-          f"{len(tr) - n_unlinked} relinked), "
+    print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {n_own_links - n_labelled} displaced, "
+          f"{n_relinked} relinked, {len(tr) - n_own_links - n_relinked} unlinked), "
           f"dev: {len(dev)} graphs, "
           f"featurised in {time.monotonic() - t0:.1f}s", file=log, flush=True)
     teacher_info = None
@@ -274,8 +286,8 @@ def train(
         print(f"distilling from {len(cfg.teachers)} teacher(s) (dev MSE of their mean "
               f"{teacher_info['dev_mse']:.5f}), target = {cfg.teacher_weight} x teachers + "
               f"{1 - cfg.teacher_weight:g} x label", file=log, flush=True)
-    if cfg.relink:  # each relinked graph learns its original's target
-        tr.y[n_unlinked:] = tr.y[:n_labelled].clone()
+    for start in range(n_own_links, len(tr), n_labelled):  # relinked, unlinked copies:
+        tr.y[start:start + n_labelled] = tr.y[:n_labelled].clone()  # the originals' targets
 
     model = build_model(model_config)
     mean, std = tr.feature_stats()
