@@ -17,7 +17,6 @@ import torch
 from sngnn_ros.cli import _model_arg, main
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.model import load_checkpoint
-from sngnn_ros.offline.evaluate import evaluate_file
 
 
 def last_json(out: str) -> dict:
@@ -502,12 +501,22 @@ def test_bench_runs_the_kernel_level_asked_for(fixture_path, capsys):
 
 @pytest.mark.dataset
 def test_shipped_model_dev_mse(socnav_dir, shipped_model_path):
-    """The shipped model's dev MSE is what its model card reports (the issue's ≤ 0.0170 goal)."""
-    res = evaluate_file(ComplianceEstimator.load(shipped_model_path),
-                        socnav_dir / "socnav_dev.json")
-    assert res["n"] == 556
+    """The shipped model's dev MSE, with the links the node infers (what a robot with an
+    off-the-shelf tracker gets), with none and with the hand-made ones, is what its model
+    card reports."""
+    from sngnn_ros.core.scene import read_socnav1
+    from sngnn_ros.offline.evaluate import evaluate_scenes, with_links
+
+    est = ComplianceEstimator.load(shipped_model_path)
+    scenes = read_socnav1(socnav_dir / "socnav_dev.json")
     card = (shipped_model_path.parent / "MODEL_CARD.md").read_text()
-    assert f"**{res['mse']:.5f}**" in card
+    for links, label in (("inferred", "inferred by the node"), ("none", "none"),
+                         ("given", "hand-made")):
+        res = evaluate_scenes(est, with_links(scenes, links))
+        assert res["n"] == 556
+        row = next(line for line in card.splitlines()
+                   if line.startswith(f"| development | {label}"))
+        assert f"{res['mse']:.5f}" in row, (links, res["mse"], row)
 
 
 def test_displaced_copies_move_the_robot_a_little_and_keep_the_scene(fixture_scenes):

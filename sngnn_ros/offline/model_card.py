@@ -8,7 +8,8 @@ from typing import Any
 
 from ..core.engine import ComplianceEstimator
 from ..core.model import file_sha256
-from .evaluate import evaluate_file
+from ..core.scene import read_socnav1
+from .evaluate import LINKS, evaluate_scenes, with_links
 from .host import describe_host, host_info
 
 
@@ -17,7 +18,8 @@ def write_model_card(
 ) -> Path:
     """Evaluate the written checkpoint on dev (as `sngnn evaluate` does) and describe it."""
     est = ComplianceEstimator.load(checkpoint)
-    dev = evaluate_file(est, dev_path)
+    dev_scenes = read_socnav1(dev_path)
+    dev = {links: evaluate_scenes(est, with_links(dev_scenes, links)) for links in LINKS}
     mc, tc = info["model_config"], info["train_config"]
     n_params = sum(p.numel() for p in est.model.parameters())
     card = checkpoint.with_name("MODEL_CARD.md") if checkpoint.name == "sngnn_gat.pt" \
@@ -51,6 +53,14 @@ def write_model_card(
     config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
     host = info.get("host") or host_info(tc["threads"])
     eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
+    metric_rows = "\n".join(
+        f"| development | {label} | {bold}{dev[links]['mse']:.5f}{bold} | {dev[links]['n']} "
+        f"| `{eval_cmd}{flag}` |"
+        for links, label, bold, flag in (
+            ("inferred", "inferred by the node (a tracker without interactions)", "**",
+             " --links inferred"),
+            ("none", "none", "", " --links none"),
+            ("given", "hand-made (SocNav1's own)", "**", "")))
     teacher = info.get("teacher")
     distilled = _distilled(teacher, tc["teacher_weight"], bool(fold)) if teacher else ""
     rebuild = "Rebuilding it needs the teacher files named by `--teacher`. " if teacher else ""
@@ -101,9 +111,13 @@ are in docs/model.md.
 
 ## Metrics
 
-| split | MSE (0..1 scale) | scenes | measured by |
-| --- | --- | --- | --- |
-| development | **{dev['mse']:.5f}** | {dev['n']} | `{eval_cmd}` |
+| split | interactions | MSE (0..1 scale) | scenes | measured by |
+| --- | --- | --- | --- | --- |
+{metric_rows}
+
+"Inferred" is what the node scores when its people come from a tracker that
+publishes no interactions: it infers them from the geometry
+(`infer_interactions`, docs/node.md). The hand-made links are the dataset's.
 
 For reference (from the paper, not measured here): best GAT 0.01701 on dev
 after 5,000 runs and 0.03173 on test; humans relabelling the dev split 0.022.
