@@ -195,12 +195,14 @@ def test_a_ctrl_c_to_the_parent_during_the_spawn_lets_the_child_start(capfd) -> 
     assert "Traceback" not in err, err
 
 
-def test_a_scorer_leaves_no_start_script_behind(model) -> None:
+def test_a_scorer_leaves_no_start_script_behind(model, tmp_path, monkeypatch) -> None:
     # the /bin/sh script of the spawn lives only until the worker runs Python: the
     # estimator exits with os._exit (no atexit), and each start used to leave a folder
-    # in /tmp
+    # in /tmp (a temporary folder of this test's own: other tests start scorers meanwhile)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
     def scripts() -> set[Path]:
-        return set(Path(tempfile.gettempdir()).glob("sngnn-spawn-*"))
+        return set(tmp_path.glob("sngnn-spawn-*"))
 
     before = scripts()
     s = ProcessScorer(model, 1024, 1)
