@@ -146,5 +146,32 @@ def test_documented_rule_figures_are_measured(socnav_dir) -> None:
     row = (f"| **{HH_DISTANCE:.1f} m / {HO_DISTANCE:.1f} m / {FACING_DEG:.0f}° (default)** | "
            f"{res['precision']:.3f} | {res['recall']:.3f} | **{res['mse_inferred_links']:.5f}** |")
     assert row in docs.read_text(), row
-    # on the 556 dev scenes the links help, given or inferred (0.0166 / 0.0179 / 0.0203)
-    assert res["mse_given_links"] < res["mse_inferred_links"] < res["mse_no_links"] - 0.001
+    # issue 23: the shipped model is trained for scenes without hand-made links: on the 556
+    # dev scenes the hand-made links help most, the inferred ones a little, and no links at
+    # all cost at most 0.001 more than the inferred ones (0.01686 / 0.01711 / 0.01717)
+    assert res["mse_given_links"] < res["mse_inferred_links"] < res["mse_no_links"]
+    assert res["mse_no_links"] < res["mse_inferred_links"] + 0.001
+
+
+# the shipped model's scores of a scene whatever links a tracker gives (docs/model.md)
+LINKS_RMS = 0.02  # rms over the fixture's scenes of (score with other links - hand-made)
+LINKS_MAX = 0.08  # and its largest
+
+
+def test_the_shipped_model_scores_a_scene_alike_with_any_links(shipped_model_path,
+                                                                 fixture_scenes) -> None:
+    """Issue 23: a tracker publishes no interactions, so the node infers them or has none;
+    the shipped model scores such a scene close to its score with the hand-made links
+    (the model before it: rms 0.024 / 0.036, worst 0.15; docs/model.md)."""
+    import numpy as np
+
+    from sngnn_ros.core.engine import ComplianceEstimator
+    from sngnn_ros.offline.evaluate import predict_scenes, with_links
+
+    est = ComplianceEstimator.load(shipped_model_path)
+    given = predict_scenes(est, fixture_scenes)
+    assert sum(bool(ls.scene.interactions) for ls in fixture_scenes) >= 30
+    for links in ("inferred", "none"):
+        d = predict_scenes(est, with_links(fixture_scenes, links)) - given
+        assert float(np.sqrt(np.mean(d ** 2))) <= LINKS_RMS, links
+        assert float(np.abs(d).max()) <= LINKS_MAX, links

@@ -303,4 +303,6 @@ def test_a_scene_without_people_is_the_empty_room_not_a_lethal_one(fixture_scene
     assert (built.humans, built.objects, built.interactions, warnings) == ((), (), (), [])
     empty_room = float(est.score(Scene((), (), (), scene.room), origin)[0])
     assert float(est.score(built, origin)[0]) == empty_room > 0.9
-    assert objects_only(scene) < 0.1  # what the map said before: (nearly) lethal
+    # what the map said before: (nearly) lethal (0.00 with the model before the shipped
+    # one, 0.12 with the shipped one, trained also on scenes without links)
+    assert objects_only(scene) < 0.2
