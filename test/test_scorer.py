@@ -164,35 +164,47 @@ def test_a_worker_ignores_a_ctrl_c_from_its_first_instant(capfd) -> None:
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
 
 
-def test_a_ctrl_c_to_the_parent_during_the_spawn_lets_the_child_start(capfd) -> None:
+_MID_START = r"""
+import multiprocessing as mp, os, signal, sys, time
+from sngnn_ros.estimator.scorer import _start_shielded
+
+class InterruptedMidStart:  # what _start_shielded calls: start()
+    def __init__(self):
+        self.proc = mp.get_context("spawn").Process(target=time.sleep, args=(0.1,))
+        self.completed = False
+
+    def start(self):
+        self.proc.start()  # spawned, its data written; then the signal lands early
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.3)  # the rest of the start, with the interrupt pending
+        self.completed = True
+
+if __name__ == "__main__":
+    start = InterruptedMidStart()
+    try:
+        _start_shielded(start)
+        print("no interrupt")
+    except KeyboardInterrupt:
+        start.proc.join(10)
+        print("completed" if start.completed else "cut short", start.proc.exitcode)
+"""
+
+
+def test_a_ctrl_c_to_the_parent_during_the_spawn_lets_the_child_start(tmp_path) -> None:
     """Issue 25, seen in CI: a Ctrl-C to the node between the child's spawn and the write
     of its start-up data left the child reading an empty pipe ("EOFError: Ran out of
-    input" with a traceback). The start completes and the interrupt comes after it."""
-    import multiprocessing as mp
-    import signal
-    import time
+    input" with a traceback). The start completes and the interrupt comes after it.
+    (In a process of its own: a signal handler runs in the main thread, which a pytest
+    worker's test may not be on.)"""
+    import subprocess
+    import sys
 
-    from sngnn_ros.estimator.scorer import _start_shielded
-
-    class InterruptedMidStart:  # what _start_shielded calls: start()
-        def __init__(self) -> None:
-            self.proc = mp.get_context("spawn").Process(target=time.sleep, args=(0.1,))
-            self.completed = False
-
-        def start(self) -> None:
-            self.proc.start()  # spawned, its data written; then the signal lands early
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.3)  # the rest of the start, with the interrupt pending
-            self.completed = True
-
-    start = InterruptedMidStart()
-    with pytest.raises(KeyboardInterrupt):
-        _start_shielded(start)
-    assert start.completed, "the interrupt cut the start short"
-    start.proc.join(10)
-    assert start.proc.exitcode == 0
-    err = capfd.readouterr().err
-    assert "Traceback" not in err, err
+    script = tmp_path / "mid_start.py"
+    script.write_text(_MID_START)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=60)
+    assert res.stdout.split() == ["completed", "0"], (res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr, res.stderr
 
 
 def test_a_scorer_leaves_no_start_script_behind(model, tmp_path, monkeypatch) -> None:
