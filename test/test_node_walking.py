@@ -198,7 +198,11 @@ def test_people_msgs_walker_costs_ahead_not_behind(rig, monkeypatch) -> None:
 
 def test_detection3d_person_moving_between_messages(rig, monkeypatch) -> None:
     standins.install_vision_msgs(monkeypatch)
-    r = rig(Parameter("people_type", value="detection3d"))
+    # a long track timeout: the stamps below are t0-based, and on a loaded machine the
+    # waits between them can pass the default 1 s, after which the node drops the track
+    # (its 1 Hz expiry check stores the people again, without it: an empty list)
+    r = rig(Parameter("people_type", value="detection3d"),
+            Parameter("track_timeout_s", value=30.0))
     r.scene_over_dds()
     cb = r.node._subs.callbacks["detections"]
 
