@@ -1,4 +1,5 @@
-"""Helpers the ROS tests share: the DDS domain of this test process, waiting for a condition.
+"""Helpers the ROS tests share: the DDS domain of this test process, waiting for a condition,
+a child process whose output is collected, a node of the test process spun in a thread.
 
 `ros_domain`: the domain a test's nodes use, this test process's own (test/conftest.py).
 
@@ -11,12 +12,16 @@ domain while fewer than 25 workers run.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
-__all__ = ["WAIT", "ros_domain", "wait_for"]
+__all__ = ["WAIT", "Collected", "ros_domain", "spinning_node", "wait_for"]
 
 WAIT = 20.0  # [s] generous: two cores, someone may be training
 
@@ -36,3 +41,59 @@ def wait_for(cond: Callable[[], Any], timeout: float = WAIT, what: str = "condit
             return value
         time.sleep(0.02)
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+class Collected:
+    """A child process in a session of its own (signals to the group reach only it and its
+    children), its stdout and stderr collected line by line by a thread."""
+
+    def __init__(self, cmd: list[str], env: dict[str, str], cwd: Path) -> None:
+        self.p = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.p.stdout is not None
+        for line in self.p.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def join_output(self, timeout: float = 5.0) -> None:
+        """Wait until the output is read to its end (the process has exited)."""
+        self._reader.join(timeout=timeout)
+
+
+@contextlib.contextmanager
+def spinning_node(name: str, domain_id: int) -> Iterator[Any]:
+    """A node in an rclpy context of its own on `domain_id`, spun by a thread until the
+    block ends; subscriptions and clients may be added to it inside the block."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = rclpy.create_node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            ex.spin_once(timeout_sec=0.05)
+
+    t = threading.Thread(target=spin, daemon=True)
+    t.start()
+    try:
+        yield node
+    finally:
+        stop.set()
+        t.join(timeout=5)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)

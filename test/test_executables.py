@@ -10,13 +10,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from harness import ros_domain
+from harness import Collected, ros_domain
 
 BIN = Path(sys.executable).parent
 EXES = {name: BIN / name for name in ("estimator", "scene_player")}
@@ -39,22 +38,7 @@ def env() -> dict[str, str]:
     return e
 
 
-class Proc:
-    def __init__(self, cmd: list[str], env: dict[str, str], cwd: Path) -> None:
-        self.p = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        self.lines: list[str] = []
-        threading.Thread(target=self._pump, daemon=True).start()
-
-    def _pump(self) -> None:
-        assert self.p.stdout is not None
-        for line in self.p.stdout:
-            self.lines.append(line)
-
-    @property
-    def output(self) -> str:
-        return "".join(self.lines)
-
+class Proc(Collected):
     def stop(self) -> int:
         if self.p.poll() is None:
             self.p.send_signal(2)  # SIGINT, like Ctrl-C

@@ -22,7 +22,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,7 +30,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 srv = pytest.importorskip("sngnn_interfaces.srv")
-from harness import ros_domain  # noqa: E402
+from harness import ros_domain, spinning_node  # noqa: E402
 
 from sngnn_ros.estimator.node_config import SERVICE_POSES_BOUND  # noqa: E402
 
@@ -191,28 +190,13 @@ def over_cap_run(unbounded_prefix: Path, est: subprocess.Popen, dom: int, n: int
     estimator's RSS (node + inference process) before and at its peak [MiB].
     """
     from nav_msgs.msg import OccupancyGrid
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
     from sngnn_ros.ros.node import MAP_QOS
 
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=dom)
-    node = rclpy.create_node("bound_test", context=ctx)
-    arrivals: list[float] = []
-    node.create_subscription(OccupancyGrid, "social_costmap",
-                             lambda _m: arrivals.append(time.monotonic()), MAP_QOS)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    stop = threading.Event()
-
-    def spin() -> None:
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.05)
-
-    t = threading.Thread(target=spin, daemon=True)
-    t.start()
-    try:
+    with spinning_node("bound_test", dom) as node:
+        arrivals: list[float] = []
+        node.create_subscription(OccupancyGrid, "social_costmap",
+                                 lambda _m: arrivals.append(time.monotonic()), MAP_QOS)
         deadline = time.monotonic() + 90
         while len(arrivals) < 10:
             assert est.poll() is None, est.stdout.read() if est.stdout else ""
@@ -242,12 +226,6 @@ def over_cap_run(unbounded_prefix: Path, est: subprocess.Popen, dom: int, n: int
                       window_s=window, rss_before_mib=rss0, rss_peak_mib=peak,
                       node_alive=est.poll() is None)
         return report
-    finally:
-        stop.set()
-        t.join(timeout=5)
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
 
 
 @pytest.mark.slow

@@ -21,14 +21,13 @@ import random
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from harness import ros_domain
+from harness import Collected, ros_domain, spinning_node
 
 BIN = Path(sys.executable).parent
 ESTIMATOR, PLAYER = BIN / "estimator", BIN / "scene_player"
@@ -70,26 +69,12 @@ def children_of(pid: int) -> list[int]:
         return []
 
 
-class Estimator:
+class Estimator(Collected):
     """The installed executable in a session of its own, its output collected."""
 
     def __init__(self, env: dict[str, str], cwd: Path, params: list[str]) -> None:
-        self.p = subprocess.Popen([str(ESTIMATOR), "--ros-args", *SMALL, *params], env=env,
-                                  cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True, start_new_session=True)
+        super().__init__([str(ESTIMATOR), "--ros-args", *SMALL, *params], env, cwd)
         self.started = time.monotonic()
-        self.lines: list[str] = []
-        self._pump = threading.Thread(target=self._read, daemon=True)
-        self._pump.start()
-
-    def _read(self) -> None:
-        assert self.p.stdout is not None
-        for line in self.p.stdout:
-            self.lines.append(line)
-
-    @property
-    def output(self) -> str:
-        return "".join(self.lines)
 
     def wait_for(self, cond, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -123,7 +108,7 @@ class Estimator:
         if status is None:
             self.p.kill()
         self.p.wait()
-        self._pump.join(timeout=5)
+        self.join_output()
         return status, elapsed, left
 
 
@@ -154,40 +139,20 @@ def player(env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Ite
 @pytest.fixture(scope="module")
 def client(env: dict[str, str]) -> Iterator[object]:
     """A node of this process: sees the maps, sends requests (spun in a thread)."""
-    import rclpy
     from nav_msgs.msg import OccupancyGrid
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
     from sngnn_interfaces.srv import GetCompliance
     from sngnn_ros.ros.node import MAP_QOS
 
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
-    node = rclpy.create_node("stop_test", context=ctx)
-    node.maps = 0  # type: ignore[attr-defined]
+    with spinning_node("stop_test", int(env["ROS_DOMAIN_ID"])) as node:
+        node.maps = 0  # type: ignore[attr-defined]
 
-    def count(_msg: object) -> None:
-        node.maps += 1  # type: ignore[attr-defined]
+        def count(_msg: object) -> None:
+            node.maps += 1  # type: ignore[attr-defined]
 
-    node.create_subscription(OccupancyGrid, "social_costmap", count, MAP_QOS)
-    node.srv = node.create_client(GetCompliance, "get_compliance")  # type: ignore[attr-defined]
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    stop = threading.Event()
-
-    def spin() -> None:
-        while not stop.is_set():
-            ex.spin_once(timeout_sec=0.05)
-
-    t = threading.Thread(target=spin, daemon=True)
-    t.start()
-    yield node
-    stop.set()
-    t.join(timeout=5)
-    ex.shutdown()
-    node.destroy_node()
-    rclpy.shutdown(context=ctx)
+        node.create_subscription(OccupancyGrid, "social_costmap", count, MAP_QOS)
+        node.srv = node.create_client(GetCompliance, "get_compliance")  # type: ignore[attr-defined]
+        yield node
 
 
 def big_request(n: int) -> object:
