@@ -19,7 +19,12 @@ import sys
 import numpy as np
 
 from sngnn_ros.core.adaptive import adaptive_compliance
-from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
+from sngnn_ros.core.costmap import (
+    GridGeometry,
+    HeadingPolicy,
+    compliance_to_cost,
+    compute_costmap,
+)
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.resources import default_model_path
 from sngnn_ros.core.scene import read_socnav1
@@ -51,8 +56,10 @@ def main(argv: list[str] | None = None) -> int:
     pol = HeadingPolicy.fixed(0.0) if heads == 1 else HeadingPolicy.around(int(heads), "min")
     plan = est.plan(sc)
     ex = compute_costmap(est, sc, grid, pol, plan=plan)
-    ad = compute_costmap(est, sc, grid, pol, plan=plan, evaluation="adaptive")
-    d = ad.cost.astype(int) - ex.cost.astype(int)
+    ad = adaptive_compliance(est, plan, sc, (grid.origin_x, grid.origin_y), res, ex.inside,
+                             pol.yaws, pol.aggregate)  # what compute_costmap's adaptive runs
+    ad_cost = compliance_to_cost(np.where(ex.inside, ad.compliance, 1.0))
+    d = ad_cost.astype(int) - ex.cost.astype(int)
     d[~ex.inside] = 0
     print(f"{a.scene}: {int(ex.inside.sum())} cells, max |d| {np.abs(d).max()}, "
           f"> 2: {(np.abs(d) > 2).sum()}, poses {ad.n_poses} / {ex.n_poses}")
@@ -60,8 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     order = np.argsort(-np.abs(d[rows, cols]))[: a.top]
     ents = {e.id: e for e in (*sc.humans, *sc.objects)}
     room = np.vstack([sc.room, sc.room[:1]])
-    block = adaptive_compliance(est, plan, sc, (grid.origin_x, grid.origin_y), res,
-                                ex.inside, pol.yaws, pol.aggregate).block
+    block = ad.block
     for i in order:
         r, c = rows[i], cols[i]
         x = grid.origin_x + (c + 0.5) * res
@@ -72,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         dw = min(seg_dist(x, y, *room[k], *room[k + 1]) for k in range(len(room) - 1))
         b = f" block {block[r, c]}" if block[r, c] else " scored"
         print(f"  cell ({r},{c}) x {x:+.3f} y {y:+.3f}: exact {ex.cost[r, c]:3d} adaptive "
-              f"{ad.cost[r, c]:3d} ({d[r, c]:+d}){b}; entity {de:.2f} m, link {dl:.2f} m, "
+              f"{ad_cost[r, c]:3d} ({d[r, c]:+d}){b}; entity {de:.2f} m, link {dl:.2f} m, "
               f"wall {dw:.2f} m")
     if a.png:
         import matplotlib
@@ -83,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         fig, ax = plt.subplots(1, 3, figsize=(15, 5))
         ext = (grid.origin_x, grid.origin_x + grid.width * res,
                grid.origin_y, grid.origin_y + grid.height * res)
-        for k, (img, title) in enumerate(((ex.cost, "exact"), (ad.cost, "adaptive"),
+        for k, (img, title) in enumerate(((ex.cost, "exact"), (ad_cost, "adaptive"),
                                           (d, "adaptive - exact"))):
             m = np.where(ex.inside, img, np.nan)
             ax[k].imshow(m, origin="lower", extent=ext,
