@@ -15,13 +15,14 @@ from __future__ import annotations
 import contextlib
 import os
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["WAIT", "Collected", "ros_domain", "spinning_node", "wait_for"]
+__all__ = ["WAIT", "Collected", "installed_env", "ros_domain", "spinning_node", "wait_for"]
 
 WAIT = 20.0  # [s] generous: two cores, someone may be training
 
@@ -41,6 +42,16 @@ def wait_for(cond: Callable[[], Any], timeout: float = WAIT, what: str = "condit
             return value
         time.sleep(0.02)
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+def installed_env() -> dict[str, str]:
+    """The environment for the installed executables: this worker's domain, this venv's
+    ament prefix, unbuffered output, no PYTHONPATH (the source tree must not shadow them)."""
+    e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    e.update(ROS_DOMAIN_ID=str(ros_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+             AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
+             RCUTILS_LOGGING_BUFFERED_STREAM="1")
+    return e
 
 
 class Collected:

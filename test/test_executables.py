@@ -7,7 +7,6 @@ environment (no PYTHONPATH: the installed package, not the source tree).
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -15,7 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from harness import Collected, ros_domain
+from harness import Collected, installed_env
 
 BIN = Path(sys.executable).parent
 EXES = {name: BIN / name for name in ("estimator", "scene_player")}
@@ -31,11 +30,7 @@ pytestmark = [
 
 @pytest.fixture(scope="module")
 def env() -> dict[str, str]:
-    e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    e.update(ROS_DOMAIN_ID=str(ros_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-             AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
-             RCUTILS_LOGGING_BUFFERED_STREAM="1")
-    return e
+    return installed_env()
 
 
 class Proc(Collected):

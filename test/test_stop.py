@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from harness import Collected, ros_domain, spinning_node
+from harness import Collected, installed_env, spinning_node
 
 BIN = Path(sys.executable).parent
 ESTIMATOR, PLAYER = BIN / "estimator", BIN / "scene_player"
@@ -114,11 +114,7 @@ class Estimator(Collected):
 
 @pytest.fixture(scope="module")
 def env() -> dict[str, str]:
-    e = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    e.update(ROS_DOMAIN_ID=str(ros_domain()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-             AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
-             RCUTILS_LOGGING_BUFFERED_STREAM="1")
-    return e
+    return installed_env()
 
 
 @pytest.fixture(scope="module")
