@@ -359,6 +359,25 @@ def test_worker_pool_matches_sequential_and_is_thread_safe(shipped, fixture_scen
         ComplianceEstimator(shipped.model, workers=0)
 
 
+@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+def test_the_c_forward_reads_and_writes_whole_cache_lines(shipped):
+    """The weights and every thread's workspace start a cache line: from a base
+    numpy leaves 16-byte aligned, the same map took up to 1.4x as long."""
+    from sngnn_ros.core.kernel import ALIGN, aligned_empty
+
+    for n in (1, 15, 16, 1000, 123_457):
+        a = aligned_empty(n)
+        assert a.size == n and a.dtype == np.float32 and a.ctypes.data % ALIGN == 0
+    est = ComplianceEstimator(shipped.model, workers=1)
+    assert est._kweights is not None and est._kweights.pool.ctypes.data % ALIGN == 0
+    for n in (100, 10_000, 1_000_000):  # grown, then reused
+        assert est._workspace(n).ctypes.data % ALIGN == 0
+    # the pool still holds the model: the packed weights give the loop's scores
+    sc = Scene(humans=(Entity(1, 1.0, 0.0, math.pi),), room=ROOM)
+    poses = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 1.0]])
+    np.testing.assert_allclose(est.score(sc, poses), est.score_reference(sc, poses), atol=1e-5)
+
+
 def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,
                                                              monkeypatch):
     """Torch backend: with workers > 1 no pass runs in the caller's thread, whose torch

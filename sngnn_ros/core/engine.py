@@ -337,7 +337,7 @@ class ComplianceEstimator:
         """
         ws = getattr(self._local, "ws", None)
         if ws is None or ws.size < n:
-            ws = np.empty(n, dtype=np.float32)
+            ws = ckernel.aligned_empty(n)
             self._local.ws = ws
         return ws
 

@@ -38,6 +38,22 @@ def _pad16(n: int) -> int:
     return -(-n // 16) * 16
 
 
+ALIGN = 64  # bytes: a cache line, and whole AVX-512 vectors
+
+
+def aligned_empty(n: int) -> NDArray[np.float32]:
+    """An uninitialised float32 array of n whose first element starts a cache line.
+
+    The kernel's rows are whole 16-float vectors, so from such a base no vector
+    load or store straddles two cache lines. numpy's buffers are only 16-byte
+    aligned: the same map took up to 1.4x as long, depending on where the
+    workspace and the weights happened to lie (docs/speed.md, "Alignment").
+    """
+    raw = np.empty(n + ALIGN // 4, dtype=np.float32)
+    skip = (-raw.ctypes.data % ALIGN) // 4
+    return raw[skip : skip + n]
+
+
 @dataclass(frozen=True)
 class KernelWeights:
     """A model's folded layers, padded and pooled for the C forward."""
@@ -96,8 +112,11 @@ class KernelWeights:
                 w_off.append(put(padded(fl.weight.numpy())))
                 b_off.append(put(padded(fl.bias.numpy())))
         last = len(layers) - 1
+        pool = aligned_empty(size)
+        if parts:
+            np.concatenate(parts, out=pool, casting="same_kind")
         return cls(
-            pool=np.concatenate(parts).astype(np.float32) if parts else np.zeros(0, np.float32),
+            pool=pool,
             spad=tuple(spad), heads=tuple(fl.heads for fl in layers),
             units=tuple(fl.units for fl in layers),
             acts=tuple(0 if i == last else _ACT[activation] for i in range(len(layers))),
