@@ -46,12 +46,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .engine import ComplianceEstimator, ScenePlan
 from .scene import Scene
+
+if TYPE_CHECKING:  # the engine (and torch) only where a map is computed
+    from .engine import ComplianceEstimator, ScenePlan
 
 __all__ = ["AdaptiveSettings", "EvaluationCancelled", "adaptive_compliance"]
 

@@ -11,14 +11,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .adaptive import AdaptiveSettings, EvaluationCancelled, adaptive_compliance
-from .engine import ComplianceEstimator, ScenePlan
 from .scene import Scene, SceneError
+
+if TYPE_CHECKING:  # the engine (and torch) only where a map is computed
+    from .engine import ComplianceEstimator, ScenePlan
 
 UNKNOWN = -1
 LETHAL = 100

@@ -47,15 +47,17 @@ import threading
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..core.adaptive import AdaptiveSettings, EvaluationCancelled
 from ..core.costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
-from ..core.engine import ComplianceEstimator, ScenePlan
 from ..core.scene import Scene
+
+if TYPE_CHECKING:  # torch is imported only where the model is loaded: with the worker
+    from ..core.engine import ComplianceEstimator, ScenePlan  # process, not in the node
 
 __all__ = [
     "Cancelled",
@@ -193,6 +195,8 @@ class LocalScorer:
 
     def __init__(self, model_path: str, chunk: int, workers: int | None) -> None:
         try:
+            from ..core.engine import ComplianceEstimator
+
             self._est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
         except Exception as exc:  # noqa: BLE001 - any load failure is a clear start-up error
             raise ScorerError(f"cannot load the model '{model_path}': {exc}") from exc
@@ -248,6 +252,8 @@ def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any
 def _serve(model_path: str, chunk: int, workers: int | None, map_conn: Any,
            score_conn: Any, cancel: Any) -> None:
     try:
+        from ..core.engine import ComplianceEstimator
+
         est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which fails to start
         map_conn.send(("error", f"cannot load the model '{model_path}': "
