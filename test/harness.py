@@ -1,5 +1,6 @@
-"""Helpers the ROS tests share: the DDS domain of this test process, waiting for a condition,
-a child process whose output is collected, a node of the test process spun in a thread.
+"""Helpers the tests share: the DDS domain of this test process, waiting for a condition,
+a child process whose output is collected, a node of the test process spun in a thread,
+an optional oracle module imported only by the tests that use it.
 
 `ros_domain`: the domain a test's nodes use, this test process's own (test/conftest.py).
 
@@ -108,3 +109,23 @@ def spinning_node(name: str, domain_id: int) -> Iterator[Any]:
         ex.shutdown()
         node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+class LazyModule:
+    """An optional module, imported at its first attribute access in a test, which is
+    skipped (with `reason`) where the module is not installed.
+
+    Every pytest-xdist worker collects every test module, so a module-level import of
+    an oracle such as PyTorch Geometric (~2 CPU-s on top of torch) would be paid by
+    each worker, not only by the one that runs its tests.
+    """
+
+    def __init__(self, name: str, reason: str) -> None:
+        self._name, self._reason = name, reason
+
+    def __getattr__(self, attr: str) -> Any:
+        if attr.startswith("_"):  # pytest's collection probes module members (__test__, ...)
+            raise AttributeError(attr)
+        import pytest
+
+        return getattr(pytest.importorskip(self._name, reason=self._reason), attr)

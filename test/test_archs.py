@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from harness import LazyModule
 
 from sngnn_ros.core.archs import ARCHS, ArchConfig, GCNLayer, GGNNLayer, RGCNLayer, make_config
 from sngnn_ros.core.engine import ComplianceEstimator
@@ -20,7 +21,7 @@ from sngnn_ros.core.scene import LabelledScene, mirror, points_in_polygon
 from sngnn_ros.offline.data import GraphSet
 from sngnn_ros.offline.train import TrainConfig, train
 
-pyg_nn = pytest.importorskip("torch_geometric.nn", reason="needs torch-geometric (test extra)")
+pyg_nn = LazyModule("torch_geometric.nn", reason="needs torch-geometric (test extra)")
 
 ATOL = 1e-5
 R = len(EDGE_TYPES)

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from harness import LazyModule
 
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.graph import build_topology, featurize
@@ -18,7 +19,7 @@ from sngnn_ros.core.model import GAT, GATConfig, GATLayer
 from sngnn_ros.core.scene import LabelledScene, points_in_polygon
 from sngnn_ros.offline.data import GraphSet
 
-pyg_nn = pytest.importorskip("torch_geometric.nn", reason="needs torch-geometric (test extra)")
+pyg_nn = LazyModule("torch_geometric.nn", reason="needs torch-geometric (test extra)")
 
 ATOL = 1e-5
 
