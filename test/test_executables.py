@@ -142,6 +142,21 @@ def test_bad_parameter_is_fatal_at_start_up(env, tmp_path) -> None:
     assert proc.returncode != 0 and "grid_mode" in out, out
 
 
+@pytest.mark.parametrize("exe", ["estimator", "scene_player"])
+@pytest.mark.parametrize(("ros_args", "why"), [
+    (["--ros-args", "--bogus"], "unknown --bogus"),
+    (["--ros-args", "-p"], "trailing -p flag"),
+])
+def test_bad_ros_arguments_are_a_usage_error(env, tmp_path, exe, ros_args, why) -> None:
+    """A typo in --ros-args: exit status 2 and one line saying so, not a traceback."""
+    proc = subprocess.run([str(EXES[exe]), *ros_args], env=env, cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 2, out
+    assert f"{exe}: bad ROS arguments: " in proc.stderr and why in proc.stderr, out
+    assert "Traceback" not in out
+
+
 def test_demo_fails_clearly_when_the_estimator_cannot_start(env, tmp_path) -> None:
     e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 25) % 102))
     proc = subprocess.run(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -27,6 +29,29 @@ def request_stop(signum: int, frame: Any) -> None:
 def stopping() -> bool:
     """A stop was asked for (`request_stop`), or rclpy's context is shut down."""
     return _STOP.is_set() or not rclpy.ok()
+
+
+def init_ros(executable: str, args: list[str] | None) -> bool:
+    """`rclpy.init(args=args)`; False, with one line on stderr, where the ROS arguments
+    cannot be parsed (an unknown `--ros-args` flag, `-p` without a `name:=value`): a
+    typo on the command line is a usage error (the caller exits with 2), not a traceback.
+    """
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as exc:  # rclpy's RCLError and UnknownROSArgsError
+        if rclpy.ok():
+            raise
+        bad_ros_arguments(executable, exc)
+        return False
+    return True
+
+
+def bad_ros_arguments(executable: str, exc: RuntimeError) -> None:
+    """Say on stderr that rclpy refused the command line's ROS arguments, and why."""
+    why = str(exc)
+    if type(exc).__name__ == "UnknownROSArgsError":  # its text is the list of them, repr'd
+        why = "unknown " + " ".join(re.findall(r"'([^']*)'", why) or [why])
+    print(f"{executable}: bad ROS arguments: {why}", file=sys.stderr)
 
 
 def run_node(name: str, build: Callable[[], Any], spin: Callable[[Any], None],

@@ -32,7 +32,6 @@ import time
 from collections import Counter
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import OccupancyGrid
@@ -79,7 +78,7 @@ from ..estimator.pipeline import (
 )
 from ..estimator.scheduler import MapScheduler
 from ..estimator.scorer import Cancelled, ScorerError
-from .entry import run_node
+from .entry import init_ros, run_node
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
 from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS
@@ -589,7 +588,8 @@ def make_executor(kind: str) -> Any:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of the `estimator` executable; returns the exit status."""
-    rclpy.init(args=args)
+    if not init_ros("estimator", args):
+        return 2
 
     def spin(node: SocialCostmapNode) -> None:
         executor = make_executor(node.config.executor)

@@ -52,7 +52,7 @@ from sngnn_ros.msg_adapters import (
 from ..core.resources import ResourceError, default_scene_path
 from ..core.scene import LabelledScene, Scene, SceneError, read_socnav1
 from ..estimator.pipeline import InteractionRef
-from .entry import run_node
+from .entry import bad_ros_arguments, init_ros, run_node
 from .qos import LATCHED_QOS, STREAM_QOS
 
 NODE_NAME = "scene_player"
@@ -160,8 +160,14 @@ def main(args: list[str] | None = None) -> int:
     import sys
 
     argv = sys.argv if args is None else args
-    defaults = _parse(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
+    try:
+        plain = remove_ros_args(argv)
+    except RuntimeError as exc:  # a malformed --ros-args part
+        bad_ros_arguments("scene_player", exc)
+        return 2
+    defaults = _parse(plain[1:])
+    if not init_ros("scene_player", argv):
+        return 2
     return run_node(NODE_NAME, lambda: ScenePlayer(defaults), rclpy.spin,
                     (SceneError, ResourceError, OSError, ParameterException))
 
