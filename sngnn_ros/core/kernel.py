@@ -47,7 +47,8 @@ def aligned_empty(n: int) -> NDArray[np.float32]:
     The kernel's rows are whole 16-float vectors, so from such a base no vector
     load or store straddles two cache lines. numpy's buffers are only 16-byte
     aligned: the same map took up to 1.4x as long, depending on where the
-    workspace and the weights happened to lie (docs/speed.md, "Alignment").
+    workspace and the weights happened to lie (docs/speed.md, "Buffers aligned to
+    cache lines").
     """
     raw = np.empty(n + ALIGN // 4, dtype=np.float32)
     skip = (-raw.ctypes.data % ALIGN) // 4
