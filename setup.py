@@ -75,7 +75,7 @@ setup(
         "console_scripts": [
             "sngnn = sngnn_ros.cli:main",
             "estimator = sngnn_ros.ros.estimator_main:main",
-            "scene_player = sngnn_ros.ros.player:main",
+            "scene_player = sngnn_ros.ros.player_main:main",
         ],
     },
 )

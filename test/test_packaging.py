@@ -30,7 +30,7 @@ PREFIX = Path(sys.prefix)
 EXECUTABLES = {
     "sngnn": "sngnn_ros.cli",
     "estimator": "sngnn_ros.ros.estimator_main",
-    "scene_player": "sngnn_ros.ros.player",
+    "scene_player": "sngnn_ros.ros.player_main",
 }
 # Folders that make up the ament_python package (copied into a colcon workspace).
 PACKAGE_ITEMS = (

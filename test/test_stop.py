@@ -1,4 +1,5 @@
-"""Issue 25: SIGINT or SIGTERM at any moment of its life stops the installed `estimator`.
+"""Issue 25: SIGINT or SIGTERM at any moment of its life stops the installed `estimator`
+(and the `scene_player`).
 
 Every stop must end every process of the estimator (the node and its inference
 process) within `STOP_LIMIT_S` of the signal, with exit status 0, no traceback,
@@ -69,17 +70,18 @@ def children_of(pid: int) -> list[int]:
         return []
 
 
-class Estimator(Collected):
-    """The installed executable in a session of its own, its output collected."""
+class Installed(Collected):
+    """An installed executable in a session of its own, its output collected."""
 
-    def __init__(self, env: dict[str, str], cwd: Path, params: list[str]) -> None:
-        super().__init__([str(ESTIMATOR), "--ros-args", *SMALL, *params], env, cwd)
+    def __init__(self, cmd: list[str], env: dict[str, str], cwd: Path) -> None:
+        super().__init__(cmd, env, cwd)
+        self.name = Path(cmd[0]).name
         self.started = time.monotonic()
 
     def wait_for(self, cond, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not cond():
-            assert self.p.poll() is None, f"estimator exited before {what}:\n{self.output}"
+            assert self.p.poll() is None, f"{self.name} exited before {what}:\n{self.output}"
             assert time.monotonic() < deadline, f"no {what} in {timeout:g} s:\n{self.output}"
             time.sleep(0.01)
 
@@ -110,6 +112,11 @@ class Estimator(Collected):
         self.p.wait()
         self.join_output()
         return status, elapsed, left
+
+
+class Estimator(Installed):
+    def __init__(self, env: dict[str, str], cwd: Path, params: list[str]) -> None:
+        super().__init__([str(ESTIMATOR), "--ros-args", *SMALL, *params], env, cwd)
 
 
 @pytest.fixture(scope="module")
@@ -230,6 +237,26 @@ CASES = [  # (moment, signal, to the group, parameters)
                               f"{'-inproc' if p else ''}" for m, s, g, p in CASES])
 def test_a_stop_is_clean(env, player, client, tmp_path, moment, sig, group, params) -> None:
     stop_at(env, tmp_path, client, moment, sig, group, params)
+
+
+@pytest.mark.parametrize("moment, sig", [(0.05, INT), (0.05, TERM), (0.3, INT), (0.3, TERM),
+                                         ("publishing", INT), ("publishing", TERM)],
+                         ids=lambda v: v.name if isinstance(v, signal.Signals) else str(v))
+def test_the_scene_player_stops_cleanly(env, tmp_path, moment, sig) -> None:
+    """The scene_player too: during its imports (before any handler of rclpy's) and while it
+    publishes, exit status 0 within the limit, nothing left, no traceback."""
+    player = Installed([str(PLAYER), "--rate", "20"], env, tmp_path)
+    if moment == "publishing":
+        player.wait_for(lambda: "publishing SocNav1 scene" in player.output, 60, "publishing")
+    else:
+        time.sleep(moment)
+    status, elapsed, left = player.stop(sig, group=False)
+    what = f"{signal.Signals(sig).name} to the scene_player at {moment}"
+    out = player.output
+    assert status == 0, f"{what}: exit status {status}\n{out}"
+    assert not left and elapsed < STOP_LIMIT_S, f"{what}: {left} left after {elapsed:.1f} s"
+    bad = [w for w in BAD_WORDS if w in out]
+    assert not bad, f"{what}: {bad} in the output\n{out}"
 
 
 @pytest.mark.slow

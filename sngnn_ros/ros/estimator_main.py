@@ -8,7 +8,8 @@ once (nothing is running yet). Then SIGINT and SIGTERM both become a Ctrl-C
 so a signal during ``configure`` (the model loads, the inference process
 starts), during a map or a service call, or while the node idles ends the
 same way: the node's teardown stops the inference process, exit status 0, no
-traceback (issue #25); the process then ends with ``os._exit`` (`_leave`).
+traceback (issue #25); the process then ends with ``os._exit``
+(`quick_exit.leave`).
 rclpy's own handlers, installed by ``rclpy.init``, shut its context down and
 then call these. The inference process re-imports the main script when it is
 spawned: this module keeps that cheap too.
@@ -16,50 +17,19 @@ spawned: this module keeps that cheap too.
 
 from __future__ import annotations
 
-import ctypes
-import os
 import signal
 import sys
-from typing import Any, NoReturn
+from typing import NoReturn
+
+from .quick_exit import exit_at_once, leave
 
 __all__ = ["main"]
-
-
-def _leave(status: int) -> NoReturn:
-    """Flush and end the process now, skipping the interpreter's finalisation.
-
-    Everything of the node is already torn down (the node destroyed, rclpy shut
-    down, its log flushed, the inference process stopped). What finalisation
-    would still do is destroy torch's and DDS's C++ state while threads may
-    be alive, which is where "terminate called without an active exception"
-    comes from, and it took longer than the node's own teardown (over a
-    second on a loaded machine, against test_stop.py's 2 s limit).
-    """
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):
-            pass
-    try:  # and C's: rcutils logs through C stdio, buffered with RCUTILS_LOGGING_BUFFERED_STREAM
-        ctypes.CDLL(None).fflush(None)  # (a fatal "cannot start" line was lost at times)
-    except (OSError, AttributeError):
-        pass
-    os._exit(status)
-
-
-def _exit_now(signum: int, frame: Any) -> None:
-    """A signal during the imports: nothing has started yet (no DDS, no child): leave.
-
-    (An exception raised into a C extension's initialisation would surface as
-    "ImportError: initialization failed" with a traceback instead.)
-    """
-    _leave(0)
 
 
 def main(args: list[str] | None = None) -> NoReturn:
     """Run the estimator node (`sngnn_ros.ros.node.main`) and exit with its status."""
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _exit_now)
+        signal.signal(sig, exit_at_once)
     from ..estimator.scorer import close_all
     from .entry import request_stop
     from .node import main as node_main
@@ -74,7 +44,7 @@ def main(args: list[str] | None = None) -> NoReturn:
         close_all()  # an inference process whose close a second signal cut short
     except KeyboardInterrupt:
         close_all()
-    _leave(status)
+    leave(status)
 
 
 if __name__ == "__main__":
