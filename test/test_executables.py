@@ -157,6 +157,21 @@ def test_bad_ros_arguments_are_a_usage_error(env, tmp_path, exe, ros_args, why) 
     assert "Traceback" not in out
 
 
+def test_tools_estimator_start_reports_the_node_process_without_torch(env) -> None:
+    """`tools/estimator_start` (docs/node.md's start-up figures) runs and says what it measured."""
+    import re
+
+    tool = Path(__file__).resolve().parents[1] / "tools" / "estimator_start"
+    proc = subprocess.run(["bash", str(tool), "1"], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    m = re.fullmatch(r"start 1: active after ([\d.]+) s, node process (\d+) MiB resident, "
+                     r"torch in it: (yes|no), CPU ([\d.]+) s", proc.stdout.strip())
+    assert m, proc.stdout
+    assert float(m[1]) > 0 and int(m[2]) > 10 and float(m[4]) > 0
+    assert m[3] == "no"
+
+
 def test_demo_fails_clearly_when_the_estimator_cannot_start(env, tmp_path) -> None:
     e = dict(env, ROS_DOMAIN_ID=str((int(env["ROS_DOMAIN_ID"]) + 25) % 102))
     proc = subprocess.run(
