@@ -9,7 +9,7 @@ so a signal during ``configure`` (the model loads, the inference process
 starts), during a map or a service call, or while the node idles ends the
 same way: the node's teardown stops the inference process, exit status 0, no
 traceback (issue #25); the process then ends with ``os._exit``
-(`quick_exit.leave`).
+(`quick_exit.run_stoppable`).
 rclpy's own handlers, installed by ``rclpy.init``, shut its context down and
 then call these. The inference process re-imports the main script when it is
 spawned: this module keeps that cheap too.
@@ -17,34 +17,35 @@ spawned: this module keeps that cheap too.
 
 from __future__ import annotations
 
-import signal
 import sys
+from collections.abc import Callable
 from typing import NoReturn
 
-from .quick_exit import exit_at_once, leave
+from .quick_exit import run_stoppable
 
 __all__ = ["main"]
 
 
-def main(args: list[str] | None = None) -> NoReturn:
-    """Run the estimator node (`sngnn_ros.ros.node.main`) and exit with its status."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, exit_at_once)
-    from ..estimator.scorer import close_all
-    from .entry import request_stop
+def _load() -> Callable[[list[str] | None], int]:
+    """The node's main, imported under the start-up handlers."""
     from .node import main as node_main
 
-    for sig in (signal.SIGINT, signal.SIGTERM):  # from now on both are a Ctrl-C
-        signal.signal(sig, request_stop)
+    return node_main
+
+
+def _close_workers() -> None:
+    """Stop an inference process whose close a second signal cut short."""
+    from ..estimator.scorer import close_all
+
     try:
-        status = node_main(args)
-    except KeyboardInterrupt:
-        status = 0
-    try:
-        close_all()  # an inference process whose close a second signal cut short
+        close_all()
     except KeyboardInterrupt:
         close_all()
-    leave(status)
+
+
+def main(args: list[str] | None = None) -> NoReturn:
+    """Run the estimator node (`sngnn_ros.ros.node.main`) and exit with its status."""
+    run_stoppable(_load, args, _close_workers)
 
 
 if __name__ == "__main__":

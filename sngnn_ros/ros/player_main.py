@@ -9,29 +9,25 @@ teardown and status 0.
 
 from __future__ import annotations
 
-import signal
 import sys
+from collections.abc import Callable
 from typing import NoReturn
 
-from .quick_exit import exit_at_once, leave
+from .quick_exit import run_stoppable
 
 __all__ = ["main"]
 
 
-def main(args: list[str] | None = None) -> NoReturn:
-    """Run the scene player (`sngnn_ros.ros.player.main`) and exit with its status."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, exit_at_once)
-    from .entry import request_stop
+def _load() -> Callable[[list[str] | None], int]:
+    """The player's main, imported under the start-up handlers."""
     from .player import main as player_main
 
-    for sig in (signal.SIGINT, signal.SIGTERM):  # from now on both are a Ctrl-C
-        signal.signal(sig, request_stop)
-    try:
-        status = player_main(args)
-    except KeyboardInterrupt:
-        status = 0
-    leave(status)
+    return player_main
+
+
+def main(args: list[str] | None = None) -> NoReturn:
+    """Run the scene player (`sngnn_ros.ros.player.main`) and exit with its status."""
+    run_stoppable(_load, args)
 
 
 if __name__ == "__main__":

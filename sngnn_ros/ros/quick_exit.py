@@ -1,19 +1,23 @@
-"""Ending an executable's process at once: during its imports, and after its node's teardown.
+"""The executables' clean stop: ending the process at once during its imports, and after
+its node's teardown.
 
 Kept free of heavy imports on purpose: the executables' entry modules
-(`estimator_main`, `player_main`) import this first, install `exit_at_once`
-for SIGINT and SIGTERM, and only then import rclpy, the messages and (the
-estimator's worker process) torch, which take seconds on a loaded machine.
+(`estimator_main`, `player_main`) run `run_stoppable`, which installs
+`exit_at_once` for SIGINT and SIGTERM before anything imports rclpy, the
+messages or torch (seconds on a loaded machine).
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+import signal
 import sys
+from collections.abc import Callable
 from typing import Any, NoReturn
 
-__all__ = ["exit_at_once", "leave"]
+__all__ = ["exit_at_once", "leave", "run_stoppable"]
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def leave(status: int) -> NoReturn:
@@ -45,3 +49,31 @@ def exit_at_once(signum: int, frame: Any) -> None:
     "ImportError: initialization failed" with a traceback instead.)
     """
     leave(0)
+
+
+def run_stoppable(load: Callable[[], Callable[[list[str] | None], int]], args: list[str] | None,
+                  after: Callable[[], None] | None = None) -> NoReturn:
+    """Run an executable's main so that SIGINT or SIGTERM at any moment is a clean stop.
+
+    A signal during `load()` (the heavy imports; it returns the main) exits at
+    once with status 0. From then on both signals are a Ctrl-C
+    (`sngnn_ros.ros.entry.request_stop`: KeyboardInterrupt in the main thread,
+    after rclpy's own handlers, installed by ``rclpy.init``, have shut its
+    context down), which the main's teardown turns into status 0. `after()`
+    runs once the main has returned (cleanup a second signal may have cut
+    short); then the process ends with `leave`.
+    """
+    for sig in _SIGNALS:
+        signal.signal(sig, exit_at_once)
+    main = load()
+    from .entry import request_stop
+
+    for sig in _SIGNALS:
+        signal.signal(sig, request_stop)
+    try:
+        status = main(args)
+    except KeyboardInterrupt:
+        status = 0
+    if after is not None:
+        after()
+    leave(status)
