@@ -239,12 +239,14 @@ def test_a_stop_is_clean(env, player, client, tmp_path, moment, sig, group, para
     stop_at(env, tmp_path, client, moment, sig, group, params)
 
 
-@pytest.mark.parametrize("moment, sig", [(0.05, INT), (0.05, TERM), (0.3, INT), (0.3, TERM),
+@pytest.mark.parametrize("moment, sig", [(0.3, INT), (0.3, TERM), (0.5, INT), (0.5, TERM),
                                          ("publishing", INT), ("publishing", TERM)],
                          ids=lambda v: v.name if isinstance(v, signal.Signals) else str(v))
 def test_the_scene_player_stops_cleanly(env, tmp_path, moment, sig) -> None:
-    """The scene_player too: during its imports (before any handler of rclpy's) and while it
-    publishes, exit status 0 within the limit, nothing left, no traceback."""
+    """The scene_player too: during its imports (rclpy and the messages, before any handler
+    of rclpy's) and while it publishes, exit status 0 within the limit, nothing left, no
+    traceback. (Not earlier than 0.3 s: in the interpreter's own start-up, before the
+    entry point runs, no code of ours can take the signal; as for the estimator's cases.)"""
     player = Installed([str(PLAYER), "--rate", "20"], env, tmp_path)
     if moment == "publishing":
         player.wait_for(lambda: "publishing SocNav1 scene" in player.output, 60, "publishing")
