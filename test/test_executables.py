@@ -92,7 +92,7 @@ def test_installed_estimator_and_scene_player_make_a_map(env, procs, tmp_path) -
         assert m.info.origin.position.y == pytest.approx(-7.0)
         assert scores and 0.0 <= scores[0] <= 1.0
         # the network runs in the worker process: the node itself never loads torch
-        # (half the start-up CPU and ~190 MiB of resident memory, docs/node.md)
+        # (about 1.3 CPU-s of each start and ~185 MiB of resident memory, docs/node.md)
         with open(f"/proc/{est.p.pid}/maps", encoding="utf-8") as fh:
             assert "libtorch" not in fh.read(), "the node process loaded torch"
         ex.shutdown()

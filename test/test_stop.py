@@ -76,7 +76,6 @@ class Installed(Collected):
     def __init__(self, cmd: list[str], env: dict[str, str], cwd: Path) -> None:
         super().__init__(cmd, env, cwd)
         self.name = Path(cmd[0]).name
-        self.started = time.monotonic()
 
     def wait_for(self, cond, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -207,9 +206,14 @@ def stop_at(env: dict[str, str], tmp_path: Path, client: object, moment: Moment,
         est.stop(signal.SIGKILL, True)
         raise
     status, elapsed, left = est.stop(sig, group)
-    what = (f"{signal.Signals(sig).name} to the {'group' if group else 'process'} at {moment} "
-            f"({' '.join(params) or 'defaults'})")
-    out = est.output
+    assert_clean(f"{signal.Signals(sig).name} to the {'group' if group else 'process'} at "
+                 f"{moment} ({' '.join(params) or 'defaults'})", est, status, elapsed, left)
+
+
+def assert_clean(what: str, proc: Installed, status: int | None, elapsed: float,
+                 left: list[int]) -> None:
+    """What every stop must be (module doc): status 0, nothing left, in time, no bad word."""
+    out = proc.output
     assert status == 0, f"{what}: exit status {status}\n{out}"
     assert not left, f"{what}: processes left after {elapsed:.1f} s: {left}\n{out}"
     assert elapsed < STOP_LIMIT_S, f"{what}: took {elapsed:.2f} s\n{out}"
@@ -253,12 +257,8 @@ def test_the_scene_player_stops_cleanly(env, tmp_path, moment, sig) -> None:
     else:
         time.sleep(moment)
     status, elapsed, left = player.stop(sig, group=False)
-    what = f"{signal.Signals(sig).name} to the scene_player at {moment}"
-    out = player.output
-    assert status == 0, f"{what}: exit status {status}\n{out}"
-    assert not left and elapsed < STOP_LIMIT_S, f"{what}: {left} left after {elapsed:.1f} s"
-    bad = [w for w in BAD_WORDS if w in out]
-    assert not bad, f"{what}: {bad} in the output\n{out}"
+    assert_clean(f"{signal.Signals(sig).name} to the scene_player at {moment}", player, status,
+                 elapsed, left)
 
 
 @pytest.mark.slow

@@ -3,7 +3,7 @@ its node's teardown.
 
 Kept free of heavy imports on purpose: the executables' entry modules
 (`estimator_main`, `player_main`) run `run_stoppable`, which installs
-`exit_at_once` for SIGINT and SIGTERM before anything imports rclpy, the
+`_exit_at_once` for SIGINT and SIGTERM before anything imports rclpy, the
 messages or torch (seconds on a loaded machine).
 """
 
@@ -16,11 +16,11 @@ import sys
 from collections.abc import Callable
 from typing import Any, NoReturn
 
-__all__ = ["exit_at_once", "leave", "run_stoppable"]
+__all__ = ["run_stoppable"]
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def leave(status: int) -> NoReturn:
+def _leave(status: int) -> NoReturn:
     """Flush and end the process now, skipping the interpreter's finalisation.
 
     Everything of the node is already torn down (the node destroyed, rclpy shut
@@ -42,13 +42,13 @@ def leave(status: int) -> NoReturn:
     os._exit(status)
 
 
-def exit_at_once(signum: int, frame: Any) -> None:
+def _exit_at_once(signum: int, frame: Any) -> None:
     """Signal handler for the imports: nothing has started yet (no DDS, no child): leave.
 
     (An exception raised into a C extension's initialisation would surface as
     "ImportError: initialization failed" with a traceback instead.)
     """
-    leave(0)
+    _leave(0)
 
 
 def run_stoppable(load: Callable[[], Callable[[list[str] | None], int]], args: list[str] | None,
@@ -61,10 +61,10 @@ def run_stoppable(load: Callable[[], Callable[[list[str] | None], int]], args: l
     after rclpy's own handlers, installed by ``rclpy.init``, have shut its
     context down), which the main's teardown turns into status 0. `after()`
     runs once the main has returned (cleanup a second signal may have cut
-    short); then the process ends with `leave`.
+    short); then the process ends with `_leave`.
     """
     for sig in _SIGNALS:
-        signal.signal(sig, exit_at_once)
+        signal.signal(sig, _exit_at_once)
     main = load()
     from .entry import request_stop
 
@@ -76,4 +76,4 @@ def run_stoppable(load: Callable[[], Callable[[list[str] | None], int]], args: l
         status = 0
     if after is not None:
         after()
-    leave(status)
+    _leave(status)
