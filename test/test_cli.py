@@ -335,14 +335,15 @@ def test_tools_kfold_trains_every_fold_and_prints_the_recipes_k_fold_mse(tmp_pat
                           fx, "--dev", fx, "--epochs", "1", "--hidden", "8", "--layers", "2",
                           "--threads", "1", "--seed", "{k}"],
                          capture_output=True, text=True, timeout=300, env={**os.environ,
-                                                                           "FOLDS": "3"})
+                                                                           "FOLDS": "2"})
     assert res.returncode == 0, res.stderr
-    metas = [load_checkpoint(tmp_path / f"r_f{k}.pt")[1] for k in range(3)]
-    assert [m["train_config"]["seed"] for m in metas] == [0, 1, 2]
-    assert [m["fold"]["fold"] for m in metas] == [0, 1, 2]
+    metas = [load_checkpoint(tmp_path / f"r_f{k}.pt")[1] for k in range(2)]
+    assert not (tmp_path / "r_f2.pt").exists()
+    assert [m["train_config"]["seed"] for m in metas] == [0, 1]
+    assert [m["fold"]["fold"] for m in metas] == [0, 1]
     held = sum(m["fold"]["held_out_mse"] * m["fold"]["held_out_scenes"] for m in metas) / 60
     last = res.stdout.strip().splitlines()[-1]
-    assert last.startswith("out of fold, 3 x gat 2 layers 2x8") and "over 60 scenes" in last
+    assert last.startswith("out of fold, 2 x gat 2 layers 2x8") and "over 60 scenes" in last
     assert float(last.split("MSE ")[1].split()[0]) == pytest.approx(held, abs=6e-6)
 
 

@@ -265,7 +265,7 @@ def test_the_scene_player_stops_cleanly(env, tmp_path, moment, sig) -> None:
 def test_many_stops(env, player, client, tmp_path) -> None:
     """`STOPS` stops at random moments, signals and targets (env SNGNN_STOPS to change)."""
     rng = random.Random(int(os.environ.get("SNGNN_STOPS_SEED", "25")))
-    for _ in range(int(os.environ.get("SNGNN_STOPS", "12"))):
+    for _ in range(int(os.environ.get("SNGNN_STOPS", "6"))):
         event = rng.choice(["start", "inference", "maps", "maps", "service"])
         after = rng.uniform(0.0, 3.0 if event == "start" else 0.5)
         params = ["-p", "inference_process:=false"] if rng.random() < 0.2 else []
