@@ -261,7 +261,7 @@ def _adaptive_settings(args: argparse.Namespace):
     from .core.adaptive import AdaptiveSettings
 
     return AdaptiveSettings.for_tolerance(args.tolerance, max_range=args.max_range,
-                                          coarse_m=args.coarse_m)
+                                          coarse_m=args.coarse_m, recheck=args.recheck)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -476,6 +476,10 @@ def _adaptive_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-range", type=float, default=None,
                    help="adaptive: a block whose values span more than this [cost units] is "
                         f"refined (default {d.max_range / d.tolerance:g} x tolerance)")
+    p.add_argument("--recheck", type=float, default=d.recheck,
+                   help="adaptive: a block whose surplus is within this fraction of the "
+                        "tolerance of it gets its sub-block centres scored too (default "
+                        f"{d.recheck:g}; 0 = off)")
 
 
 def build_parser() -> argparse.ArgumentParser:

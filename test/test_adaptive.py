@@ -206,6 +206,75 @@ def test_cell_at_a_person_is_scored(est):
     assert res.scored[near <= AdaptiveSettings().entity_cell_m].all()
 
 
+# ------------------------------------------------------------ synthetic fields
+class _Field:
+    """A stand-in for the estimator whose compliance is `f(x, y, yaw)` (arrays)."""
+
+    def __init__(self, f):
+        self.f = f
+        self.poses = 0
+
+    def score_plan(self, plan, poses):
+        self.poses += len(poses)
+        return self.f(poses[:, 0], poses[:, 1], poses[:, 2]).astype(np.float32)
+
+
+def _field_maps(field, grid, headings, settings=None):
+    """The exact field at the grid's cell centres (headings aggregated) and the adaptive one."""
+    inside = np.ones((grid.height, grid.width), dtype=bool)
+    xy = grid.cell_centres()
+    per = np.stack([field.f(xy[:, 0], xy[:, 1], np.full(len(xy), y)) for y in headings.yaws])
+    exact = (per.min(0) if headings.aggregate == "min" else per.mean(0)).reshape(inside.shape)
+    res = adaptive_compliance(field, None, Scene((), room=SQUARE), (grid.origin_x, grid.origin_y),
+                              grid.resolution, inside, headings.yaws, headings.aggregate,
+                              settings)
+    return exact, res
+
+
+def test_the_worst_heading_keeps_its_creases():
+    """The worst of several headings is creased where the worst heading changes. Each heading
+    is interpolated on its own, the worst taken after: here every heading's field is a plane,
+    so the map is exact although interpolating the worst would miss the creases."""
+    headings = HeadingPolicy.around(8, "min")
+    field = _Field(lambda x, y, yaw: 0.6 + 0.06 * (np.cos(yaw) * x + np.sin(yaw) * y))
+    grid = GridGeometry(-3.2, -3.2, 0.05, 128, 128)
+    exact, res = _field_maps(field, grid, headings)
+    top = res.top
+    assert 100.0 * np.abs(_coarse_prediction(exact, top) - exact).max() > BOUND, "creased"
+    assert np.abs(res.compliance - exact).max() < 1e-5
+    assert field.poses < 0.05 * exact.size * len(headings.yaws)
+
+
+def test_a_spike_between_the_probes_of_a_barely_smooth_block_is_found():
+    """A one-cell spike of 10 cost units at a sub-block centre, in a block whose 3 x 3 probes
+    fit the bilinear prediction to 1.9 units (tolerance 2): the second look (`recheck`) scores
+    the sub-block centres of such a block and finds it; without it the spike is interpolated
+    away (what scene 08926 B did to a 0.4 m bump of one candidate model's field)."""
+    res_m = 0.1
+    grid = GridGeometry(-1.6, -1.6, res_m, 32, 32)  # 2 x 2 top blocks of 16 cells
+
+    def at(r, c):  # cell centre
+        return -1.6 + (c + 0.5) * res_m, -1.6 + (r + 0.5) * res_m
+
+    def tent(x, y, peak, w, h):  # a square pyramid: piecewise bilinear, zero beyond w
+        return h * np.clip(1.0 - np.maximum(np.abs(x - peak[0]), np.abs(y - peak[1])) / w, 0, 1)
+
+    spike = at(2, 2)  # centre of the first sub-block of the 8-cell block at (0, 0)
+
+    def f(x, y, yaw):
+        return (0.5 + tent(x, y, at(8, 8), 0.8, 0.05)  # the top block refines (5 units)
+                + tent(x, y, at(4, 4), 0.4, 0.0065)  # block (0, 0): surplus 1.25 + 0.65
+                - 0.1 * np.exp(-((x - spike[0]) ** 2 + (y - spike[1]) ** 2) / (2 * 0.04 ** 2)))
+
+    headings = HeadingPolicy.fixed(0.0)
+    for recheck, missed in ((0.0, True), (AdaptiveSettings().recheck, False)):
+        exact, res = _field_maps(_Field(f), grid, headings, AdaptiveSettings(recheck=recheck))
+        err = 100.0 * np.abs(res.compliance - exact)
+        assert (err[2, 2] > 8) == missed, (recheck, err[2, 2])
+        if not missed:
+            assert res.scored[2, 2] and err.max() <= BOUND
+
+
 # ------------------------------------------------------------ the error report
 def test_map_stats_are_computed_from_the_maps():
     st = MapStats("k")

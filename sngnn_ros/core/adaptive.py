@@ -19,7 +19,14 @@ local variation:
    bilinear interpolation of the 3 × 3 values. Otherwise the block splits
    into its four s/2 sub-blocks, which are tested the same way.
    A block whose 3 × 3 values span more than `max_range` also splits: in a
-   steep field a curvature can hide between the probes.
+   steep field a curvature can hide between the probes. A block that passes
+   by a hair (its surplus within `recheck` × `tolerance` of the tolerance)
+   gets a second look: the centres of its four sub-blocks are scored too, and
+   one more than `tolerance` off the bilinear prediction of its sub-block's
+   corners splits the block after all. (A bump narrower than the probe
+   spacing shows up, if at all, as a surplus just under the tolerance; the
+   points scored are the children's own centres, so nothing is wasted when
+   the block splits.)
 3. A block of 2 × 2 cells (children of a split 4 × 4 one) has its centre
    scored; when that is within `fine_tolerance` of its corners' mean (and the
    five span at most `max_range`) its edge midpoints are interpolated,
@@ -34,11 +41,15 @@ local variation:
 Every pose of a level (all its new lattice points × all headings) is scored in
 one `score_plan` call, and the heading aggregate (min or mean) is taken per
 point before the surplus test, so the refinement follows the published field
-and the headings share the lattice. Scored cells hold exactly what the exact
-map holds (the same poses, the same aggregate); the others hold interpolated
-compliance. Points outside the room (block corners beyond the wall) are
-scored like any pose, since the network accepts any pose; they serve only as
-interpolation support and are never published.
+and the headings share the lattice. For the worst (min) of several headings,
+"bilinear prediction" is each heading's own bilinear interpolation, the worst
+taken after: the worst of smooth fields is creased where the worst heading
+changes, and interpolating the worst would fill the crease in (at the finest
+level the centre must fit the plain mean of its corners as well). Scored cells
+hold exactly what the exact map holds (the same poses, the same aggregate);
+the others hold interpolated compliance. Points outside the room (block
+corners beyond the wall) are scored like any pose, since the network accepts
+any pose; they serve only as interpolation support and are never published.
 """
 
 from __future__ import annotations
@@ -86,6 +97,10 @@ class AdaptiveSettings:
         entity_cell_m: cells whose centre is within this [m] of a human or an
             object are always scored (the network is irregular right at an
             entity, where its bearing is undefined); 0 = off.
+        recheck: a block whose surplus is within this fraction of `tolerance`
+            of the tolerance (above (1 - recheck) × tolerance) is interpolated
+            only if the centres of its four sub-blocks, scored too, are within
+            `tolerance` of their bilinear prediction; 0 = off, 1 = every block.
     """
 
     tolerance: float = 2.0
@@ -93,6 +108,7 @@ class AdaptiveSettings:
     fine_tolerance: float = 1.0
     coarse_m: float = 1.6
     entity_cell_m: float = 0.15
+    recheck: float = 0.25
 
     @classmethod
     def for_tolerance(cls, tolerance: float, max_range: float | None = None,
@@ -105,11 +121,13 @@ class AdaptiveSettings:
 
     def __post_init__(self) -> None:
         vals = (self.tolerance, self.max_range, self.fine_tolerance, self.coarse_m,
-                self.entity_cell_m)
+                self.entity_cell_m, self.recheck)
         if not all(math.isfinite(v) and v >= 0 for v in vals):
             raise ValueError(f"adaptive settings must be finite and >= 0, got {vals}")
         if self.coarse_m <= 0:
             raise ValueError("coarse_m must be > 0")
+        if self.recheck > 1:
+            raise ValueError(f"recheck must be in 0..1, got {self.recheck}")
 
 
 def top_stride(resolution: float, coarse_m: float) -> int:
@@ -132,6 +150,10 @@ class _Lattice:
         self.values = np.full(shape, np.nan, dtype=np.float32)  # heading aggregate
         self.scored = np.zeros(shape, dtype=bool)
         self.n_poses = 0
+        # the worst of several headings has creases where the worst heading changes: each
+        # heading is interpolated on its own and the worst taken after (see `interp`)
+        self.per = (np.full((len(self.yaws), *shape), np.nan, dtype=np.float32)
+                    if aggregate == "min" and len(self.yaws) > 1 else None)
 
     @property
     def n_points(self) -> int:
@@ -161,24 +183,40 @@ class _Lattice:
         out = self.est.score_plan(self.plan, poses).reshape(n_y, len(x))
         agg = out.min(0) if self.aggregate == "min" else out.mean(0)
         self.values.ravel()[flat] = agg
+        if self.per is not None:
+            self.per.reshape(len(self.yaws), -1)[:, flat] = out
         self.scored.ravel()[flat] = True
         self.n_poses += len(poses)
 
+    def interp(self, r0: NDArray[np.int64], c0: NDArray[np.int64], s: int,
+               u: NDArray[np.floating]) -> NDArray[np.floating]:
+        """The published field's prediction inside blocks of size s (corners r0, c0, scored)
+        at the fractional offsets `u` (K,) along each side: (B, K, K), u's dtype.
 
-def _fill_bilinear(field: NDArray[np.float32], vals: NDArray[np.float32], r0: NDArray[np.int64],
+        Bilinear interpolation of the block's four corners; for the worst of several
+        headings, each heading's own interpolation and then their minimum, which keeps
+        the crease where the worst heading changes (interpolating the minimum would cut
+        across it: a valley of the cost filled in by up to several cost units).
+        """
+        src = self.values if self.per is None else self.per
+        dt = u.dtype.type
+        v00 = src[..., r0, c0].astype(dt)[..., None, None]
+        v01 = src[..., r0, c0 + s].astype(dt)[..., None, None]
+        v10 = src[..., r0 + s, c0].astype(dt)[..., None, None]
+        v11 = src[..., r0 + s, c0 + s].astype(dt)[..., None, None]
+        wr, wc = u[:, None], u[None, :]
+        out = (v00 * (1 - wr) * (1 - wc) + v01 * (1 - wr) * wc
+               + v10 * wr * (1 - wc) + v11 * wr * wc)
+        return out if self.per is None else out.min(0)
+
+
+def _fill_bilinear(field: NDArray[np.float32], lat: _Lattice, r0: NDArray[np.int64],
                    c0: NDArray[np.int64], s: int, block: NDArray[np.int16]) -> None:
-    """Fill blocks of size s (corners r0, c0) of `field` by bilinear interpolation of `vals`,
-    and record s in `block` for the filled cells."""
+    """Fill blocks of size s (corners r0, c0) of `field` with the lattice's interpolation
+    (`_Lattice.interp`), and record s in `block` for the filled cells."""
     if len(r0) == 0:
         return
-    u = (np.arange(s + 1, dtype=np.float32) / s)
-    v00 = vals[r0, c0][:, None, None]
-    v01 = vals[r0, c0 + s][:, None, None]
-    v10 = vals[r0 + s, c0][:, None, None]
-    v11 = vals[r0 + s, c0 + s][:, None, None]
-    wr, wc = u[None, :, None], u[None, None, :]
-    interp = (v00 * (1 - wr) * (1 - wc) + v01 * (1 - wr) * wc
-              + v10 * wr * (1 - wc) + v11 * wr * wc)
+    interp = lat.interp(r0, c0, s, np.arange(s + 1, dtype=np.float32) / s)
     cols = field.shape[1]
     flat = ((r0 * cols + c0)[:, None, None] + (np.arange(s + 1) * cols)[None, :, None]
             + np.arange(s + 1)[None, None, :]).ravel()
@@ -203,12 +241,102 @@ def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
     lat.score(r0 + 1, c0 + 1)
     v = np.stack([lat.values[r0, c0], lat.values[r0, c0 + 2], lat.values[r0 + 2, c0],
                   lat.values[r0 + 2, c0 + 2], lat.values[r0 + 1, c0 + 1]]).astype(np.float64)
-    rough = 100.0 * np.abs(v[4] - v[:4].mean(0)) > tolerance
+    centre = lat.interp(r0, c0, 2, np.array([0.5]))[:, 0, 0]
+    rough = 100.0 * np.abs(v[4] - centre) > tolerance
+    if lat.per is not None:  # and the worst heading's own mean: a crease inside one heading's
+        # field (its nearest person changes) can fit the centre and miss the edges
+        rough |= 100.0 * np.abs(v[4] - v[:4].mean(0)) > tolerance
     if max_range > 0:
         rough |= 100.0 * (v.max(0) - v.min(0)) > max_range
-    _fill_bilinear(field, lat.values, r0[~rough], c0[~rough], 2, block)
+    _fill_bilinear(field, lat, r0[~rough], c0[~rough], 2, block)
     r, c = r0[rough], c0[rough]
     lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]))
+
+
+def _children(r0: NDArray[np.int64], c0: NDArray[np.int64], half: int,
+              touches_room: Callable) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The four sub-blocks (size `half`) of blocks (r0, c0) that touch a room cell."""
+    r = (r0[:, None] + np.array([0, 0, half, half])[None]).ravel()
+    c = (c0[:, None] + np.array([0, half, 0, half])[None]).ravel()
+    keep = touches_room(r, c, half)
+    return r[keep], c[keep]
+
+
+class _Refinement:
+    """The coarse-to-fine passes over blocks of one size after another (module doc, 1–3, 5)."""
+
+    def __init__(self, lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
+                 pad: NDArray[np.bool_], touches_room: Callable, settings: AdaptiveSettings,
+                 should_stop: Callable[[], bool] | None):
+        self.lat, self.field, self.block, self.pad = lat, field, block, pad
+        self.touches_room, self.settings, self.should_stop = touches_room, settings, should_stop
+        self.n_inside = int(pad.sum())
+
+    def run(self, r0: NDArray[np.int64], c0: NDArray[np.int64], s: int,
+            near: list | None) -> bool:
+        """Refine blocks of size s (corners r0, c0) down to single cells; the blocks that
+        pass by a hair (`recheck`) are appended to `near` as (r0, c0, size) instead of
+        being looked at again here. True when the whole room was scored instead."""
+        lat, st = self.lat, self.settings
+        while len(r0):
+            if self.should_stop is not None and self.should_stop():
+                raise EvaluationCancelled("adaptive evaluation cancelled")
+            half = s // 2
+            offs = np.array([0, half, s])
+            rr = (r0[:, None, None] + offs[None, :, None]).repeat(3, 2)
+            cc = (c0[:, None, None] + offs[None, None, :]).repeat(3, 1)
+            new = lat.new(rr.ravel(), cc.ravel())
+            if lat.n_points + len(new) >= self.n_inside:
+                r_in, c_in = np.nonzero(self.pad)  # cheaper to score the whole room from here
+                lat.score(r_in, c_in)
+                return True
+            if half == 1:
+                _finest(lat, self.field, self.block, r0, c0, st.fine_tolerance, st.max_range)
+                return False
+            lat.score_new(new)
+            v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
+            pred = lat.interp(r0, c0, s, np.array([0.0, 0.5, 1.0]))  # its corners are v's
+            surplus = 100.0 * np.abs(v - pred).reshape(len(r0), 9).max(1)
+            refine = surplus > st.tolerance
+            if st.max_range > 0:
+                vv = v.reshape(len(r0), 9)
+                refine |= 100.0 * (vv.max(1) - vv.min(1)) > st.max_range
+            if near is not None and st.recheck > 0:
+                hair = ~refine & (surplus > (1.0 - st.recheck) * st.tolerance)
+                if hair.any():
+                    near.append((r0[hair], c0[hair], s))
+            # smooth blocks: their four sub-blocks are interpolated from the 3 x 3 points
+            sr = (r0[~refine, None] + np.array([0, 0, half, half])[None]).ravel()
+            sc = (c0[~refine, None] + np.array([0, half, 0, half])[None]).ravel()
+            _fill_bilinear(self.field, lat, sr, sc, half, self.block)
+            # the rest split; children that touch no room cell are dropped
+            r0, c0 = _children(r0[refine], c0[refine], half, self.touches_room)
+            s = half
+        return False
+
+
+def _second_look(lat: _Lattice, near: list[tuple[NDArray[np.int64], NDArray[np.int64], int]],
+                 tolerance: float) -> list[tuple[NDArray[np.int64], NDArray[np.int64], int]]:
+    """Score the sub-block centres of every block in `near` ((r0, c0, size) groups, each
+    size ≥ 4, its 3 × 3 lattice scored) in one pass, and return, largest first, the blocks
+    with a sub-block centre more than `tolerance` [cost units] off its sub-block's
+    interpolation."""
+    subs = []
+    for r0, c0, s in near:
+        half, q = s // 2, s // 4
+        br = (r0[:, None] + np.array([0, 0, half, half])).ravel()  # sub-block corners
+        bc = (c0[:, None] + np.array([0, half, 0, half])).ravel()
+        subs.append((br, bc, half, q))
+    lat.score(np.concatenate([br + q for br, _, _, q in subs]),
+              np.concatenate([bc + q for _, bc, _, q in subs]))
+    rough = []
+    for (r0, c0, s), (br, bc, half, q) in zip(near, subs, strict=True):
+        pred = lat.interp(br, bc, half, np.array([0.5]))[:, 0, 0]
+        off = 100.0 * np.abs(lat.values[br + q, bc + q].astype(np.float64) - pred)
+        bad = off.reshape(len(r0), 4).max(1) > tolerance
+        if bad.any():
+            rough.append((r0[bad], c0[bad], s))
+    return sorted(rough, key=lambda g: -g[2])
 
 
 @dataclass(frozen=True)
@@ -270,46 +398,15 @@ def adaptive_compliance(
     r0, c0 = (a.ravel() for a in np.meshgrid(np.arange(0, hn - 1, big),
                                              np.arange(0, wn - 1, big), indexing="ij"))
     keep = touches_room(r0, c0, big)
-    r0, c0 = r0[keep], c0[keep]
-    n_inside = int(inside.sum())
-    s = big
-    while len(r0):
-        if should_stop is not None and should_stop():
-            raise EvaluationCancelled("adaptive evaluation cancelled")
-        half = s // 2
-        offs = np.array([0, half, s])
-        rr = (r0[:, None, None] + offs[None, :, None]).repeat(3, 2)
-        cc = (c0[:, None, None] + offs[None, None, :]).repeat(3, 1)
-        new = lat.new(rr.ravel(), cc.ravel())
-        if lat.n_points + len(new) >= n_inside:
-            r_in, c_in = np.nonzero(pad)  # cheaper to score the whole room from here on
-            lat.score(r_in, c_in)
-            break
-        if half == 1:
-            _finest(lat, field, block, r0, c0, settings.fine_tolerance, settings.max_range)
-            break
-        lat.score_new(new)
-        v = lat.values[rr, cc].astype(np.float64)  # (B, 3, 3)
-        pred = np.empty_like(v)
-        pred[:, ::2, ::2] = v[:, ::2, ::2]
-        pred[:, 1, ::2] = 0.5 * (v[:, 0, ::2] + v[:, 2, ::2])
-        pred[:, ::2, 1] = 0.5 * (v[:, ::2, 0] + v[:, ::2, 2])
-        pred[:, 1, 1] = 0.25 * (v[:, 0, 0] + v[:, 0, 2] + v[:, 2, 0] + v[:, 2, 2])
-        surplus = 100.0 * np.abs(v - pred).reshape(len(r0), 9).max(1)
-        refine = surplus > settings.tolerance
-        if settings.max_range > 0:
-            vv = v.reshape(len(r0), 9)
-            refine |= 100.0 * (vv.max(1) - vv.min(1)) > settings.max_range
-        # smooth blocks: their four sub-blocks are interpolated from the 3 x 3 points
-        sr = (r0[~refine, None] + np.array([0, 0, half, half])[None]).ravel()
-        sc = (c0[~refine, None] + np.array([0, half, 0, half])[None]).ravel()
-        _fill_bilinear(field, lat.values, sr, sc, half, block)
-        # the rest split; children that touch no room cell are dropped
-        r0 = (r0[refine, None] + np.array([0, 0, half, half])[None]).ravel()
-        c0 = (c0[refine, None] + np.array([0, half, 0, half])[None]).ravel()
-        keep = touches_room(r0, c0, half)
-        r0, c0 = r0[keep], c0[keep]
-        s = half
+    ref = _Refinement(lat, field, block, pad, touches_room, settings, should_stop)
+    hairs: list[tuple[NDArray[np.int64], NDArray[np.int64], int]] = []
+    whole = ref.run(r0[keep], c0[keep], big, hairs)
+    if hairs and not whole:
+        # the second look, in one pass for the whole map: the blocks that passed by a hair
+        # and have a sub-block centre off its prediction are refined after all
+        for r, c, size in _second_look(lat, hairs, settings.tolerance):
+            if ref.run(*_children(r, c, size // 2, touches_room), size // 2, None):
+                break
     if settings.entity_cell_m > 0 and (scene.humans or scene.objects):
         # the network is irregular right at an entity (its bearing is undefined there):
         # the cells within entity_cell_m of one are always scored
