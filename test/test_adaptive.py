@@ -275,6 +275,19 @@ def test_a_spike_between_the_probes_of_a_barely_smooth_block_is_found():
             assert res.scored[2, 2] and err.max() <= BOUND
 
 
+def test_the_scene_whose_crease_was_filled_in(est, fixture_scenes):
+    """Fixture scene 08093 B with the shipped model, 8 m at 0.05 m, worst of 8 headings: a
+    valley of the cost where the worst heading changes, 0.5 m from a person. Interpolating
+    the worst heading put cells 5 cost units over the exact map there (the bound is 5);
+    interpolating each heading on its own keeps them within 2."""
+    scene = next(ls.scene for ls in fixture_scenes if ls.identifier == "08093 B")
+    grid = GridGeometry.centred(0.0, 0.0, 8.0, 8.0, 0.05)
+    exact, adapt = _both(est, scene, grid, HeadingPolicy.around(8, "min"))
+    d = np.abs(adapt.cost.astype(int) - exact.cost.astype(int))[exact.inside]
+    assert d.max() <= BOUND
+    assert adapt.n_poses < 0.6 * exact.n_poses
+
+
 # ------------------------------------------------------------ the error report
 def test_map_stats_are_computed_from_the_maps():
     st = MapStats("k")
