@@ -21,9 +21,10 @@ local variation:
    A block whose 3 × 3 values span more than `max_range` also splits: in a
    steep field a curvature can hide between the probes. A block that passes
    by a hair (its surplus within `recheck` × `tolerance` of the tolerance)
-   gets a second look: the centres of its four sub-blocks are scored too, and
-   one more than `tolerance` off the bilinear prediction of its sub-block's
-   corners splits the block after all. (A bump narrower than the probe
+   gets a second look: after the refinement, the centres of the four
+   sub-blocks of every such block are scored in one pass, and a block with
+   one more than `tolerance` off its sub-block's prediction is refined after
+   all. (A bump narrower than the probe
    spacing shows up, if at all, as a surplus just under the tolerance; the
    points scored are the children's own centres, so nothing is wasted when
    the block splits.)
@@ -230,9 +231,10 @@ def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
     """Blocks of 2 × 2 cells (corners scored): the centre first, the edge midpoints if needed.
 
     A block whose scored centre is within `tolerance` [cost units] of its
-    corners' mean, and whose five values span at most `max_range`, is filled
-    bilinearly (its four edge midpoints interpolated); the others get their
-    edge midpoints scored, so that every cell is exact.
+    interpolation (`_Lattice.interp`; for the worst of several headings also of
+    its corners' plain mean), and whose five values span at most `max_range`, is
+    filled bilinearly (its four edge midpoints interpolated); the others get
+    their edge midpoints scored, so that every cell is exact.
     """
     if tolerance <= 0:  # every cell, in one pass
         lat.score(np.concatenate([r0 + 1, r0, r0 + 1, r0 + 1, r0 + 2]),
@@ -253,11 +255,17 @@ def _finest(lat: _Lattice, field: NDArray[np.float32], block: NDArray[np.int16],
     lat.score(np.concatenate([r, r + 1, r + 1, r + 2]), np.concatenate([c + 1, c, c + 2, c + 1]))
 
 
+def _quads(r0: NDArray[np.int64], c0: NDArray[np.int64],
+           half: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Corners of the four sub-blocks (size `half`) of each block (r0, c0), block by block."""
+    return ((r0[:, None] + np.array([0, 0, half, half])).ravel(),
+            (c0[:, None] + np.array([0, half, 0, half])).ravel())
+
+
 def _children(r0: NDArray[np.int64], c0: NDArray[np.int64], half: int,
               touches_room: Callable) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """The four sub-blocks (size `half`) of blocks (r0, c0) that touch a room cell."""
-    r = (r0[:, None] + np.array([0, 0, half, half])[None]).ravel()
-    c = (c0[:, None] + np.array([0, half, 0, half])[None]).ravel()
+    r, c = _quads(r0, c0, half)
     keep = touches_room(r, c, half)
     return r[keep], c[keep]
 
@@ -306,9 +314,8 @@ class _Refinement:
                 if hair.any():
                     near.append((r0[hair], c0[hair], s))
             # smooth blocks: their four sub-blocks are interpolated from the 3 x 3 points
-            sr = (r0[~refine, None] + np.array([0, 0, half, half])[None]).ravel()
-            sc = (c0[~refine, None] + np.array([0, half, 0, half])[None]).ravel()
-            _fill_bilinear(self.field, lat, sr, sc, half, self.block)
+            _fill_bilinear(self.field, lat, *_quads(r0[~refine], c0[~refine], half), half,
+                           self.block)
             # the rest split; children that touch no room cell are dropped
             r0, c0 = _children(r0[refine], c0[refine], half, self.touches_room)
             s = half
@@ -323,10 +330,7 @@ def _second_look(lat: _Lattice, near: list[tuple[NDArray[np.int64], NDArray[np.i
     interpolation."""
     subs = []
     for r0, c0, s in near:
-        half, q = s // 2, s // 4
-        br = (r0[:, None] + np.array([0, 0, half, half])).ravel()  # sub-block corners
-        bc = (c0[:, None] + np.array([0, half, 0, half])).ravel()
-        subs.append((br, bc, half, q))
+        subs.append((*_quads(r0, c0, s // 2), s // 2, s // 4))
     lat.score(np.concatenate([br + q for br, _, _, q in subs]),
               np.concatenate([bc + q for _, bc, _, q in subs]))
     rough = []
