@@ -39,6 +39,8 @@ sngnn_estimator:
     max_people: 100           # most people per scene (the nearest to the grid centre kept); 0 = no limit
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
     max_room_vertices: 100    # a room with more corners is refused; 0 = no limit
+    nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all
+    nearest_objects: 9        # each pose is scored with its nearest 9 objects (SocNav1's most); 0 = all
     max_service_poses: 20000  # most poses in one get_compliance request (more: refused at once)
     # --- robot integration (docs/node.md "Frames", "Inputs"; docs/nav2.md) ---
     global_frame: ""          # frame of the costmap; inputs in other frames go through tf2; '' = the first input's frame

@@ -21,8 +21,14 @@ by side. Where the extension is not built, each layer is one PyTorch matmul
 followed by the attention step as tensor ops (`backend="torch"`), about 4x
 slower.
 
+A scene with more people or objects than the model learned from is scored at
+each pose with only the nearest ones (`sngnn_ros.core.nearest`): the plan keeps
+every row, and per pose the rows of the others are switched off (the C forward
+neither computes nor reads them; the torch path gives them attention weight 0).
+
 The result equals the general edge-list forward of `sngnn_ros.core.model.GAT`
-(one graph per pass) to float tolerance; tests check this for both backends.
+(one graph per pass, on `Nearest.sub_scene`) to float tolerance; tests check
+this for both backends.
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ from .graph import (
 )
 from .kernel import KernelPlan, KernelWeights
 from .model import ACTIVATIONS, GAT, load_checkpoint
+from .nearest import Nearest
 from .resources import default_model_path
 from .scene import Scene, poses_array
 
@@ -111,6 +118,10 @@ class ScenePlan:
     type_spans: tuple[tuple[int, int, int], ...]  # (node type, first row, end row)
     layers: tuple[_LayerPlan, ...]
     kernel: KernelPlan | None = None  # the C forward's layouts (backend "c")
+    # set when each pose sees only its nearest people / objects: the scene (for the
+    # architectures without the fast path) and the limits
+    scene: Scene | None = None
+    nearest: Nearest | None = None
 
 
 @dataclass(frozen=True)
@@ -145,6 +156,18 @@ def union_features(topo: Topology, poses: NDArray[np.float64]) -> Tensor:
     return torch.from_numpy(featurize(topo, poses)).transpose(0, 1).reshape(n_p * topo.n_nodes, -1)
 
 
+def _spatial_order(poses: NDArray[np.float64], cell_m: float = 0.1) -> NDArray[np.int64]:
+    """An order of poses (P, 3) along a Z-order curve over `cell_m` cells, so that poses
+    consecutive in it are near each other."""
+    xy = np.floor((poses[:, :2] - poses[:, :2].min(axis=0)) / cell_m).astype(np.uint64)
+    xy = np.minimum(xy, np.uint64(0xFFFF))
+    key = np.zeros(len(poses), dtype=np.uint64)
+    for bit in range(16):
+        for axis in range(2):
+            key |= ((xy[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
+    return np.argsort(key, kind="stable")
+
+
 def _one_torch_thread_pool(n: int, name: str) -> ThreadPoolExecutor:
     """n threads, each running torch on one thread."""
     return ThreadPoolExecutor(n, thread_name_prefix=name, initializer=torch.set_num_threads,
@@ -165,10 +188,13 @@ class ComplianceEstimator:
         backend: how each GAT layer's attention and aggregation run: "c" (the
             fused kernel `sngnn_ros._gat_kernel`), "torch" (tensor ops), or
             "auto" (the kernel when it was built, else torch).
+        nearest: how many people and objects the network sees at each pose
+            (default SocNav1's most, 20 and 9; `Nearest(0, 0)`: all of them).
     """
 
     def __init__(self, model: GAT, chunk: int = DEFAULT_CHUNK, threads: int | None = None,
-                 workers: int | None = None, backend: str = "auto"):
+                 workers: int | None = None, backend: str = "auto",
+                 nearest: Nearest | None = None):
         if chunk < 1:
             raise ValueError("chunk must be >= 1")
         if backend not in BACKENDS:
@@ -178,6 +204,7 @@ class ComplianceEstimator:
                                "(install the package with a C compiler present)")
         self.backend = "torch" if backend == "torch" or _gat_kernel is None else "c"
         self._local = threading.local()  # per-thread work buffers of the C path
+        self.nearest = Nearest() if nearest is None else nearest
         self.model = model.eval()
         self.config = model.config
         self.chunk = chunk
@@ -229,8 +256,11 @@ class ComplianceEstimator:
     def plan(self, scene: Scene) -> ScenePlan:
         """Plan the forward pass for `scene` (raises `SceneError` if it is invalid)."""
         topo = build_topology(scene, self.config.transform)
+        limited = self.nearest.applies(topo.n_humans, topo.ent_xy.shape[0] - topo.n_humans)
+        nearest = self.nearest if limited else None
         if not self._layers:
-            return ScenePlan(topo, torch.arange(topo.n_nodes), (), ())
+            return ScenePlan(topo, torch.arange(topo.n_nodes), (), (),
+                             scene=scene if limited else None, nearest=nearest)
         n_layers = len(self._layers)
         in_nbrs: list[list[int]] = [[] for _ in range(topo.n_nodes)]
         for s, d in zip(topo.src.tolist(), topo.dst.tolist(), strict=True):
@@ -295,8 +325,11 @@ class ComplianceEstimator:
             spans.append((int(t), int(r[0]), int(r[-1]) + 1))
         kplan = None
         if self._kweights is not None:
-            kplan = KernelPlan.build(self._kweights, topo, np.asarray(rows), layers)
-        return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers), kplan)
+            kplan = KernelPlan.build(self._kweights, topo, np.asarray(rows), layers,
+                                     None if nearest is None else
+                                     (nearest.people, nearest.objects))
+        return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers), kplan,
+                         scene=scene if limited else None, nearest=nearest)
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
@@ -325,7 +358,21 @@ class ComplianceEstimator:
         return zc
 
     def _forward_union(self, plan: ScenePlan, poses: NDArray[np.float64]) -> Tensor:
-        """Any architecture: its edge-list forward over the disjoint union of P graphs."""
+        """Any architecture: its edge-list forward over the disjoint union of P graphs
+        (with the nearest entities only: one union per set of entities kept)."""
+        if plan.nearest is not None:
+            assert plan.scene is not None
+            topo = plan.topology
+            keep = plan.nearest.keep(topo.ent_xy, topo.n_humans, poses)
+            out = torch.empty(poses.shape[0])
+            kinds, which = np.unique(keep.T, axis=0, return_inverse=True)
+            for i in range(len(kinds)):
+                idx = np.flatnonzero(which.ravel() == i)
+                sub = plan.nearest.sub_scene(plan.scene, poses[idx[0]])
+                out[idx] = self._forward_union(
+                    ScenePlan(build_topology(sub, self.config.transform), torch.empty(0), (), ()),
+                    poses[idx])
+            return out
         robot, src, dst, etype = union_edges(plan.topology, poses.shape[0])
         return self.model(union_features(plan.topology, poses), src, dst, robot, etype)
 
@@ -351,6 +398,9 @@ class ComplianceEstimator:
             ckernel.forward(_gat_kernel, self._kweights, plan.kernel, poses, out,
                             self._workspace(plan.kernel.workspace))
             return torch.from_numpy(out)
+        on = None
+        if plan.nearest is not None:
+            blocks, on = self._nearest_blocks(plan, poses, blocks)
         zc = self._first_projection(plan, poses, blocks)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1
@@ -380,8 +430,14 @@ class ComplianceEstimator:
                 else:
                     e_dst = a_dst.index_select(0, g.dst)
                 # attention logits over each destination's k in-neighbours: (D, k, P, H)
-                e = e + e_dst.unsqueeze(1)
-                att = torch.softmax(F.leaky_relu_(e, fl.alpha), dim=1).unsqueeze(-1)
+                e = F.leaky_relu_(e + e_dst.unsqueeze(1), fl.alpha)
+                if on is not None:  # in-neighbours switched off at a pose weigh nothing
+                    nbr_on = (on[g.nbr_span[0] : g.nbr_span[1]].unsqueeze(0)
+                              if g.nbr_span is not None else on[g.nbr].view(d, g.k, n_p))
+                    e = e.masked_fill(~nbr_on.unsqueeze(-1), -torch.inf)
+                    att = torch.nan_to_num_(torch.softmax(e, dim=1), nan=0.0).unsqueeze(-1)
+                else:
+                    att = torch.softmax(e, dim=1).unsqueeze(-1)
                 # Σ_j α_ij z_j as k fused multiply-adds over (D, P, H, C) slices
                 agg = torch.empty((d, n_p, nh, fl.units))
                 for j in range(g.k):
@@ -401,6 +457,37 @@ class ComplianceEstimator:
                 else:
                     h.index_copy_(0, g.dst, agg)
         return h[0, :, 0]
+
+    @staticmethod
+    def _nearest_blocks(plan: ScenePlan, poses: NDArray[np.float64],
+                        blocks: dict[int, NDArray[np.float64]] | None,
+                        ) -> tuple[dict[int, NDArray[np.float64]], Tensor]:
+        """The torch path's features and row switches (n0, P) when each pose sees only
+        its nearest entities: the room counts the present people kept."""
+        topo = plan.topology
+        assert plan.nearest is not None
+        blocks = dict(featurize_blocks(topo, poses) if blocks is None else blocks)
+        keep = plan.nearest.keep(topo.ent_xy, topo.n_humans, poses)  # (H + O, P)
+        n_pr = topo.n_present
+        room = np.zeros((1, poses.shape[0], 2))
+        if n_pr:
+            xy = topo.ent_xy[:n_pr]
+            dist = np.hypot(xy[:, 0:1] - poses[None, :, 0], xy[:, 1:2] - poses[None, :, 1])
+            d = np.where(keep[:n_pr], dist, np.inf)
+            count = keep[:n_pr].sum(axis=0)
+            room[0, :, 0] = np.where(count > 0, d.min(axis=0), 0.0)
+            room[0, :, 1] = count
+        blocks[ROOM] = room
+        first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
+        on = np.ones((len(plan.rows), poses.shape[0]), dtype=bool)
+        for r, node in enumerate(plan.rows.tolist()):
+            t = int(topo.node_type[node])
+            if t in (HUMAN, OBJECT):
+                on[r] = keep[node - first_ent]
+            elif t == INTERACTION:
+                a, b = topo.int_ends[node - first_ent - n_e]
+                on[r] = keep[a] & keep[b]
+        return blocks, torch.from_numpy(on)
 
     def _executor(self, solo: bool = False) -> ThreadPoolExecutor:
         """The pool of `workers` threads for split passes, or (`solo`) the one thread
@@ -456,6 +543,16 @@ class ComplianceEstimator:
         (`tools/soak_scene_maps.py --hog 1`, docs/node.md).
         """
         poses = poses_array(poses) if len(poses) else np.zeros((0, 3))
+        if plan.nearest is not None and plan.kernel is not None and len(poses) > 1:
+            # neighbouring poses share most of their nearest entities: scored side by
+            # side, a block's rows are switched on for long runs of poses
+            order = _spatial_order(poses)
+            result = np.empty(len(poses), dtype=np.float32)
+            result[order] = self._score_ordered(plan, poses[order])
+            return result
+        return self._score_ordered(plan, poses)
+
+    def _score_ordered(self, plan: ScenePlan, poses: NDArray[np.float64]) -> NDArray[np.float32]:
         n_p = poses.shape[0]
         result = np.empty(n_p, dtype=np.float32)
         chunk = self.chunk_size(plan, n_p)
@@ -513,14 +610,17 @@ class ComplianceEstimator:
         batched path is tested and benchmarked against.
         """
         poses = poses_array(poses)
-        topo = build_topology(scene, self.config.transform)
-        src = torch.from_numpy(topo.src)
-        dst = torch.from_numpy(topo.dst)
-        etype = torch.from_numpy(topo.edge_type)
         robot = torch.zeros(1, dtype=torch.long)
         out = np.empty(len(poses), dtype=np.float32)
+        limited = self.nearest.applies(len(scene.humans), len(scene.objects))
+        topo = build_topology(scene, self.config.transform)
         with torch.inference_mode():
             for i, pose in enumerate(poses):
+                if limited:  # this pose's own graph: its nearest entities
+                    topo = build_topology(self.nearest.sub_scene(scene, pose),
+                                          self.config.transform)
                 x = torch.from_numpy(featurize(topo, pose[None])[:, 0, :])
-                out[i] = float(self.model(x, src, dst, robot, etype).clamp(0.0, 1.0))
+                out[i] = float(self.model(x, torch.from_numpy(topo.src),
+                                          torch.from_numpy(topo.dst), robot,
+                                          torch.from_numpy(topo.edge_type)).clamp(0.0, 1.0))
         return out

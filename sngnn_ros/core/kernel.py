@@ -9,8 +9,10 @@ This module packs what that call reads:
   to whole 16-float vectors (`spad` columns), in one float32 pool;
 - `KernelPlan`, once per scene plan: the kind and geometry of each first-layer
   row (robot, entity, wall / interaction, room), the people's positions for the
-  room's closest-person feature, each layer's in-neighbour lists, and a table
-  of sizes and offsets per layer.
+  room's closest-person feature, each layer's in-neighbour lists, a table
+  of sizes and offsets per layer and, for a scene scored with only the
+  entities nearest each pose (`sngnn_ros.core.nearest`), the rows that take
+  part in that choice (`selection`).
 
 The layouts themselves are documented beside `forward()` in csrc/gat_forward.h.
 """
@@ -137,11 +139,13 @@ class KernelPlan:
     humans: NDArray[np.float64]  # (H, 2)
     block: int  # poses per block
     workspace: int  # floats of work buffer a call needs
+    sel: NDArray[np.int64] | None = None  # `selection`, or None: every row at every pose
 
     @classmethod
     def build(cls, weights: KernelWeights, topo: Topology, rows: NDArray[np.int64],
-              layers: Sequence) -> KernelPlan:
-        """From a scene's topology, its row order and the engine's `_LayerPlan`s."""
+              layers: Sequence, nearest: tuple[int, int] | None = None) -> KernelPlan:
+        """From a scene's topology, its row order and the engine's `_LayerPlan`s;
+        `nearest` = (people, objects) when each pose sees only its nearest ones."""
         n0 = len(rows)
         rmeta = np.zeros((n0, 3), dtype=np.int64)
         geom = np.zeros((n0, 4), dtype=np.float64)
@@ -171,14 +175,44 @@ class KernelPlan:
                         weights.bias_offset[li], at, at + len(indptr), lp.max_degree)
             graph += [indptr, indices]
             at += len(indptr) + len(indices)
-        block = max(16, min(256, ROW_POSES // max(n0, 1)))
+        n_on = n0  # rows a pose computes: without the entities of others nearer to it
+        if nearest is not None:
+            n_o = topo.ent_xy.shape[0] - topo.n_humans
+            n_on -= sum(max(0, n - k) for n, k in ((topo.n_humans, nearest[0]), (n_o, nearest[1]))
+                        if k > 0)
+        block = max(16, min(256, ROW_POSES // max(n_on, 1)))
         max_h, max_deg = max(weights.heads), max(lp.max_degree for lp in layers)
         # the layout of forward()'s workspace (csrc/gat_kernel.c checks the size)
         workspace = (n0 * block * (weights.max_spad + weights.max_hc)
-                     + (max_h * max_deg + 2 + max_h) * BLOCK + 4 * block + 1)
+                     + (max_h * max_deg + 2 + max_h) * BLOCK + max_deg + 4 * block + 1)
+        sel = None
+        if nearest is not None:
+            sel = selection(topo, rows, *nearest)
+            n = max(int(sel[2]), int(sel[3]))
+            workspace += ((n0 * block + 7) // 8 * 8 + 16 * n + 3) // 4 + 1
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
-                   block=block, workspace=workspace)
+                   block=block, workspace=workspace, sel=sel)
+
+
+def selection(topo: Topology, rows: NDArray[np.int64], people: int,
+              objects: int) -> NDArray[np.int64]:
+    """The C forward's `sel` (csrc/gat_kernel.c, select_rows): the numbers kept, then
+    the rows of the people (and whether each is present now), of the objects, and of
+    each interaction with its parties' rows."""
+    row_of = {int(n): r for r, n in enumerate(rows.tolist())}
+    first_ent, n_h, n_e = topo.first_entity, topo.n_humans, topo.ent_xy.shape[0]
+    hr = [row_of[first_ent + i] for i in range(n_h)]
+    present = [int(i < topo.n_present) for i in range(n_h)]
+    orow = [row_of[first_ent + n_h + i] for i in range(n_e - n_h)]
+    inter: list[int] = []
+    if topo.transform == 1:
+        for k, (a, b) in enumerate(topo.int_ends.tolist()):
+            node = first_ent + n_e + k
+            if node in row_of:  # an interaction the robot's output depends on
+                inter += [row_of[node], row_of[first_ent + a], row_of[first_ent + b]]
+    head = [people, objects, n_h, n_e - n_h, len(inter) // 3]
+    return np.array(head + hr + present + orow + inter, dtype=np.int64)
 
 
 def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np.float64],
@@ -190,4 +224,4 @@ def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np
         weights.alphas.ctypes.data, weights.pool.ctypes.data, kplan.graph.ctypes.data,
         kplan.rmeta.ctypes.data, kplan.geom.ctypes.data, kplan.humans.ctypes.data,
         len(kplan.humans), kplan.block, workspace.ctypes.data, workspace.size,
-        weights.max_spad, weights.max_hc)
+        weights.max_spad, weights.max_hc, 0 if kplan.sel is None else kplan.sel.ctypes.data)

@@ -102,7 +102,8 @@ static inline __attribute__((always_inline)) void
 FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_rows,
                 const int64_t *restrict rmeta, const double *restrict geom,
                 const double *restrict humans, int64_t n_h, const float *restrict pool,
-                int64_t spad, float *restrict zc, double *restrict trig)
+                int64_t spad, float *restrict zc, double *restrict trig,
+                const int64_t *restrict sel, const uint8_t *restrict on)
 {
     double *cy = trig, *sy = trig + nq;
     for (int64_t q = 0; q < nq; ++q) {
@@ -116,6 +117,8 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
         const double gx = geom[4 * r], gy = geom[4 * r + 1];
         const double gs = geom[4 * r + 2], gc = geom[4 * r + 3];
         for (int64_t q = 0; q < nq; ++q) {
+            if (on != NULL && !on[r * nq + q])
+                continue;
             const double px = poses[3 * (p0 + q)], py = poses[3 * (p0 + q) + 1];
             float f[5];
             int nf = 0;
@@ -131,7 +134,7 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
                 /* sin and cos of (angle - yaw) */
                 f[nf++] = (float)(gs * cy[q] - gc * sy[q]);
                 f[nf++] = (float)(gc * cy[q] + gs * sy[q]);
-            } else if (kind == ROW_ROOM) {
+            } else if (kind == ROW_ROOM && sel == NULL) {
                 double best = 0.0;
                 for (int64_t i = 0; i < n_h; ++i) {
                     const double dx = humans[2 * i] - px, dy = humans[2 * i + 1] - py;
@@ -140,6 +143,19 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
                 }
                 f[nf++] = (float)best;
                 f[nf++] = (float)n_h;
+            } else if (kind == ROW_ROOM) { /* the present people switched on here */
+                const int64_t n_hr = sel[2], *hr = sel + 5, *hp = hr + n_hr;
+                double best = 0.0;
+                int64_t n = 0;
+                for (int64_t i = 0; i < n_hr; ++i) {
+                    if (!hp[i] || !on[hr[i] * nq + q])
+                        continue;
+                    const double dx = geom[4 * hr[i]] - px, dy = geom[4 * hr[i] + 1] - py;
+                    const double d = sqrt(dx * dx + dy * dy);
+                    best = n++ == 0 || d < best ? d : best;
+                }
+                f[nf++] = (float)best;
+                f[nf++] = (float)n;
             }
             float *o = zc + (r * nq + q) * spad;
             for (int64_t v = 0; v < nvec; ++v) {
@@ -160,34 +176,61 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
  * indices offset (into graph), max in-degree. The workspace holds
  * n_in0 * block * (max spad + max H*C) floats, then the attention scratch
  * (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
- * (one float more, to align them). */
+ * (one float more, to align them), then, with a selection (`sel`, see select_rows in
+ * gat_kernel.c; NULL: every row at every pose), `select_bytes` for the block's switches
+ * and the selection's scratch. A row that is off at a pose is neither computed nor read
+ * there. */
 static void FN(forward)(const double *restrict poses, int64_t n_poses, float *restrict out,
                         int64_t n_layers, const int64_t *restrict meta,
                         const float *restrict alphas, const float *restrict pool,
                         const int64_t *restrict graph, const int64_t *restrict rmeta,
                         const double *restrict geom, const double *restrict humans, int64_t n_h,
                         int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
-                        int64_t scratch)
+                        int64_t scratch, const int64_t *restrict sel)
 {
     const int64_t n0 = meta[0];
     float *zc = ws, *h = ws + n0 * block * max_spad;
     float *work = h + n0 * block * max_hc;
     const int64_t off = (int64_t)(work - ws) + scratch;
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
+    uint8_t *on = NULL;
+    double *d2 = NULL;
+    int64_t *idx = NULL;
+    if (sel != NULL) {
+        on = (uint8_t *)(trig + 2 * block);
+        d2 = (double *)(on + (n0 * block + 7) / 8 * 8);
+        idx = (int64_t *)(d2 + (sel[2] > sel[3] ? sel[2] : sel[3]));
+    }
     for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
         const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
         int64_t hc_prev = 0;
+        if (sel != NULL)
+            select_rows(poses, p0, nq, n0, sel, geom, on, d2, idx);
         for (int64_t l = 0; l < n_layers; ++l) {
             const int64_t *lm = meta + LAYER_META * l;
             const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];
             const int64_t spad = lm[5], act = lm[6];
             if (l == 0)
                 FN(first_layer)(poses, p0, nq, n_in, rmeta, geom, humans, n_h, pool, spad, zc,
-                                trig);
-            else
+                                trig, sel, on);
+            else if (on == NULL)
                 FN(gemm)(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], spad, zc);
+            else /* each row's runs of poses where it is on */
+                for (int64_t r = 0; r < n_in; ++r) {
+                    const uint8_t *onr = on + r * nq;
+                    for (int64_t q = 0; q < nq;) {
+                        while (q < nq && !onr[q])
+                            ++q;
+                        const int64_t q0 = q;
+                        while (q < nq && onr[q])
+                            ++q;
+                        if (q > q0)
+                            FN(gemm)(h + (r * nq + q0) * hc_prev, q - q0, hc_prev, pool + lm[7],
+                                     pool + lm[8], spad, zc + (r * nq + q0) * spad);
+                    }
+                }
             gat_layer_body(zc, nq, spad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
-                           alphas[l], (int)act, work);
+                           alphas[l], (int)act, work, on);
             hc_prev = heads * units;
         }
         for (int64_t q = 0; q < nq; ++q)

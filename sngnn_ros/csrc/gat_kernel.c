@@ -109,11 +109,108 @@ static inline __attribute__((always_inline)) void activate(float *restrict v, in
     }
 }
 
+/* One output row r of gat_layer_body where rows are switched on and off per pose
+ * (on[row * n_poses + p], see select_rows): the graph at pose p is the one of the rows
+ * switched on there. Row r's output at a pose where it is off is left unwritten (no
+ * row that is on reads it), and an in-neighbour that is off has weight exactly 0 and
+ * is not read at all: rows that are off hold whatever the buffers held. Per block of
+ * poses only the in-neighbours on at one of them at least are visited (the robot's
+ * in a crowd: its nearest people, a fraction of them all). */
+static inline __attribute__((always_inline)) void
+masked_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
+           int64_t units, float *restrict o, int64_t r, int64_t k_all,
+           const int64_t *restrict nbr_all, float alpha, int act, float *restrict work,
+           const uint8_t *restrict on)
+{
+    const int64_t hc = heads * units;
+    const int64_t row = n_poses * stride;
+    const uint8_t *onr = on + r * n_poses;
+    const float *a_src0 = zc + hc, *a_dst0 = zc + r * row + hc + heads;
+    float *m = work + heads * k_all * BLOCK, *sum = m + BLOCK, *ad = sum + BLOCK;
+    int32_t *nbr = (int32_t *)(ad + heads * BLOCK); /* this block's in-neighbours */
+    for (int64_t p0 = 0; p0 < n_poses; p0 += BLOCK) {
+        const int64_t nq = n_poses - p0 < BLOCK ? n_poses - p0 : BLOCK;
+        int64_t k = 0;
+        for (int64_t j = 0; j < k_all; ++j) {
+            const uint8_t *onj = on + nbr_all[j] * n_poses + p0;
+            int any = 0;
+            for (int64_t q = 0; q < nq; ++q)
+                any |= onj[q] & onr[p0 + q];
+            if (any)
+                nbr[k++] = (int32_t)nbr_all[j];
+        }
+        if (k == 0)
+            continue; /* row r is off at every pose of the block */
+        for (int64_t q = 0; q < nq; ++q)
+            for (int64_t h = 0; h < heads; ++h)
+                ad[h * BLOCK + q] = onr[p0 + q] ? a_dst0[(p0 + q) * stride + h] : 0.0f;
+        for (int64_t j = 0; j < k; ++j) {
+            const float *as = a_src0 + nbr[j] * row + p0 * stride;
+            const uint8_t *onj = on + nbr[j] * n_poses + p0;
+            for (int64_t q = 0; q < nq; ++q)
+                for (int64_t h = 0; h < heads; ++h) {
+                    float e = 0.0f; /* a row that is off: any finite logits */
+                    if (!onj[q])
+                        e = -INFINITY;
+                    else if (onr[p0 + q]) {
+                        e = as[q * stride + h] + ad[h * BLOCK + q];
+                        e = e > 0.0f ? e : alpha * e;
+                    }
+                    work[(h * k + j) * BLOCK + q] = e;
+                }
+        }
+        for (int64_t h = 0; h < heads; ++h) {
+            float *wh = work + h * k * BLOCK;
+            for (int64_t q = 0; q < nq; ++q) {
+                /* a row that is on has its self-loop on, so a finite maximum */
+                float mq = -INFINITY;
+                sum[q] = 0.0f;
+                for (int64_t j = 0; j < k; ++j)
+                    mq = wh[j * BLOCK + q] > mq ? wh[j * BLOCK + q] : mq;
+                m[q] = mq == -INFINITY ? 0.0f : mq;
+            }
+            for (int64_t j = 0; j < k; ++j) {
+                float *w = wh + j * BLOCK;
+                for (int64_t q = 0; q < nq; ++q) {
+                    const float x = w[q];
+                    w[q] = x == -INFINITY ? 0.0f : exp_nonpos(x - m[q]);
+                    sum[q] += w[q];
+                }
+            }
+            for (int64_t q = 0; q < nq; ++q)
+                sum[q] = sum[q] > 0.0f ? 1.0f / sum[q] : 0.0f;
+            for (int64_t j = 0; j < k; ++j)
+                for (int64_t q = 0; q < nq; ++q)
+                    wh[j * BLOCK + q] *= sum[q];
+        }
+        float *ob = o + p0 * hc;
+        memset(ob, 0, (size_t)(nq * hc) * sizeof(float));
+        for (int64_t j = 0; j < k; ++j) {
+            const float *zb = zc + nbr[j] * row + p0 * stride;
+            const uint8_t *onj = on + nbr[j] * n_poses + p0;
+            for (int64_t q = 0; q < nq; ++q) {
+                if (!onj[q] || !onr[p0 + q])
+                    continue;
+                const float *zq = zb + q * stride;
+                float *oq = ob + q * hc;
+                for (int64_t h = 0; h < heads; ++h) {
+                    const float wj = work[(h * k + j) * BLOCK + q];
+                    const float *zh = zq + h * units;
+                    float *oh = oq + h * units;
+                    for (int64_t c = 0; c < units; ++c)
+                        oh[c] += wj * zh[c];
+                }
+            }
+        }
+        activate(ob, nq * hc, act);
+    }
+}
+
 static inline __attribute__((always_inline)) void
 gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
                int64_t units, float *restrict out, int64_t n_out,
                const int64_t *restrict indptr, const int64_t *restrict indices, float alpha,
-               int act, float *restrict work)
+               int act, float *restrict work, const uint8_t *restrict on)
 {
     const int64_t hc = heads * units;
     const int64_t row = n_poses * stride; /* floats per node in zc */
@@ -124,9 +221,15 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
         if (k == 1 && nbr[0] == r) { /* self-loop only: weight 1 */
             const float *z = zc + r * row;
             for (int64_t p = 0; p < n_poses; ++p) {
+                if (on != NULL && !on[r * n_poses + p])
+                    continue;
                 memcpy(o + p * hc, z + p * stride, (size_t)hc * sizeof(float));
                 activate(o + p * hc, hc, act);
             }
+            continue;
+        }
+        if (on != NULL) {
+            masked_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, on);
             continue;
         }
         /* Poses in blocks of BLOCK: the logits and their exps are laid out along the
@@ -200,10 +303,10 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
 }
 
 /* Floats of gat_layer's scratch: a block's attention weights (heads x in-degree), its
- * maxima and sums, and its a_dst per head. */
+ * maxima and sums, its a_dst per head, and a list of in-neighbours (int32). */
 static int64_t scratch_floats(int64_t heads, int64_t max_degree)
 {
-    return (heads * max_degree + 2 + heads) * BLOCK;
+    return (heads * max_degree + 2 + heads) * BLOCK + max_degree; /* + masked_row's list */
 }
 
 MULTIVERSION
@@ -213,7 +316,100 @@ static void gat_layer(const float *restrict zc, int64_t n_poses, int64_t stride,
                       float alpha, int act, float *restrict work)
 {
     gat_layer_body(zc, n_poses, stride, heads, units, out, n_out, indptr, indices, alpha, act,
-                   work);
+                   work, NULL);
+}
+
+/* ------------------------------------------------------- the nearest entities
+ *
+ * A scene with more people (or objects) than the model learned from is scored,
+ * at each pose, with only the nearest of them (sngnn_ros.core.engine, "nearest").
+ * `sel` (int64) describes the rows that take part:
+ *
+ *   k_h, k_o, n_hr, n_or, n_ir,   the numbers kept (0: all) and of rows of each kind,
+ *   hr[n_hr], hp[n_hr],            the people's rows, and whether each is present now
+ *                                  (not a walking person's predicted position),
+ *   orow[n_or],                    the objects' rows,
+ *   (row, a, b)[n_ir]              each interaction's row and its two parties' rows.
+ *
+ * select_rows() switches on, per pose, the k_h people and k_o objects nearest to it
+ * (ties: the earlier row), and the interactions whose two parties are both on;
+ * every other row (robot, room, walls) is always on. */
+static inline int key_less(const double *d2, int64_t a, int64_t b)
+{
+    return d2[a] < d2[b] || (d2[a] == d2[b] && a < b);
+}
+
+/* Reorder idx[0..n) so that idx[0..k) hold the k smallest keys (quickselect). */
+static void select_smallest(const double *restrict d2, int64_t *restrict idx, int64_t n,
+                            int64_t k)
+{
+    int64_t lo = 0, hi = n - 1;
+    while (lo < hi) {
+        const int64_t pivot = idx[lo + (hi - lo) / 2];
+        int64_t i = lo, j = hi;
+        while (i <= j) {
+            while (key_less(d2, idx[i], pivot))
+                ++i;
+            while (key_less(d2, pivot, idx[j]))
+                --j;
+            if (i <= j) {
+                const int64_t t = idx[i];
+                idx[i++] = idx[j];
+                idx[j--] = t;
+            }
+        }
+        if (k - 1 <= j)
+            hi = j;
+        else if (k - 1 >= i)
+            lo = i;
+        else
+            break;
+    }
+}
+
+static void keep_nearest(const int64_t *restrict rows, int64_t n, int64_t k, double px,
+                         double py, const double *restrict geom, uint8_t *restrict on,
+                         int64_t nq, int64_t q, double *restrict d2, int64_t *restrict idx)
+{
+    if (k <= 0 || n <= k)
+        return;
+    for (int64_t i = 0; i < n; ++i) {
+        const double dx = geom[4 * rows[i]] - px, dy = geom[4 * rows[i] + 1] - py;
+        d2[i] = dx * dx + dy * dy;
+        idx[i] = i;
+        on[rows[i] * nq + q] = 0;
+    }
+    select_smallest(d2, idx, n, k);
+    for (int64_t i = 0; i < k; ++i)
+        on[rows[idx[i]] * nq + q] = 1;
+}
+
+/* on[r * nq + q] for the rows r < n0 and poses p0 + q, q < nq. */
+static void select_rows(const double *restrict poses, int64_t p0, int64_t nq, int64_t n0,
+                        const int64_t *restrict sel, const double *restrict geom,
+                        uint8_t *restrict on, double *restrict d2, int64_t *restrict idx)
+{
+    const int64_t k_h = sel[0], k_o = sel[1], n_hr = sel[2], n_or = sel[3], n_ir = sel[4];
+    const int64_t *hr = sel + 5, *orow = hr + 2 * n_hr, *ir = orow + n_or;
+    memset(on, 1, (size_t)(n0 * nq));
+    for (int64_t q = 0; q < nq; ++q) {
+        const double px = poses[3 * (p0 + q)], py = poses[3 * (p0 + q) + 1];
+        keep_nearest(hr, n_hr, k_h, px, py, geom, on, nq, q, d2, idx);
+        keep_nearest(orow, n_or, k_o, px, py, geom, on, nq, q, d2, idx);
+        for (int64_t i = 0; i < n_ir; ++i)
+            on[ir[3 * i] * nq + q] = on[ir[3 * i + 1] * nq + q] & on[ir[3 * i + 2] * nq + q];
+    }
+}
+
+/* Bytes of forward()'s workspace for the selection (after the trig doubles): the
+ * switches of a block, rounded to 8 bytes, then a distance and an index per row of
+ * the larger kind. */
+static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
+{
+    if (sel == NULL)
+        return 0;
+    const int64_t n = sel[2] > sel[3] ? sel[2] : sel[3];
+    return (n0 * block + 7) / 8 * 8 + 16 * n;
 }
 
 /* ------------------------------------------------------------ whole forward pass
@@ -231,7 +427,7 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
                            const float *restrict, const int64_t *restrict,
                            const int64_t *restrict, const double *restrict,
                            const double *restrict, int64_t, int64_t, float *restrict,
-                           int64_t, int64_t, int64_t);
+                           int64_t, int64_t, int64_t, const int64_t *restrict);
 
 /* The narrower builds may compute both sides of the ELU's and the softmax's selects
  * (no-trapping-math; the kernel never reads floating-point exception flags): without
@@ -340,12 +536,13 @@ static PyObject *py_set_forward_level(PyObject *self, PyObject *args)
 static PyObject *py_forward(PyObject *self, PyObject *args)
 {
     (void)self;
-    unsigned long long poses, out, meta, alphas, pool, graph, rmeta, geom, humans, ws;
+    unsigned long long poses, out, meta, alphas, pool, graph, rmeta, geom, humans, ws, sel;
     Py_ssize_t n_poses, n_layers, n_h, block, ws_floats, max_spad, max_hc;
-    if (!PyArg_ParseTuple(args, "KnKnKKKKKKKnnKnnn", &poses, &n_poses, &out, &n_layers, &meta,
+    if (!PyArg_ParseTuple(args, "KnKnKKKKKKKnnKnnnK", &poses, &n_poses, &out, &n_layers, &meta,
                           &alphas, &pool, &graph, &rmeta, &geom, &humans, &n_h, &block, &ws,
-                          &ws_floats, &max_spad, &max_hc))
+                          &ws_floats, &max_spad, &max_hc, &sel))
         return NULL;
+    const int64_t *sl = (const int64_t *)(uintptr_t)sel; /* NULL: every row always on */
     const int64_t *m = (const int64_t *)(uintptr_t)meta;
     if (n_poses < 0 || n_layers < 1 || n_h < 0 || block < 1 || block > 4096) {
         PyErr_SetString(PyExc_ValueError, "forward: inconsistent sizes");
@@ -367,7 +564,14 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
         hc_prev = hc;
     }
     const int64_t scratch = scratch_floats(max_h, max_deg);
-    const int64_t need = m[0] * block * (max_spad + max_hc) + scratch + 4 * block + 1;
+    if (sl != NULL && (sl[0] < 0 || sl[1] < 0 || sl[2] < 0 || sl[3] < 0 || sl[4] < 0
+                       || sl[2] + sl[3] + sl[4] > m[0])) {
+        PyErr_SetString(PyExc_ValueError, "forward: inconsistent selection");
+        return NULL;
+    }
+    /* the selection's bytes, and one float more: the doubles before it may start a float in */
+    const int64_t extra = sl != NULL ? (select_bytes(sl, m[0], block) + 3) / 4 + 1 : 0;
+    const int64_t need = m[0] * block * (max_spad + max_hc) + scratch + 4 * block + 1 + extra;
     if (ws_floats < need) {
         PyErr_Format(PyExc_ValueError, "forward: workspace of %zd floats, %lld needed",
                      ws_floats, (long long)need);
@@ -379,7 +583,7 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
         (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
         (const int64_t *)(uintptr_t)graph, (const int64_t *)(uintptr_t)rmeta,
         (const double *)(uintptr_t)geom, (const double *)(uintptr_t)humans, n_h, block,
-        (float *)(uintptr_t)ws, max_spad, max_hc, scratch);
+        (float *)(uintptr_t)ws, max_spad, max_hc, scratch, sl);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
@@ -443,9 +647,10 @@ static PyMethodDef methods[] = {
      "benchmarks; ValueError if this CPU or build lacks it)."},
     {"forward", py_forward, METH_VARARGS,
      "forward(poses, n_poses, out, n_layers, meta, alphas, pool, graph, rmeta, geom, humans,"
-     " n_h, block, ws, ws_floats, max_spad, max_hc)\n\n"
+     " n_h, block, ws, ws_floats, max_spad, max_hc, sel)\n\n"
      "The network's raw robot output for n_poses poses, features and every layer in one\n"
-     "call (see forward() in sngnn_ros/csrc/gat_kernel.c for the layouts)."},
+     "call (see forward() in sngnn_ros/csrc/gat_forward.h for the layouts; sel 0: every\n"
+     "row at every pose, else the nearest entities per pose, see select_rows)."},
     {"gat_layer", py_gat_layer, METH_VARARGS,
      "gat_layer(zc, n_poses, stride, heads, units, out, n_out, indptr, indices, max_degree,"
      " alpha, act)\n\n"

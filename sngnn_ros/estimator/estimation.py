@@ -112,7 +112,8 @@ class Estimation:
     def _new_scorer(self) -> Scorer:
         cfg = self._config()
         return make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
-                           in_process=not cfg.inference_process, abort=self._abort)
+                           in_process=not cfg.inference_process, abort=self._abort,
+                           nearest=cfg.nearest)
 
     def describe(self) -> dict[str, Any]:
         """What the scorer reports: model, backend, process, pid, alive."""

@@ -15,6 +15,7 @@ from typing import Any
 
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
+from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -114,6 +115,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               (0, 100_000)),
     ParamSpec("max_room_vertices", 100, "a room polygon with more corners is refused; 0 = no "
               "limit", (0, 100_000)),
+    ParamSpec("nearest_people", SOCNAV1_MAX_PEOPLE, "each pose is scored with only its nearest "
+              "this many people (SocNav1 has at most 20 in a scene: with more, the network "
+              "underrates the person beside the robot); 0 = all", (0, 100_000), read_only=True),
+    ParamSpec("nearest_objects", SOCNAV1_MAX_OBJECTS, "each pose is scored with only its "
+              "nearest this many objects (SocNav1: at most 9); 0 = all", (0, 100_000),
+              read_only=True),
     ParamSpec("executor", "single_threaded", "the rclpy executor of the estimator executable: "
               "'single_threaded' (measured cheapest per message) or 'multi_threaded' (2 threads)",
               choices=EXECUTORS, read_only=True),
@@ -199,6 +206,8 @@ class EstimatorConfig:
     max_people: int = 100
     max_objects: int = 50
     max_room_vertices: int = 100
+    nearest_people: int = SOCNAV1_MAX_PEOPLE
+    nearest_objects: int = SOCNAV1_MAX_OBJECTS
     executor: str = "single_threaded"
     max_service_poses: int = SERVICE_POSES_BOUND
     # robot integration (issue 11)
@@ -238,6 +247,11 @@ class EstimatorConfig:
     def motion(self) -> Motion:
         """How walking people enter the scored scene (`sngnn_ros.core.motion`)."""
         return Motion(self.motion_horizon_s, self.motion_steps, self.motion_min_speed)
+
+    @property
+    def nearest(self) -> Nearest:
+        """How many people and objects the network sees at one pose (`sngnn_ros.core.nearest`)."""
+        return Nearest(self.nearest_people, self.nearest_objects)
 
     @property
     def needs_tf(self) -> bool:

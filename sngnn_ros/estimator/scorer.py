@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 
 from ..core.adaptive import AdaptiveSettings, EvaluationCancelled
 from ..core.costmap import Costmap, GridGeometry, HeadingPolicy, compute_costmap
+from ..core.nearest import Nearest
 from ..core.scene import Scene
 
 if TYPE_CHECKING:  # torch is imported only where the model is loaded: with the worker
@@ -187,17 +188,20 @@ def _make_map(est: ComplianceEstimator, plans: _PlanCache, job: MapJob,
 
 def _describe(est: ComplianceEstimator, model_path: str) -> dict[str, Any]:
     return {"model": model_path, "backend": est.backend, "workers": est.workers,
+            "nearest_people": est.nearest.people, "nearest_objects": est.nearest.objects,
             "pid": os.getpid()}
 
 
 class LocalScorer:
     """The model in this process (the caller's threads run it)."""
 
-    def __init__(self, model_path: str, chunk: int, workers: int | None) -> None:
+    def __init__(self, model_path: str, chunk: int, workers: int | None,
+                 nearest: Nearest | None = None) -> None:
         try:
             from ..core.engine import ComplianceEstimator
 
-            self._est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
+            self._est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers,
+                                                 nearest=nearest)
         except Exception as exc:  # noqa: BLE001 - any load failure is a clear start-up error
             raise ScorerError(f"cannot load the model '{model_path}': {exc}") from exc
         self._plans = _PlanCache(self._est)
@@ -229,7 +233,8 @@ def _watch_parent(parent_pid: int) -> None:
 
 
 def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any,
-                 score_conn: Any, cancel: Any, parent_pid: int = 0) -> None:
+                 score_conn: Any, cancel: Any, parent_pid: int = 0,
+                 nearest: Nearest | None = None) -> None:
     """Entry point of the worker process: load, say ready, serve both pipes until EOF.
 
     Never returns: the process ends with ``os._exit`` (module docstring).
@@ -239,7 +244,7 @@ def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any
     if parent_pid:
         threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     try:
-        _serve(model_path, chunk, workers, map_conn, score_conn, cancel)
+        _serve(model_path, chunk, workers, map_conn, score_conn, cancel, nearest)
     finally:
         for stream in (sys.stdout, sys.stderr):
             try:
@@ -250,11 +255,12 @@ def _worker_main(model_path: str, chunk: int, workers: int | None, map_conn: Any
 
 
 def _serve(model_path: str, chunk: int, workers: int | None, map_conn: Any,
-           score_conn: Any, cancel: Any) -> None:
+           score_conn: Any, cancel: Any, nearest: Nearest | None = None) -> None:
     try:
         from ..core.engine import ComplianceEstimator
 
-        est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers)
+        est = ComplianceEstimator.load(model_path, chunk=chunk, workers=workers,
+                                       nearest=nearest)
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which fails to start
         map_conn.send(("error", f"cannot load the model '{model_path}': "
                                 f"{type(exc).__name__}: {exc}"))
@@ -419,7 +425,8 @@ class ProcessScorer:
 
     def __init__(self, model_path: str, chunk: int, workers: int | None,
                  start_timeout_s: float = 120.0,
-                 abort: Callable[[], bool] | None = None) -> None:
+                 abort: Callable[[], bool] | None = None,
+                 nearest: Nearest | None = None) -> None:
         ctx = mp.get_context("spawn")
         self._abort = abort or (lambda: False)
         self._map, map_child = ctx.Pipe()
@@ -427,7 +434,7 @@ class ProcessScorer:
         self._cancel = ctx.Value("q", -1, lock=False)
         self._proc = ctx.Process(target=_worker_main, name="sngnn-inference", daemon=True,
                                  args=(model_path, chunk, workers, map_child, score_child,
-                                       self._cancel, os.getpid()))
+                                       self._cancel, os.getpid(), nearest))
         self._map_lock = threading.Lock()
         self._score_lock = threading.Lock()
         self._next_id = 0
@@ -560,8 +567,10 @@ class ProcessScorer:
 
 
 def make_scorer(model_path: str, chunk: int, workers: int | None,
-                in_process: bool = False, abort: Callable[[], bool] | None = None) -> Scorer:
-    """The node's scorer: a worker process unless `in_process` (`abort`: `ProcessScorer`)."""
+                in_process: bool = False, abort: Callable[[], bool] | None = None,
+                nearest: Nearest | None = None) -> Scorer:
+    """The node's scorer: a worker process unless `in_process` (`abort`: `ProcessScorer`);
+    `nearest`: how many people and objects the network sees at a pose (default SocNav1's)."""
     if in_process:
-        return LocalScorer(model_path, chunk, workers)
-    return ProcessScorer(model_path, chunk, workers, abort=abort)
+        return LocalScorer(model_path, chunk, workers, nearest)
+    return ProcessScorer(model_path, chunk, workers, abort=abort, nearest=nearest)

@@ -46,7 +46,7 @@ def published_costmap(scene_path: str | Path, index: int = 0, model: str | None 
     robot = (0.0, 0.0, 0.0)
     grid = grid_for(cfg, robot)
     scorer = make_scorer(model or str(default_model_path()), cfg.chunk, cfg.threads or None,
-                         in_process=True)
+                         in_process=True, nearest=cfg.nearest)
     try:
         result = scorer.costmap(map_job(("picture", index), scene, grid, cfg, robot))
     finally:
