@@ -277,9 +277,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
             print(f"sngnn bench: --kernel-level {args.kernel_level}: {exc}", file=sys.stderr)
             return 2
     if args.adaptive:
+        from .core.nearest import Nearest
+
         result = run_adaptive_bench(model_path=args.model, data=args.data, repeats=args.repeats,
                                     threads=args.threads, workers=args.workers,
-                                    settings=_adaptive_settings(args))
+                                    settings=_adaptive_settings(args),
+                                    nearest=Nearest(args.nearest_people, args.nearest_objects))
         if args.json:
             print(json.dumps(result))
         return 0
@@ -658,6 +661,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "
                    "against adaptive evaluation, for the maps of issue 12 (see docs/speed.md)")
     _adaptive_args(b)
+    b.add_argument("--nearest-people", type=int, default=20,
+                   help="adaptive: each pose sees its nearest this many people (default 20, "
+                        "SocNav1's most; 0 = all, as before issue #23's crowd fix)")
+    b.add_argument("--nearest-objects", type=int, default=9,
+                   help="adaptive: the same for objects (default 9; 0 = all)")
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     b.set_defaults(func=cmd_bench)
 

@@ -36,6 +36,7 @@ from ..core.costmap import AdaptiveSettings, GridGeometry, HeadingPolicy, comput
 from ..core.engine import ComplianceEstimator, ScenePlan, union_edges, union_features
 from ..core.graph import TYPE_COLUMNS
 from ..core.motion import Motion, with_predictions
+from ..core.nearest import Nearest
 from ..core.resources import default_scene_path
 from ..core.scene import Entity, LabelledScene, Scene, read_socnav1
 
@@ -295,14 +296,16 @@ def run_adaptive_bench(
     workers: int | None = None,
     settings: AdaptiveSettings | None = None,
     log: TextIO | None = None,
+    nearest: Nearest | None = None,
 ) -> dict[str, Any]:
     """Time exact and adaptive costmaps (`compute_costmap`, planning and featurisation
     included) of the issue-12 maps, in turns, on the typical and largest scenes of
-    `data` and a 100-person crowd; medians of `repeats` runs [ms]."""
+    `data` and a 100-person crowd; medians of `repeats` runs [ms]. `nearest`: the
+    engine's (default: SocNav1's most, 20 people and 9 objects per pose)."""
     log = log or sys.stdout
     torch.set_num_threads(threads)
     settings = settings or AdaptiveSettings()
-    est = ComplianceEstimator.load(model_path, workers=workers)
+    est = ComplianceEstimator.load(model_path, workers=workers, nearest=nearest)
     if data is None:
         dev = Path.cwd().parent / "shared" / "socnav1" / "socnav_dev.json"
         data = str(dev) if dev.is_file() else str(default_scene_path())
@@ -314,7 +317,8 @@ def run_adaptive_bench(
                      walking.room)
     scenes["standing"] = ("8 standing (seed 0)", standing)
     scenes["walking"] = ("8 walking, motion on", with_predictions(walking, Motion()))
-    print(f"engine {backend_name(est)}, workers {est.workers}; adaptive {settings}", file=log)
+    print(f"engine {backend_name(est)}, workers {est.workers}, nearest {est.nearest.people} "
+          f"people / {est.nearest.objects} objects; adaptive {settings}", file=log)
     print(f"{'scene':<22}{'map':>16}{'cells':>7}{'exact ms':>10}{'adapt ms':>10}{'x':>6}"
           f"{'poses %':>9}{'max d':>6}{'target':>8}", file=log)
     rows = []
@@ -339,4 +343,5 @@ def run_adaptive_bench(
               f"{row['exact_ms']:>10.1f}{row['adaptive_ms']:>10.1f}{row['speedup']:>6.1f}"
               f"{100 * ad.n_poses / max(ex.n_poses, 1):>9.1f}{row['max_abs_dcost']:>6}"
               f"{'' if target is None else f'{target:g}':>8}", file=log, flush=True)
-    return {"engine_backend": backend_name(est), "settings": asdict(settings), "rows": rows}
+    return {"engine_backend": backend_name(est), "settings": asdict(settings),
+            "nearest": asdict(est.nearest), "rows": rows}
