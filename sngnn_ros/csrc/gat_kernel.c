@@ -109,6 +109,19 @@ static inline __attribute__((always_inline)) void activate(float *restrict v, in
     }
 }
 
+/* oq[h * units + c] += w[h * w_stride] * zq[h * units + c]: one neighbour's share of one
+ * pose's output, every head. */
+static inline __attribute__((always_inline)) void
+add_weighted(float *restrict oq, const float *restrict zq, const float *restrict w,
+             int64_t w_stride, int64_t heads, int64_t units)
+{
+    for (int64_t h = 0; h < heads; ++h) {
+        const float wj = w[h * w_stride];
+        for (int64_t c = 0; c < units; ++c)
+            oq[h * units + c] += wj * zq[h * units + c];
+    }
+}
+
 /* One output row r of gat_layer_body where rows are switched on and off per pose
  * (on[row * n_poses + p], see select_rows): the graph at pose p is the one of the rows
  * switched on there. Row r's output at a pose where it is off is left unwritten (no
@@ -188,19 +201,10 @@ masked_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t he
         for (int64_t j = 0; j < k; ++j) {
             const float *zb = zc + nbr[j] * row + p0 * stride;
             const uint8_t *onj = on + nbr[j] * n_poses + p0;
-            for (int64_t q = 0; q < nq; ++q) {
-                if (!onj[q] || !onr[p0 + q])
-                    continue;
-                const float *zq = zb + q * stride;
-                float *oq = ob + q * hc;
-                for (int64_t h = 0; h < heads; ++h) {
-                    const float wj = work[(h * k + j) * BLOCK + q];
-                    const float *zh = zq + h * units;
-                    float *oh = oq + h * units;
-                    for (int64_t c = 0; c < units; ++c)
-                        oh[c] += wj * zh[c];
-                }
-            }
+            for (int64_t q = 0; q < nq; ++q)
+                if (onj[q] && onr[p0 + q])
+                    add_weighted(ob + q * hc, zb + q * stride, work + j * BLOCK + q,
+                                 k * BLOCK, heads, units);
         }
         activate(ob, nq * hc, act);
     }
@@ -279,23 +283,12 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
              * hundreds of neighbours: pose by pose that was a strided walk over all of
              * them). Per output value the sum runs over j in the same order as before. */
             float *ob = o + p0 * hc;
+            memset(ob, 0, (size_t)(nq * hc) * sizeof(float)); /* 0 + w z = w z exactly */
             for (int64_t j = 0; j < k; ++j) {
                 const float *zb = zc + nbr[j] * row + p0 * stride;
-                for (int64_t q = 0; q < nq; ++q) {
-                    const float *zq = zb + q * stride;
-                    float *oq = ob + q * hc;
-                    for (int64_t h = 0; h < heads; ++h) {
-                        const float wj = work[(h * k + j) * BLOCK + q];
-                        const float *zh = zq + h * units;
-                        float *oh = oq + h * units;
-                        if (j == 0)
-                            for (int64_t c = 0; c < units; ++c)
-                                oh[c] = wj * zh[c];
-                        else
-                            for (int64_t c = 0; c < units; ++c)
-                                oh[c] += wj * zh[c];
-                    }
-                }
+                for (int64_t q = 0; q < nq; ++q)
+                    add_weighted(ob + q * hc, zb + q * stride, work + j * BLOCK + q,
+                                 k * BLOCK, heads, units);
             }
             activate(ob, nq * hc, act);
         }
