@@ -68,63 +68,6 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
                           o + m0 * spad + c0, spad, 1, NV);                                 \
     } while (0)
 
-/* gemm_tile for the rows idx[0..nr) of x and o (row strides kdim and ldo). */
-static inline __attribute__((always_inline)) void
-FN(gemm_tile_idx)(const float *restrict x, const int32_t *restrict idx, int64_t kdim,
-                  const float *restrict w, int64_t ldw, const float *restrict b,
-                  float *restrict o, int64_t ldo, const int nr, const int nv)
-{
-    FN(vec) acc[TILE_ROWS][4];
-    const float *xr[TILE_ROWS];
-    for (int r = 0; r < nr; ++r) {
-        xr[r] = x + (int64_t)idx[r] * kdim;
-        for (int v = 0; v < nv; ++v)
-            acc[r][v] = *(const FN(vecu) *)(b + VL * v);
-    }
-    for (int64_t k = 0; k < kdim; ++k) {
-        FN(vec) wv[4];
-        for (int v = 0; v < nv; ++v)
-            wv[v] = *(const FN(vecu) *)(w + k * ldw + VL * v);
-        for (int r = 0; r < nr; ++r) {
-            const float xs = xr[r][k];
-            for (int v = 0; v < nv; ++v)
-                acc[r][v] += xs * wv[v];
-        }
-    }
-    for (int r = 0; r < nr; ++r)
-        for (int v = 0; v < nv; ++v)
-            *(FN(vecu) *)(o + (int64_t)idx[r] * ldo + VL * v) = acc[r][v];
-}
-
-#define GEMM_IDX_PANEL(NV)                                                                \
-    do {                                                                                   \
-        int64_t m0 = 0;                                                                    \
-        for (; m0 + TILE_ROWS <= m; m0 += TILE_ROWS)                                       \
-            FN(gemm_tile_idx)(x, idx + m0, kdim, w + c0, spad, b + c0, o + c0, spad,        \
-                              TILE_ROWS, NV);                                              \
-        for (; m0 < m; ++m0)                                                               \
-            FN(gemm_tile_idx)(x, idx + m0, kdim, w + c0, spad, b + c0, o + c0, spad, 1, NV); \
-    } while (0)
-
-/* o[idx[i]] = x[idx[i]] @ w + b for i < m (rows of kdim and spad floats): the rows
- * that are on, as one matmul whatever rows they lie in. */
-static inline __attribute__((always_inline)) void
-FN(gemm_idx)(const float *restrict x, const int32_t *restrict idx, int64_t m, int64_t kdim,
-             const float *restrict w, const float *restrict b, int64_t spad, float *restrict o)
-{
-    for (int64_t c0 = 0; c0 < spad; c0 += 4 * VL) {
-        const int64_t nv = (spad - c0) / VL < 4 ? (spad - c0) / VL : 4;
-        if (nv == 4)
-            GEMM_IDX_PANEL(4);
-        else if (nv == 3)
-            GEMM_IDX_PANEL(3);
-        else if (nv == 2)
-            GEMM_IDX_PANEL(2);
-        else
-            GEMM_IDX_PANEL(1);
-    }
-}
-
 /* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to 4 VL columns. */
 static inline __attribute__((always_inline)) void
 FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
@@ -252,23 +195,17 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
     uint8_t *on = NULL;
     double *d2 = NULL;
-    int64_t *idx = NULL, *upto = NULL;
-    int32_t *pairs = NULL;
+    int64_t *idx = NULL;
     if (sel != NULL) {
-        const int64_t n_sel = sel[2] > sel[3] ? sel[2] : sel[3];
         on = (uint8_t *)(trig + 2 * block);
         d2 = (double *)(on + (n0 * block + 7) / 8 * 8);
-        idx = (int64_t *)(d2 + n_sel);
-        pairs = (int32_t *)(idx + n_sel);
-        upto = (int64_t *)((uint8_t *)pairs + (4 * n0 * block + 7) / 8 * 8);
+        idx = (int64_t *)(d2 + (sel[2] > sel[3] ? sel[2] : sel[3]));
     }
     for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
         const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
         int64_t hc_prev = 0;
-        if (sel != NULL) {
+        if (sel != NULL)
             select_rows(poses, p0, nq, n0, sel, geom, on, d2, idx);
-            on_pairs(on, n0, nq, pairs, upto);
-        }
         for (int64_t l = 0; l < n_layers; ++l) {
             const int64_t *lm = meta + LAYER_META * l;
             const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];
@@ -278,9 +215,20 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
                                 trig, sel, on);
             else if (on == NULL)
                 FN(gemm)(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], spad, zc);
-            else /* only the (row, pose) pairs that are on, in rows < n_in */
-                FN(gemm_idx)(h, pairs, upto[n_in], hc_prev, pool + lm[7], pool + lm[8], spad,
-                             zc);
+            else /* each row's runs of poses where it is on */
+                for (int64_t r = 0; r < n_in; ++r) {
+                    const uint8_t *onr = on + r * nq;
+                    for (int64_t q = 0; q < nq;) {
+                        while (q < nq && !onr[q])
+                            ++q;
+                        const int64_t q0 = q;
+                        while (q < nq && onr[q])
+                            ++q;
+                        if (q > q0)
+                            FN(gemm)(h + (r * nq + q0) * hc_prev, q - q0, hc_prev, pool + lm[7],
+                                     pool + lm[8], spad, zc + (r * nq + q0) * spad);
+                    }
+                }
             gat_layer_body(zc, nq, spad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
                            alphas[l], (int)act, work, on);
             hc_prev = heads * units;
@@ -291,7 +239,6 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
 }
 
 #undef GEMM_PANEL
-#undef GEMM_IDX_PANEL
 #undef FN
 #undef TILE_ROWS
 #undef VL

@@ -396,29 +396,13 @@ static void select_rows(const double *restrict poses, int64_t p0, int64_t nq, in
 
 /* Bytes of forward()'s workspace for the selection (after the trig doubles): the
  * switches of a block, rounded to 8 bytes, then a distance and an index per row of
- * the larger kind, then the list of a block's (row, pose) pairs that are on (int32,
- * rounded to 8 bytes) and how many of them lie in the rows before each row. */
+ * the larger kind. */
 static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
 {
     if (sel == NULL)
         return 0;
     const int64_t n = sel[2] > sel[3] ? sel[2] : sel[3];
-    return (n0 * block + 7) / 8 * 8 + 16 * n + (4 * n0 * block + 7) / 8 * 8 + 8 * (n0 + 1);
-}
-
-/* pairs[0..upto[n0]) = r * nq + q of every (row r, pose q) that is on, row by row;
- * upto[r] = how many lie in rows before r. */
-static void on_pairs(const uint8_t *restrict on, int64_t n0, int64_t nq,
-                     int32_t *restrict pairs, int64_t *restrict upto)
-{
-    int64_t n = 0;
-    for (int64_t r = 0; r < n0; ++r) {
-        upto[r] = n;
-        for (int64_t q = 0; q < nq; ++q)
-            if (on[r * nq + q])
-                pairs[n++] = (int32_t)(r * nq + q);
-    }
-    upto[n0] = n;
+    return (n0 * block + 7) / 8 * 8 + 16 * n;
 }
 
 /* ------------------------------------------------------------ whole forward pass
