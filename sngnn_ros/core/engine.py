@@ -159,13 +159,11 @@ def union_features(topo: Topology, poses: NDArray[np.float64]) -> Tensor:
 def _spatial_order(poses: NDArray[np.float64], cell_m: float = 0.1) -> NDArray[np.int64]:
     """An order of poses (P, 3) along a Z-order curve over `cell_m` cells, so that poses
     consecutive in it are near each other."""
-    xy = np.floor((poses[:, :2] - poses[:, :2].min(axis=0)) / cell_m).astype(np.uint64)
-    xy = np.minimum(xy, np.uint64(0xFFFF))
-    key = np.zeros(len(poses), dtype=np.uint64)
-    for bit in range(16):
-        for axis in range(2):
-            key |= ((xy[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(2 * bit + axis)
-    return np.argsort(key, kind="stable")
+    xy = np.floor((poses[:, :2] - poses[:, :2].min(axis=0)) / cell_m).astype(np.uint32)
+    v = np.minimum(xy, np.uint32(0xFFFF))
+    for shift, mask in ((8, 0x00FF00FF), (4, 0x0F0F0F0F), (2, 0x33333333), (1, 0x55555555)):
+        v = (v | (v << np.uint32(shift))) & np.uint32(mask)  # bits spread to even places
+    return np.argsort(v[:, 0] | (v[:, 1] << np.uint32(1)), kind="stable")
 
 
 def _one_torch_thread_pool(n: int, name: str) -> ThreadPoolExecutor:
@@ -503,6 +501,8 @@ class ComplianceEstimator:
         """Poses per pass for this scene: at most `chunk`, fewer for scenes with many
         nodes (CHUNK_ROWS), and evened out so every worker gets as many passes."""
         rows = plan.layers[0].n_in if plan.layers else plan.topology.n_nodes
+        if plan.kernel is not None:  # the rows a pose computes, without those switched off
+            rows = plan.kernel.rows_on
         size = min(self.chunk, max(MIN_CHUNK, CHUNK_ROWS // rows))  # chunk >= 1
         n_chunks = -(-n_poses // size)
         if self.workers > 1 and (n_chunks > 1 or n_poses * rows >= self.workers * MIN_SPLIT):

@@ -140,6 +140,7 @@ class KernelPlan:
     block: int  # poses per block
     workspace: int  # floats of work buffer a call needs
     sel: NDArray[np.int64] | None = None  # `selection`, or None: every row at every pose
+    rows_on: int = 0  # first-layer rows a pose computes (all but those switched off)
 
     @classmethod
     def build(cls, weights: KernelWeights, topo: Topology, rows: NDArray[np.int64],
@@ -192,7 +193,7 @@ class KernelPlan:
             workspace += ((n0 * block + 7) // 8 * 8 + 16 * n + 3) // 4 + 1
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
-                   block=block, workspace=workspace, sel=sel)
+                   block=block, workspace=workspace, sel=sel, rows_on=n_on)
 
 
 def selection(topo: Topology, rows: NDArray[np.int64], people: int,
