@@ -89,6 +89,27 @@ def test_engine_equals_each_poses_own_sub_scene(backend, transform):
     assert np.abs(full.score(sc, poses) - got).max() > 1e-3
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_edge_cases_equal_each_poses_own_sub_scene(backend):
+    """One person and one object per pose (an interaction between them kept only where
+    both are nearest); every person a predicted position (the room counts none); only
+    the objects over their limit."""
+    rng = np.random.default_rng(0)
+    crowd = crowd_scene(30, 10.0, seed=1)
+    objects = tuple(Entity(400 + i, *rng.uniform(-4, 4, 2), 0.3) for i in range(7))
+    cases = [
+        (Nearest(1, 1), Scene(crowd.humans, objects[:2], (Interaction(1, 400),), crowd.room)),
+        (Nearest(5, 9), Scene(crowd.humans, (), (), crowd.room, predicted=30)),
+        (Nearest(20, 2), Scene(crowd.humans[:5], objects,
+                               (Interaction(1, 401), Interaction(2, 3)), crowd.room)),
+    ]
+    poses = poses_in(rng, 60)
+    for nearest, sc in cases:
+        est = ComplianceEstimator(random_gat(3, hidden=8, layers=3), backend=backend,
+                                  nearest=nearest)
+        assert np.abs(est.score(sc, poses) - est.score_reference(sc, poses)).max() < 2e-6
+
+
 def test_other_architectures_see_the_nearest_too():
     """Models without the GAT fast path score each pose's sub-scene as well."""
     torch.manual_seed(0)
