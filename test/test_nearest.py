@@ -176,10 +176,17 @@ def test_kernel_refuses_an_inconsistent_selection():
                                engine.ckernel.aligned_empty(bad.workspace))
 
 
-def test_scorer_passes_the_limits_on(shipped_model_path):
-    scorer = make_scorer(shipped_model_path, 256, 1, in_process=True, nearest=Nearest(7, 2))
+@pytest.mark.parametrize("in_process", [True, False], ids=["in-process", "worker-process"])
+def test_scorer_passes_the_limits_on(shipped_model_path, in_process):
+    """Both scorers of the node (its default: a worker process) score with the limits
+    they were given."""
+    scorer = make_scorer(shipped_model_path, 256, 1, in_process=in_process,
+                         nearest=Nearest(7, 2))
     try:
         info = scorer.describe()
         assert (info["nearest_people"], info["nearest_objects"]) == (7, 2)
+        sc, pose = busy_scene(), np.array([[0.5, 0.5, 0.0]])
+        want = ComplianceEstimator.load(shipped_model_path, nearest=Nearest(7, 2)).score(sc, pose)
+        assert scorer.score(("crowd", 1), sc, pose)[0] == pytest.approx(float(want[0]), abs=1e-6)
     finally:
         scorer.close()
