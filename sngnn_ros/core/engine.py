@@ -397,8 +397,10 @@ class ComplianceEstimator:
                             self._workspace(plan.kernel.workspace))
             return torch.from_numpy(out)
         on = None
-        if plan.nearest is not None:
-            blocks, on = self._nearest_blocks(plan, poses, blocks)
+        if plan.nearest is not None:  # the room counts only the present people kept
+            blocks = dict(featurize_blocks(plan.topology, poses) if blocks is None else blocks)
+            blocks[ROOM], on_rows = plan.nearest.switches(plan.topology, plan.rows.numpy(), poses)
+            on = torch.from_numpy(on_rows)
         zc = self._first_projection(plan, poses, blocks)
         n_p = poses.shape[0]
         h = zc  # each layer's output, rows 0..n_out-1
@@ -455,37 +457,6 @@ class ComplianceEstimator:
                 else:
                     h.index_copy_(0, g.dst, agg)
         return h[0, :, 0]
-
-    @staticmethod
-    def _nearest_blocks(plan: ScenePlan, poses: NDArray[np.float64],
-                        blocks: dict[int, NDArray[np.float64]] | None,
-                        ) -> tuple[dict[int, NDArray[np.float64]], Tensor]:
-        """The torch path's features and row switches (n0, P) when each pose sees only
-        its nearest entities: the room counts the present people kept."""
-        topo = plan.topology
-        assert plan.nearest is not None
-        blocks = dict(featurize_blocks(topo, poses) if blocks is None else blocks)
-        keep = plan.nearest.keep(topo.ent_xy, topo.n_humans, poses)  # (H + O, P)
-        n_pr = topo.n_present
-        room = np.zeros((1, poses.shape[0], 2))
-        if n_pr:
-            xy = topo.ent_xy[:n_pr]
-            dist = np.hypot(xy[:, 0:1] - poses[None, :, 0], xy[:, 1:2] - poses[None, :, 1])
-            d = np.where(keep[:n_pr], dist, np.inf)
-            count = keep[:n_pr].sum(axis=0)
-            room[0, :, 0] = np.where(count > 0, d.min(axis=0), 0.0)
-            room[0, :, 1] = count
-        blocks[ROOM] = room
-        first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
-        on = np.ones((len(plan.rows), poses.shape[0]), dtype=bool)
-        for r, node in enumerate(plan.rows.tolist()):
-            t = int(topo.node_type[node])
-            if t in (HUMAN, OBJECT):
-                on[r] = keep[node - first_ent]
-            elif t == INTERACTION:
-                a, b = topo.int_ends[node - first_ent - n_e]
-                on[r] = keep[a] & keep[b]
-        return blocks, torch.from_numpy(on)
 
     def _executor(self, solo: bool = False) -> ThreadPoolExecutor:
         """The pool of `workers` threads for split passes, or (`solo`) the one thread

@@ -16,9 +16,10 @@ SocNav1 scene) are scored exactly as before. Ties in distance go to the entity
 listed first. Walking people's predicted positions (`Scene.predicted`) are
 people to the network and compete for the places like the others.
 
-The engine implements this per pose without building a graph per pose (the
-rows of the others are switched off, csrc/gat_kernel.c `select_rows`);
-`sub_scene` is the definition the engine is tested against.
+The engine implements this per pose without building a graph per pose: the
+rows of the others are switched off (csrc/gat_kernel.c `select_rows`; for its
+torch path, `Nearest.switches`). `sub_scene` is the definition the engine is
+tested against.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .graph import HUMAN, INTERACTION, OBJECT, Topology
 from .scene import Scene
 
 __all__ = ["SOCNAV1_MAX_OBJECTS", "SOCNAV1_MAX_PEOPLE", "Nearest"]
@@ -72,6 +74,33 @@ class Nearest:
         the network sees at each pose (P, 3)."""
         return np.vstack([_nearest(ent_xy[:n_people], poses, self.people),
                           _nearest(ent_xy[n_people:], poses, self.objects)])
+
+    def switches(self, topo: Topology, rows: NDArray[np.int64], poses: NDArray[np.float64],
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """For the engine's torch path, at each pose (P, 3): the room node's features
+        (1, P, 2) over the present people kept (distance to the closest, how many) and
+        which of the plan's rows (nodes `rows`) are on (n0, P): the entities kept, the
+        interactions between two of them, and every other node."""
+        keep = self.keep(topo.ent_xy, topo.n_humans, poses)  # (H + O, P)
+        n_pr = topo.n_present
+        room = np.zeros((1, poses.shape[0], 2))
+        if n_pr:
+            xy = topo.ent_xy[:n_pr]
+            dist = np.hypot(xy[:, 0:1] - poses[None, :, 0], xy[:, 1:2] - poses[None, :, 1])
+            count = keep[:n_pr].sum(axis=0)
+            closest = np.where(keep[:n_pr], dist, np.inf).min(axis=0)
+            room[0, :, 0] = np.where(count > 0, closest, 0.0)
+            room[0, :, 1] = count
+        first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
+        on = np.ones((len(rows), poses.shape[0]), dtype=bool)
+        for r, node in enumerate(rows.tolist()):
+            t = int(topo.node_type[node])
+            if t in (HUMAN, OBJECT):
+                on[r] = keep[node - first_ent]
+            elif t == INTERACTION:
+                a, b = topo.int_ends[node - first_ent - n_e]
+                on[r] = keep[a] & keep[b]
+        return room, on
 
     def sub_scene(self, scene: Scene, pose: NDArray[np.float64]) -> Scene:
         """The scene the network scores at `pose` (x, y, yaw): the nearest people and
