@@ -110,6 +110,25 @@ def test_edge_cases_equal_each_poses_own_sub_scene(backend):
         assert np.abs(est.score(sc, poses) - est.score_reference(sc, poses)).max() < 2e-6
 
 
+def test_every_build_of_the_c_forward_switches_rows_alike():
+    """Each instruction-set build of the C forward (AVX-512, AVX2, 4-float vectors) scores
+    the nearest entities as the reference does."""
+    kernel = engine._gat_kernel
+    if kernel is None:
+        pytest.skip("sngnn_ros._gat_kernel not built")
+    sc, poses = busy_scene(), poses_in(np.random.default_rng(1), 100)
+    est = ComplianceEstimator(random_gat(7, hidden=8, layers=3), backend="c",
+                              nearest=Nearest(12, 5))
+    want = est.score_reference(sc, poses)
+    default = kernel.forward_level()
+    try:
+        for level in kernel.forward_levels():
+            kernel.set_forward_level(level)
+            assert np.abs(est.score(sc, poses) - want).max() < 2e-6, level
+    finally:
+        kernel.set_forward_level(default)
+
+
 def test_other_architectures_see_the_nearest_too():
     """Models without the GAT fast path score each pose's sub-scene as well."""
     torch.manual_seed(0)
