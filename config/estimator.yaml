@@ -36,7 +36,7 @@ sngnn_estimator:
     chunk: 1024               # most candidate poses per inference pass (bounds memory; scenes with many nodes use fewer)
     # --- limits (docs/node.md, "Limits") -------------------------------------
     relevance_radius_m: 6.0   # leave out people/objects farther than this from the grid [m]; 0 = keep all
-    max_people: 100           # most people per scene (the nearest to the grid centre kept); 0 = no limit
+    max_people: 200           # most people per scene (the nearest to the grid centre kept); 0 = no limit
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
     max_room_vertices: 100    # a room with more corners is refused; 0 = no limit
     nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all

@@ -75,3 +75,33 @@ def test_radius_effect_is_measured_not_assumed(fixture_scenes) -> None:
     # dropping everything beyond 1 cm of a 4 m grid changes some published cells
     assert near["scenes_with_changed_cells"] > 0 and near["max_abs_delta_compliance_at_robot"] > 0
     assert 0 < near["max_share_changed_cells"] <= 1
+
+
+def test_default_caps_keep_every_person_a_cell_of_the_default_map_sees(shipped_model_path):
+    """Each pose sees its nearest 20 people; in a crowd of one person per square metre the
+    default caps (relevance radius, max_people) must keep every person that is among the
+    nearest 20 of some cell of the default 8 m grid. With the former cap of 100 the map's
+    corners lost the people beyond them (docs/crowds.md: a cell 79 units too low)."""
+    from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
+    from sngnn_ros.core.scene import Scene
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.offline.bench import crowd_scene
+
+    cfg = EstimatorConfig()
+    hall = crowd_scene(576, 24.0, seed=0)  # 24 m x 24 m, one person per m2
+    people = tuple(Entity(i + 1, h.x, h.y, h.yaw) for i, h in enumerate(hall.humans))
+    bounds = Bounds(cfg.relevance_radius_m, cfg.max_people, cfg.max_objects,
+                    cfg.max_room_vertices)
+    grid_m = cfg.grid_width_m
+    out, dropped = bound_snapshot(snap(people, room=hall.room),
+                                  Region(-grid_m / 2, -grid_m / 2, grid_m / 2, grid_m / 2), bounds)
+    assert dropped["people_over_cap"] > 0  # the cap is at work
+    est = ComplianceEstimator.load(shipped_model_path)
+    grid = GridGeometry.centred(0.0, 0.0, grid_m, grid_m, 0.2)
+    pol = HeadingPolicy.fixed(0.0)
+    kept = compute_costmap(est, Scene(out.people, (), (), hall.room), grid, pol)
+    within = bound_snapshot(snap(people, room=hall.room),
+                            Region(-grid_m / 2, -grid_m / 2, grid_m / 2, grid_m / 2),
+                            Bounds(cfg.relevance_radius_m, 0, 0, 0))[0]
+    every = compute_costmap(est, Scene(within.people, (), (), hall.room), grid, pol)
+    assert np.array_equal(kept.cost, every.cost)

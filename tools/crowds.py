@@ -13,6 +13,13 @@ Prints two tables (docs/crowds.md):
    facing it, and n people standing 6 to 8 m away; the compliance at the
    robot, both ways.
 
+3. *The scene cap* (the node's `max_people`, the people nearest the grid's
+   centre, after `relevance_radius_m`, 6 m): a hall of 24 m x 24 m at 1, 0.5
+   and 0.25 people per square metre, the robot-centred 8 m map at 0.1 m
+   (exact, fixed heading), each cap against every person within 6 m of the
+   grid: the worst cell, the share of cells more than 2 cost units off, and
+   the mean difference.
+
 SocNav1's mean label is 0.06 when the nearest person is within 0.5 m.
 """
 
@@ -24,6 +31,7 @@ import math
 
 import numpy as np
 
+from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.nearest import Nearest
 from sngnn_ros.core.scene import Entity, Scene
@@ -31,6 +39,8 @@ from sngnn_ros.offline.bench import crowd_scene
 
 CROWDS = (10, 20, 40, 100, 200)
 FAR = (0, 10, 20, 40, 80)
+DENSITIES = (1.0, 0.5, 0.25)  # people per m2 in the hall of the scene-cap study
+CAPS = (100, 200, 300)
 
 
 def beside(est: ComplianceEstimator, n: int) -> tuple[float, float]:
@@ -50,6 +60,31 @@ def diluted(est: ComplianceEstimator, n: int) -> float:
     sc = Scene((Entity(1, 0.5, 0.0, math.pi),) + far, (), (),
                [(-9, -9), (9, -9), (9, 9), (-9, 9)])
     return float(est.score(sc, np.zeros((1, 3)))[0])
+
+
+def capped(est: ComplianceEstimator, density: float) -> tuple[int, list[dict]]:
+    """People within 6 m of the 8 m grid, and per cap: worst cell, % over 2, mean."""
+    side = 24.0
+    sc = crowd_scene(int(density * side * side), side, seed=0)
+    xy = np.array([(h.x, h.y) for h in sc.humans])
+    outside = np.hypot(np.maximum(np.abs(xy[:, 0]) - 4.0, 0.0),
+                       np.maximum(np.abs(xy[:, 1]) - 4.0, 0.0))
+    near = np.flatnonzero(outside <= 6.0)  # relevance_radius_m
+    grid, pol = GridGeometry.centred(0.0, 0.0, 8, 8, 0.1), HeadingPolicy.fixed(0.0)
+
+    def cost(idx: np.ndarray) -> np.ndarray:
+        people = tuple(sc.humans[i] for i in np.sort(idx))
+        return compute_costmap(est, Scene(people, (), (), sc.room), grid, pol,
+                               evaluation="exact").cost.astype(int)
+
+    full = cost(near)
+    rows = []
+    for cap in CAPS:
+        kept = near[np.argsort(np.hypot(xy[near, 0], xy[near, 1]), kind="stable")[:cap]]
+        d = np.abs(cost(kept) - full)
+        rows.append({"cap": cap, "max": int(d.max()),
+                     "over_2_percent": 100.0 * float((d > 2).mean()), "mean": float(d.mean())})
+    return len(near), rows
 
 
 def main() -> int:
@@ -72,6 +107,14 @@ def main() -> int:
         row = {k: diluted(e, n) for k, e in ests.items()}
         out["diluted"].append({"n": n} | row)
         print(f"{n:>5}" + "".join(f"{v:>20.2f}" for v in row.values()))
+    print("\nthe scene cap, 8 m map at 0.1 m in a 24 m hall: worst cell / % over 2 / mean")
+    print(f"{'people/m2':>10}{'within 6 m':>12}" + "".join(f"{f'cap {c}':>22}" for c in CAPS))
+    out["capped"] = []
+    for density in DENSITIES:
+        n, rows = capped(ests["nearest 20"], density)
+        out["capped"].append({"density": density, "within_6_m": n, "caps": rows})
+        cells = [f"{r['max']} / {r['over_2_percent']:.1f} % / {r['mean']:.2f}" for r in rows]
+        print(f"{density:>10g}{n:>12}" + "".join(f"{c:>22}" for c in cells))
     if args.json:
         print(json.dumps(out))
     return 0

@@ -109,7 +109,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("relevance_radius_m", 6.0, "people and objects farther than this [m] from every "
               "cell of the grid (or every pose of a service request) are left out; 0 = keep all",
               (0.0, 1000.0)),
-    ParamSpec("max_people", 100, "most people in a scene: the nearest to the grid's centre (or "
+    ParamSpec("max_people", 200, "most people in a scene: the nearest to the grid's centre (or "
               "the request's poses) are kept; 0 = no limit", (0, 100_000)),
     ParamSpec("max_objects", 50, "most objects in a scene, the nearest kept; 0 = no limit",
               (0, 100_000)),
@@ -203,7 +203,7 @@ class EstimatorConfig:
     autostart: bool = True
     inference_process: bool = True
     relevance_radius_m: float = 6.0
-    max_people: int = 100
+    max_people: int = 200
     max_objects: int = 50
     max_room_vertices: int = 100
     nearest_people: int = SOCNAV1_MAX_PEOPLE
