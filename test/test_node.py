@@ -690,3 +690,26 @@ def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) ->
     np.testing.assert_array_equal(cost, expected.capped(99).cost)
     exact = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(0.0))
     assert np.abs(cost.astype(int) - exact.capped(99).cost).max() <= 5
+
+
+def test_a_crowd_is_scored_with_each_cells_nearest_people(make, oracle) -> None:
+    """40 people from a tracker (no links given: the node infers them) in the 6 m room:
+    every cell equals the core's map, each cell scored with its nearest 20 people, so the
+    cells beside a person are near-lethal; with `nearest_people: 0` (everyone in one
+    graph, as before) the same cells read freer."""
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(-2.6, 2.6, (40, 2))
+    people = tuple(Entity(0, float(x), float(y), float(a))
+                   for (x, y), a in zip(xy, rng.uniform(-math.pi, math.pi, 40), strict=True))
+    h = make()
+    h.publish(people=people)
+    grid, cost = occupancy_grid_to_cost(h.next_map())
+    expected = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(ROBOT[2]))
+    assert np.array_equal(cost, expected.capped(99).cost)
+    beside = [grid.cell_of(p.x + 0.2, p.y) for p in people
+              if abs(p.x + 0.2) < 1.9 and abs(p.y) < 1.9]
+    assert len(beside) >= 5 and min(int(cost[c]) for c in beside) >= 80
+    everyone = make([Parameter("nearest_people", value=0)])
+    everyone.publish(people=people)
+    _, cost_all = occupancy_grid_to_cost(everyone.next_map())
+    assert np.mean([int(cost_all[c]) for c in beside]) < np.mean([int(cost[c]) for c in beside])
