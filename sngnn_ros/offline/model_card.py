@@ -154,6 +154,9 @@ weight decay {tc['weight_decay']}, exponential moving average of the weights
 Scores are relative to the robot pose; scenes in any frame are supported.
 SocNav1 is simulated single-room scenes labelled by a small group of people;
 it says nothing about crowds, children, corridors or cultural differences.
+Its scenes hold at most 20 people and 9 objects, and with more in one graph
+the network underrates the person beside the robot: the engine scores each
+pose with only its nearest 20 people and 9 objects (docs/crowds.md).
 """, encoding="utf-8")
     return card
 
