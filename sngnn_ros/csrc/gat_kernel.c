@@ -122,50 +122,66 @@ add_weighted(float *restrict oq, const float *restrict zq, const float *restrict
     }
 }
 
-/* One output row r of gat_layer_body where rows are switched on and off per pose
- * (on[row * n_poses + p], see select_rows): the graph at pose p is the one of the rows
- * switched on there. Row r's output at a pose where it is off is left unwritten (no
- * row that is on reads it), and an in-neighbour that is off has weight exactly 0 and
- * is not read at all: rows that are off hold whatever the buffers held. Per block of
- * poses only the in-neighbours on at one of them at least are visited (the robot's
- * in a crowd: its nearest people, a fraction of them all). */
+/* One output row r with in-neighbours nbr_all[0..k_all), for every pose, blocks of BLOCK
+ * poses at a time.
+ *
+ * The logits and their exps are laid out along the block's poses
+ * (work[(h * k + j) * BLOCK + q]) so that the exps vectorise; the logits are read
+ * neighbour by neighbour, all heads at once, so that each neighbour's records in the
+ * block are walked once. The sum out = sum_j alpha_j z_j runs neighbour by neighbour
+ * over the block's poses, so each neighbour's rows are read once, front to back, into
+ * accumulators that stay in L1 (a high in-degree row, like the robot's in a crowd,
+ * reads hundreds of neighbours: pose by pose that was a strided walk over all of them).
+ *
+ * `masked` (a constant at each call, so each call compiles to its own code): rows are
+ * switched on and off per pose (on[row * n_poses + p], see select_rows), and the graph
+ * at pose p is the one of the rows on there. Row r's output at a pose where it is off
+ * is left unwritten (no row that is on reads it), and an in-neighbour that is off has
+ * weight exactly 0 and is not read at all: rows that are off hold whatever the buffers
+ * held. Per block only the in-neighbours on at one of its poses at least are visited
+ * (the robot's in a crowd: its nearest people, a fraction of them all). */
 static inline __attribute__((always_inline)) void
-masked_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
+attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
            int64_t units, float *restrict o, int64_t r, int64_t k_all,
            const int64_t *restrict nbr_all, float alpha, int act, float *restrict work,
-           const uint8_t *restrict on)
+           const uint8_t *restrict on, const int masked)
 {
     const int64_t hc = heads * units;
     const int64_t row = n_poses * stride;
-    const uint8_t *onr = on + r * n_poses;
+    const uint8_t *onr = masked ? on + r * n_poses : NULL;
     const float *a_src0 = zc + hc, *a_dst0 = zc + r * row + hc + heads;
     float *m = work + heads * k_all * BLOCK, *sum = m + BLOCK, *ad = sum + BLOCK;
-    int32_t *nbr = (int32_t *)(ad + heads * BLOCK); /* this block's in-neighbours */
+    int32_t *list = (int32_t *)(ad + heads * BLOCK); /* masked: this block's in-neighbours */
+#define NBR(j) (masked ? (int64_t)list[j] : nbr_all[j])
     for (int64_t p0 = 0; p0 < n_poses; p0 += BLOCK) {
         const int64_t nq = n_poses - p0 < BLOCK ? n_poses - p0 : BLOCK;
-        int64_t k = 0;
-        for (int64_t j = 0; j < k_all; ++j) {
-            const uint8_t *onj = on + nbr_all[j] * n_poses + p0;
-            int any = 0;
-            for (int64_t q = 0; q < nq; ++q)
-                any |= onj[q] & onr[p0 + q];
-            if (any)
-                nbr[k++] = (int32_t)nbr_all[j];
+        int64_t k = k_all;
+        if (masked) {
+            k = 0;
+            for (int64_t j = 0; j < k_all; ++j) {
+                const uint8_t *onj = on + nbr_all[j] * n_poses + p0;
+                int any = 0;
+                for (int64_t q = 0; q < nq; ++q)
+                    any |= onj[q] & onr[p0 + q];
+                if (any)
+                    list[k++] = (int32_t)nbr_all[j];
+            }
+            if (k == 0)
+                continue; /* row r is off at every pose of the block */
         }
-        if (k == 0)
-            continue; /* row r is off at every pose of the block */
         for (int64_t q = 0; q < nq; ++q)
             for (int64_t h = 0; h < heads; ++h)
-                ad[h * BLOCK + q] = onr[p0 + q] ? a_dst0[(p0 + q) * stride + h] : 0.0f;
+                ad[h * BLOCK + q] = !masked || onr[p0 + q] ? a_dst0[(p0 + q) * stride + h]
+                                                           : 0.0f;
         for (int64_t j = 0; j < k; ++j) {
-            const float *as = a_src0 + nbr[j] * row + p0 * stride;
-            const uint8_t *onj = on + nbr[j] * n_poses + p0;
+            const float *as = a_src0 + NBR(j) * row + p0 * stride;
+            const uint8_t *onj = masked ? on + NBR(j) * n_poses + p0 : NULL;
             for (int64_t q = 0; q < nq; ++q)
                 for (int64_t h = 0; h < heads; ++h) {
-                    float e = 0.0f; /* a row that is off: any finite logits */
-                    if (!onj[q])
+                    float e = 0.0f; /* masked, a row that is off: any finite logits */
+                    if (masked && !onj[q])
                         e = -INFINITY;
-                    else if (onr[p0 + q]) {
+                    else if (!masked || onr[p0 + q]) {
                         e = as[q * stride + h] + ad[h * BLOCK + q];
                         e = e > 0.0f ? e : alpha * e;
                     }
@@ -175,39 +191,42 @@ masked_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t he
         for (int64_t h = 0; h < heads; ++h) {
             float *wh = work + h * k * BLOCK;
             for (int64_t q = 0; q < nq; ++q) {
-                /* a row that is on has its self-loop on, so a finite maximum */
-                float mq = -INFINITY;
+                m[q] = wh[q];
                 sum[q] = 0.0f;
-                for (int64_t j = 0; j < k; ++j)
-                    mq = wh[j * BLOCK + q] > mq ? wh[j * BLOCK + q] : mq;
-                m[q] = mq == -INFINITY ? 0.0f : mq;
             }
+            for (int64_t j = 1; j < k; ++j)
+                for (int64_t q = 0; q < nq; ++q)
+                    m[q] = wh[j * BLOCK + q] > m[q] ? wh[j * BLOCK + q] : m[q];
+            if (masked) /* a row that is on has its self-loop on: a finite maximum */
+                for (int64_t q = 0; q < nq; ++q)
+                    m[q] = m[q] == -INFINITY ? 0.0f : m[q];
             for (int64_t j = 0; j < k; ++j) {
                 float *w = wh + j * BLOCK;
                 for (int64_t q = 0; q < nq; ++q) {
                     const float x = w[q];
-                    w[q] = x == -INFINITY ? 0.0f : exp_nonpos(x - m[q]);
+                    w[q] = masked && x == -INFINITY ? 0.0f : exp_nonpos(x - m[q]);
                     sum[q] += w[q];
                 }
             }
             for (int64_t q = 0; q < nq; ++q)
-                sum[q] = sum[q] > 0.0f ? 1.0f / sum[q] : 0.0f;
+                sum[q] = masked && !(sum[q] > 0.0f) ? 0.0f : 1.0f / sum[q];
             for (int64_t j = 0; j < k; ++j)
                 for (int64_t q = 0; q < nq; ++q)
                     wh[j * BLOCK + q] *= sum[q];
         }
         float *ob = o + p0 * hc;
-        memset(ob, 0, (size_t)(nq * hc) * sizeof(float));
+        memset(ob, 0, (size_t)(nq * hc) * sizeof(float)); /* 0 + w z = w z exactly */
         for (int64_t j = 0; j < k; ++j) {
-            const float *zb = zc + nbr[j] * row + p0 * stride;
-            const uint8_t *onj = on + nbr[j] * n_poses + p0;
+            const float *zb = zc + NBR(j) * row + p0 * stride;
+            const uint8_t *onj = masked ? on + NBR(j) * n_poses + p0 : NULL;
             for (int64_t q = 0; q < nq; ++q)
-                if (onj[q] && onr[p0 + q])
+                if (!masked || (onj[q] && onr[p0 + q]))
                     add_weighted(ob + q * hc, zb + q * stride, work + j * BLOCK + q,
                                  k * BLOCK, heads, units);
         }
         activate(ob, nq * hc, act);
     }
+#undef NBR
 }
 
 static inline __attribute__((always_inline)) void
@@ -230,67 +249,11 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
                 memcpy(o + p * hc, z + p * stride, (size_t)hc * sizeof(float));
                 activate(o + p * hc, hc, act);
             }
-            continue;
-        }
-        if (on != NULL) {
-            masked_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, on);
-            continue;
-        }
-        /* Poses in blocks of BLOCK: the logits and their exps are laid out along the
-         * block's poses (work[(h * k + j) * BLOCK + q]) so that the exps vectorise.
-         * The logits are read neighbour by neighbour, all heads at once, so that each
-         * neighbour's records in the block are walked once. */
-        const float *a_src0 = zc + hc, *a_dst0 = zc + r * row + hc + heads;
-        float *m = work + heads * k * BLOCK, *sum = m + BLOCK, *ad = sum + BLOCK;
-        for (int64_t p0 = 0; p0 < n_poses; p0 += BLOCK) {
-            const int64_t nq = n_poses - p0 < BLOCK ? n_poses - p0 : BLOCK;
-            for (int64_t q = 0; q < nq; ++q)
-                for (int64_t h = 0; h < heads; ++h)
-                    ad[h * BLOCK + q] = a_dst0[(p0 + q) * stride + h];
-            for (int64_t j = 0; j < k; ++j) {
-                const float *as = a_src0 + nbr[j] * row + p0 * stride;
-                for (int64_t q = 0; q < nq; ++q)
-                    for (int64_t h = 0; h < heads; ++h) {
-                        float e = as[q * stride + h] + ad[h * BLOCK + q];
-                        work[(h * k + j) * BLOCK + q] = e > 0.0f ? e : alpha * e;
-                    }
-            }
-            for (int64_t h = 0; h < heads; ++h) {
-                float *wh = work + h * k * BLOCK;
-                for (int64_t q = 0; q < nq; ++q) {
-                    m[q] = wh[q];
-                    sum[q] = 0.0f;
-                }
-                for (int64_t j = 1; j < k; ++j)
-                    for (int64_t q = 0; q < nq; ++q)
-                        m[q] = wh[j * BLOCK + q] > m[q] ? wh[j * BLOCK + q] : m[q];
-                for (int64_t j = 0; j < k; ++j) {
-                    float *w = wh + j * BLOCK;
-                    for (int64_t q = 0; q < nq; ++q) {
-                        w[q] = exp_nonpos(w[q] - m[q]);
-                        sum[q] += w[q];
-                    }
-                }
-                for (int64_t q = 0; q < nq; ++q)
-                    sum[q] = 1.0f / sum[q];
-                for (int64_t j = 0; j < k; ++j)
-                    for (int64_t q = 0; q < nq; ++q)
-                        wh[j * BLOCK + q] *= sum[q];
-            }
-            /* out = sum_j alpha_j z_j: neighbour by neighbour over the block's poses, so
-             * each neighbour's rows are read once, front to back, into accumulators that
-             * stay in L1 (a high in-degree row, like the robot's in a crowd, reads
-             * hundreds of neighbours: pose by pose that was a strided walk over all of
-             * them). Per output value the sum runs over j in the same order as before. */
-            float *ob = o + p0 * hc;
-            memset(ob, 0, (size_t)(nq * hc) * sizeof(float)); /* 0 + w z = w z exactly */
-            for (int64_t j = 0; j < k; ++j) {
-                const float *zb = zc + nbr[j] * row + p0 * stride;
-                for (int64_t q = 0; q < nq; ++q)
-                    add_weighted(ob + q * hc, zb + q * stride, work + j * BLOCK + q,
-                                 k * BLOCK, heads, units);
-            }
-            activate(ob, nq * hc, act);
+        } else if (on != NULL) {
+            attend_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, on, 1);
+        } else {
+            attend_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, NULL,
+                       0);
         }
     }
 }
