@@ -199,12 +199,11 @@ class KernelPlan:
 def selection(topo: Topology, rows: NDArray[np.int64], people: int,
               objects: int) -> NDArray[np.int64]:
     """The C forward's `sel` (csrc/gat_kernel.c, select_rows): the numbers kept, then
-    the rows of the people (and whether each is present now), of the objects, and of
-    each interaction with its parties' rows."""
+    the rows of the people (in their order: the present ones first), of the objects,
+    and of each interaction with its parties' rows."""
     row_of = {int(n): r for r, n in enumerate(rows.tolist())}
     first_ent, n_h, n_e = topo.first_entity, topo.n_humans, topo.ent_xy.shape[0]
     hr = [row_of[first_ent + i] for i in range(n_h)]
-    present = [int(i < topo.n_present) for i in range(n_h)]
     orow = [row_of[first_ent + n_h + i] for i in range(n_e - n_h)]
     inter: list[int] = []
     if topo.transform == 1:
@@ -213,7 +212,7 @@ def selection(topo: Topology, rows: NDArray[np.int64], people: int,
             if node in row_of:  # an interaction the robot's output depends on
                 inter += [row_of[node], row_of[first_ent + a], row_of[first_ent + b]]
     head = [people, objects, n_h, n_e - n_h, len(inter) // 3]
-    return np.array(head + hr + present + orow + inter, dtype=np.int64)
+    return np.array(head + hr + orow + inter, dtype=np.int64)
 
 
 def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np.float64],

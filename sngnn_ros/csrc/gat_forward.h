@@ -134,23 +134,15 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
                 /* sin and cos of (angle - yaw) */
                 f[nf++] = (float)(gs * cy[q] - gc * sy[q]);
                 f[nf++] = (float)(gc * cy[q] + gs * sy[q]);
-            } else if (kind == ROW_ROOM && sel == NULL) {
-                double best = 0.0;
-                for (int64_t i = 0; i < n_h; ++i) {
-                    const double dx = humans[2 * i] - px, dy = humans[2 * i + 1] - py;
-                    const double d = sqrt(dx * dx + dy * dy);
-                    best = i == 0 || d < best ? d : best;
-                }
-                f[nf++] = (float)best;
-                f[nf++] = (float)n_h;
-            } else if (kind == ROW_ROOM) { /* the present people switched on here */
-                const int64_t n_hr = sel[2], *hr = sel + 5, *hp = hr + n_hr;
+            } else if (kind == ROW_ROOM) {
+                /* the n_h people present (with a selection: those switched on here) */
+                const int64_t *hr = sel != NULL ? sel + 5 : NULL; /* person i's row */
                 double best = 0.0;
                 int64_t n = 0;
-                for (int64_t i = 0; i < n_hr; ++i) {
-                    if (!hp[i] || !on[hr[i] * nq + q])
+                for (int64_t i = 0; i < n_h; ++i) {
+                    if (hr != NULL && !on[hr[i] * nq + q])
                         continue;
-                    const double dx = geom[4 * hr[i]] - px, dy = geom[4 * hr[i] + 1] - py;
+                    const double dx = humans[2 * i] - px, dy = humans[2 * i + 1] - py;
                     const double d = sqrt(dx * dx + dy * dy);
                     best = n++ == 0 || d < best ? d : best;
                 }

@@ -282,8 +282,9 @@ static void gat_layer(const float *restrict zc, int64_t n_poses, int64_t stride,
  * `sel` (int64) describes the rows that take part:
  *
  *   k_h, k_o, n_hr, n_or, n_ir,   the numbers kept (0: all) and of rows of each kind,
- *   hr[n_hr], hp[n_hr],            the people's rows, and whether each is present now
- *                                  (not a walking person's predicted position),
+ *   hr[n_hr],                      the people's rows, in the people's order (the first
+ *                                  n_h of them, forward()'s `humans`, are present now;
+ *                                  the rest are walking people's predicted positions),
  *   orow[n_or],                    the objects' rows,
  *   (row, a, b)[n_ir]              each interaction's row and its two parties' rows.
  *
@@ -346,7 +347,7 @@ static void select_rows(const double *restrict poses, int64_t p0, int64_t nq, in
                         uint8_t *restrict on, double *restrict d2, int64_t *restrict idx)
 {
     const int64_t k_h = sel[0], k_o = sel[1], n_hr = sel[2], n_or = sel[3], n_ir = sel[4];
-    const int64_t *hr = sel + 5, *orow = hr + 2 * n_hr, *ir = orow + n_or;
+    const int64_t *hr = sel + 5, *orow = hr + n_hr, *ir = orow + n_or;
     memset(on, 1, (size_t)(n0 * nq));
     for (int64_t q = 0; q < nq; ++q) {
         const double px = poses[3 * (p0 + q)], py = poses[3 * (p0 + q) + 1];
@@ -520,7 +521,7 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
         hc_prev = hc;
     }
     const int64_t scratch = scratch_floats(max_h, max_deg);
-    if (sl != NULL && (sl[0] < 0 || sl[1] < 0 || sl[2] < 0 || sl[3] < 0 || sl[4] < 0
+    if (sl != NULL && (sl[0] < 0 || sl[1] < 0 || sl[2] < n_h || sl[3] < 0 || sl[4] < 0
                        || sl[2] + sl[3] + sl[4] > m[0])) {
         PyErr_SetString(PyExc_ValueError, "forward: inconsistent selection");
         return NULL;
