@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .graph import HUMAN, INTERACTION, OBJECT, ROBOT, ROOM, WALL, Topology
+from .nearest import entity_rows
 
 ROW_CONST, ROW_ENTITY, ROW_POINT_ANGLE, ROW_ROOM = range(4)
 LAYER_META = 12  # int64s per layer in KernelPlan.meta
@@ -201,17 +202,9 @@ def selection(topo: Topology, rows: NDArray[np.int64], people: int,
     """The C forward's `sel` (csrc/gat_kernel.c, select_rows): the numbers kept, then
     the rows of the people (in their order: the present ones first), of the objects,
     and of each interaction with its parties' rows."""
-    row_of = {int(n): r for r, n in enumerate(rows.tolist())}
-    first_ent, n_h, n_e = topo.first_entity, topo.n_humans, topo.ent_xy.shape[0]
-    hr = [row_of[first_ent + i] for i in range(n_h)]
-    orow = [row_of[first_ent + n_h + i] for i in range(n_e - n_h)]
-    inter: list[int] = []
-    if topo.transform == 1:
-        for k, (a, b) in enumerate(topo.int_ends.tolist()):
-            node = first_ent + n_e + k
-            if node in row_of:  # an interaction the robot's output depends on
-                inter += [row_of[node], row_of[first_ent + a], row_of[first_ent + b]]
-    head = [people, objects, n_h, n_e - n_h, len(inter) // 3]
+    hr, orow, interactions = entity_rows(topo, rows)
+    inter = [r for triple in interactions for r in triple]
+    head = [people, objects, len(hr), len(orow), len(interactions)]
     return np.array(head + hr + orow + inter, dtype=np.int64)
 
 

@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .graph import HUMAN, INTERACTION, OBJECT, Topology
+from .graph import Topology
 from .scene import Scene
 
-__all__ = ["SOCNAV1_MAX_OBJECTS", "SOCNAV1_MAX_PEOPLE", "Nearest"]
+__all__ = ["SOCNAV1_MAX_OBJECTS", "SOCNAV1_MAX_PEOPLE", "Nearest", "entity_rows"]
 
 SOCNAV1_MAX_PEOPLE = 20  # most people in one SocNav1 scene (training and dev splits)
 SOCNAV1_MAX_OBJECTS = 9  # most objects
@@ -50,6 +50,19 @@ def _nearest(xy: NDArray[np.float64], poses: NDArray[np.float64], k: int) -> NDA
     keep = np.zeros((n, n_p), dtype=bool)
     keep[order, np.arange(n_p)[None, :]] = True
     return keep
+
+
+def entity_rows(topo: Topology, rows: NDArray[np.int64],
+                ) -> tuple[list[int], list[int], list[tuple[int, int, int]]]:
+    """Of a plan's rows (node `rows[r]` at row r): each person's row and each object's,
+    in their order, and each interaction node's row with its two parties' rows."""
+    row_of = {int(n): r for r, n in enumerate(rows.tolist())}
+    first, n_h, n_e = topo.first_entity, topo.n_humans, topo.ent_xy.shape[0]
+    ent = [row_of[first + i] for i in range(n_e)]  # every entity is the robot's in-neighbour
+    # transform 1's interaction nodes follow the entities (transform 2 has none)
+    interactions = [(row_of[first + n_e + k], ent[a], ent[b])
+                    for k, (a, b) in enumerate(topo.int_ends.tolist()) if first + n_e + k in row_of]
+    return ent[:n_h], ent[n_h:], interactions
 
 
 @dataclass(frozen=True)
@@ -91,15 +104,11 @@ class Nearest:
             closest = np.where(keep[:n_pr], dist, np.inf).min(axis=0)
             room[0, :, 0] = np.where(count > 0, closest, 0.0)
             room[0, :, 1] = count
-        first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
+        people, objects, interactions = entity_rows(topo, rows)
         on = np.ones((len(rows), poses.shape[0]), dtype=bool)
-        for r, node in enumerate(rows.tolist()):
-            t = int(topo.node_type[node])
-            if t in (HUMAN, OBJECT):
-                on[r] = keep[node - first_ent]
-            elif t == INTERACTION:
-                a, b = topo.int_ends[node - first_ent - n_e]
-                on[r] = keep[a] & keep[b]
+        on[people + objects] = keep
+        for r, a, b in interactions:
+            on[r] = on[a] & on[b]
         return room, on
 
     def sub_scene(self, scene: Scene, pose: NDArray[np.float64]) -> Scene:
