@@ -35,6 +35,8 @@ from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.nearest import Nearest
 from sngnn_ros.core.scene import Entity, Scene
+from sngnn_ros.estimator.bounds import Bounds, Region, bound_snapshot
+from sngnn_ros.estimator.pipeline import Snapshot
 from sngnn_ros.offline.bench import crowd_scene
 
 CROWDS = (10, 20, 40, 100, 200)
@@ -66,25 +68,22 @@ def capped(est: ComplianceEstimator, density: float) -> tuple[int, list[dict]]:
     """People within 6 m of the 8 m grid, and per cap: worst cell, % over 2, mean."""
     side = 24.0
     sc = crowd_scene(int(density * side * side), side, seed=0)
-    xy = np.array([(h.x, h.y) for h in sc.humans])
-    outside = np.hypot(np.maximum(np.abs(xy[:, 0]) - 4.0, 0.0),
-                       np.maximum(np.abs(xy[:, 1]) - 4.0, 0.0))
-    near = np.flatnonzero(outside <= 6.0)  # relevance_radius_m
+    snap = Snapshot(1, "map", sc.humans, (), sc.room, (0.0, 0.0, 0.0), None, 0, 0)
+    region = Region(-4.0, -4.0, 4.0, 4.0)
     grid, pol = GridGeometry.centred(0.0, 0.0, 8, 8, 0.1), HeadingPolicy.fixed(0.0)
 
-    def cost(idx: np.ndarray) -> np.ndarray:
-        people = tuple(sc.humans[i] for i in np.sort(idx))
-        return compute_costmap(est, Scene(people, (), (), sc.room), grid, pol,
-                               evaluation="exact").cost.astype(int)
+    def bounded(cap: int) -> tuple[int, np.ndarray]:  # the node's bounds, relevance 6 m
+        people = bound_snapshot(snap, region, Bounds(6.0, cap, 0, 0))[0].people
+        return len(people), compute_costmap(est, Scene(people, (), (), sc.room), grid, pol,
+                                            evaluation="exact").cost.astype(int)
 
-    full = cost(near)
+    n_near, full = bounded(0)
     rows = []
     for cap in CAPS:
-        kept = near[np.argsort(np.hypot(xy[near, 0], xy[near, 1]), kind="stable")[:cap]]
-        d = np.abs(cost(kept) - full)
+        d = np.abs(bounded(cap)[1] - full)
         rows.append({"cap": cap, "max": int(d.max()),
                      "over_2_percent": 100.0 * float((d > 2).mean()), "mean": float(d.mean())})
-    return len(near), rows
+    return n_near, rows
 
 
 def main() -> int:
