@@ -661,11 +661,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "
                    "against adaptive evaluation, for the maps of issue 12 (see docs/speed.md)")
     _adaptive_args(b)
-    b.add_argument("--nearest-people", type=int, default=20,
-                   help="adaptive: each pose sees its nearest this many people (default 20, "
-                        "SocNav1's most; 0 = all, as before issue #23's crowd fix)")
-    b.add_argument("--nearest-objects", type=int, default=9,
-                   help="adaptive: the same for objects (default 9; 0 = all)")
+    from .core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE
+
+    b.add_argument("--nearest-people", type=int, default=SOCNAV1_MAX_PEOPLE,
+                   help="adaptive: each pose sees its nearest this many people (default "
+                        f"{SOCNAV1_MAX_PEOPLE}, SocNav1's most; 0 = all, as before issue #23's "
+                        "crowd fix)")
+    b.add_argument("--nearest-objects", type=int, default=SOCNAV1_MAX_OBJECTS,
+                   help=f"adaptive: the same for objects (default {SOCNAV1_MAX_OBJECTS}; 0 = all)")
     b.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     b.set_defaults(func=cmd_bench)
 

@@ -255,10 +255,10 @@ class ComplianceEstimator:
         """Plan the forward pass for `scene` (raises `SceneError` if it is invalid)."""
         topo = build_topology(scene, self.config.transform)
         limited = self.nearest.applies(topo.n_humans, topo.ent_xy.shape[0] - topo.n_humans)
-        nearest = self.nearest if limited else None
+        nearest, kept_from = (self.nearest, scene) if limited else (None, None)
         if not self._layers:
-            return ScenePlan(topo, torch.arange(topo.n_nodes), (), (),
-                             scene=scene if limited else None, nearest=nearest)
+            return ScenePlan(topo, torch.arange(topo.n_nodes), (), (), scene=kept_from,
+                             nearest=nearest)
         n_layers = len(self._layers)
         in_nbrs: list[list[int]] = [[] for _ in range(topo.n_nodes)]
         for s, d in zip(topo.src.tolist(), topo.dst.tolist(), strict=True):
@@ -327,7 +327,7 @@ class ComplianceEstimator:
                                      None if nearest is None else
                                      (nearest.people, nearest.objects))
         return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers), kplan,
-                         scene=scene if limited else None, nearest=nearest)
+                         scene=kept_from, nearest=nearest)
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],

@@ -4,9 +4,9 @@ SocNav1, which the model learned from, has at most 20 people and 9 objects in
 a scene. Given more, a GAT does not degrade gracefully: the robot's attention
 is a weighted mean over all of them and the room node counts them, so a
 crowd dilutes the person next to the robot. With the shipped model, in a
-random crowd of 100 people (one per square metre), a pose 0.2 m from someone
-scores 0.69 with everybody in the graph and 0.02 with the 20 nearest
-(docs/crowds.md).
+random crowd of 100 people (one per square metre), a pose 0.25 m beside
+someone scores 0.71 with everybody in the graph and 0.02 with the 20 nearest
+(mean of 20 such poses, tools/crowds.py, docs/crowds.md).
 
 So a scene with more people (or objects) than that is scored, at each pose,
 as the scene of the `people` people and `objects` objects nearest to the
