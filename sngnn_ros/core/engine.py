@@ -217,7 +217,8 @@ class ComplianceEstimator:
         # the shared-topology fast path is specific to the GAT; other architectures
         # run through their own edge-list forward on a disjoint union of the P graphs
         self._layers = self._fold(model) if isinstance(model, GAT) else ()
-        self._kweights = (KernelWeights.pack(self._layers, self.config.activation)
+        self._kweights = (KernelWeights.pack(self._layers, self.config.activation,
+                                             _gat_kernel.pad_floats())
                           if self._layers and self.backend == "c" else None)
 
     @classmethod

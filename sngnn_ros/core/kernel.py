@@ -6,7 +6,8 @@ projection, attention and aggregation, with the GIL released for all of it.
 This module packs what that call reads:
 
 - `KernelWeights`, once per model: every layer's folded weights, zero-padded
-  to whole 16-float vectors (`spad` columns), in one float32 pool;
+  to whole vectors (`spad` columns; the widest vector this CPU's builds use,
+  `pad_floats`), in one float32 pool;
 - `KernelPlan`, once per scene plan: the kind and geometry of each first-layer
   row (robot, entity, wall / interaction, room), the people's positions for the
   room's closest-person feature, each layer's in-neighbour lists, a table
@@ -37,8 +38,8 @@ _ROW_KIND = {ROBOT: ROW_CONST, HUMAN: ROW_ENTITY, OBJECT: ROW_ENTITY, WALL: ROW_
              INTERACTION: ROW_POINT_ANGLE, ROOM: ROW_ROOM}
 
 
-def _pad16(n: int) -> int:
-    return -(-n // 16) * 16
+def _pad(n: int, lanes: int) -> int:
+    return -(-n // lanes) * lanes
 
 
 ALIGN = 64  # bytes: a cache line, and whole AVX-512 vectors
@@ -47,7 +48,8 @@ ALIGN = 64  # bytes: a cache line, and whole AVX-512 vectors
 def aligned_empty(n: int) -> NDArray[np.float32]:
     """An uninitialised float32 array of n whose first element starts a cache line.
 
-    The kernel's rows are whole 16-float vectors, so from such a base no vector
+    The kernel's rows are whole vectors (of 16, 8 or 4 floats, at offsets that are
+    multiples of their size), so from such a base no vector
     load or store straddles two cache lines. numpy's buffers are only 16-byte
     aligned: the same map took up to 1.4x as long, depending on where the
     workspace and the weights happened to lie (docs/speed.md, "Buffers aligned to
@@ -83,8 +85,10 @@ class KernelWeights:
         return max(h * u for h, u in zip(self.heads, self.units, strict=True))
 
     @classmethod
-    def pack(cls, layers: Sequence, activation: str) -> KernelWeights:
-        """From the engine's folded layers (`ComplianceEstimator._fold`)."""
+    def pack(cls, layers: Sequence, activation: str, lanes: int) -> KernelWeights:
+        """From the engine's folded layers (`ComplianceEstimator._fold`), each layer's
+        projection padded to whole vectors of `lanes` floats (the kernel's `pad_floats()`:
+        8 on an AVX2 CPU, where 16 would compute 64 columns for a layer's 52)."""
         parts: list[NDArray[np.float32]] = []
         size = 0
 
@@ -98,7 +102,7 @@ class KernelWeights:
         type_offsets: dict[int, tuple[int, int]] = {}
         for i, fl in enumerate(layers):
             width = fl.weight.shape[1]
-            sp = _pad16(width)
+            sp = _pad(width, lanes)
             spad.append(sp)
 
             def padded(m: NDArray[np.float32], sp: int = sp) -> NDArray[np.float32]:

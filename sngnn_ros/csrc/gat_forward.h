@@ -7,13 +7,16 @@
  *              4 SSE2 / NEON): a GCC vector type wider than the hardware's lives
  *              in memory, so one width for every level made the AVX2 build slower
  *              than the SSE2 one;
- *   TILE_ROWS  rows of a matmul register tile (its 4 x TILE_ROWS accumulators and
- *              4 weight vectors must fit the level's vector registers);
+ *   TILE_ROWS(nv)  rows of a matmul register tile nv vectors wide (its nv x rows
+ *              accumulators, nv weight vectors and a broadcast must fit the level's
+ *              vector registers);
+ *   PANEL_VECS the widest panel of a matmul, in vectors (a last 3 vectors are one
+ *              panel too);
  *   FN(name)   the name with the level's suffix;
  *
- * all three are undefined again at the end, ready for the next level.
- * The padded widths stay multiples of 16 floats, so every level reads the same
- * packed weights.
+ * all four are undefined again at the end, ready for the next level.
+ * The padded widths are multiples of the widest level's vector that the CPU runs
+ * (gat_kernel.c, pad_floats), so every level it runs reads the same packed weights.
  *
  * forward() runs every layer of the network for a range of poses in one call,
  * features included, so that a chunk of poses costs one release of the GIL
@@ -24,21 +27,20 @@
  * layers before the next block starts.
  *
  * Projections (the matmuls) use padded layouts: a layer's packed weight is
- * (k_in x spad) and its bias (spad), spad = S rounded up to 16 floats with zero
- * columns, so each output row is whole 16-float vectors; zc rows have stride
- * spad, which gat_layer accepts like any stride >= H*C + 2H.
+ * (k_in x spad) and its bias (spad), spad = S rounded up to whole vectors with zero
+ * columns, so each output row is whole vectors; zc rows have stride spad, which
+ * gat_layer accepts like any stride >= H*C + 2H.
  */
 typedef float FN(vec) __attribute__((vector_size(4 * VL)));
 typedef float FN(vecu) __attribute__((vector_size(4 * VL), aligned(4)));
 
-/* o[m][0:VL nv] = b + sum_k x[m][k] w[k][:], for nr (<= TILE_ROWS) rows and nv (<= 4)
- * vectors. */
+/* o[m][0:VL nv] = b + sum_k x[m][k] w[k][:], for nr (<= 8) rows and nv (<= 4) vectors. */
 static inline __attribute__((always_inline)) void
 FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *restrict w,
               int64_t ldw, const float *restrict b, float *restrict o, int64_t ldo,
               const int nr, const int nv)
 {
-    FN(vec) acc[TILE_ROWS][4];
+    FN(vec) acc[8][4];
     for (int r = 0; r < nr; ++r)
         for (int v = 0; v < nv; ++v)
             acc[r][v] = *(const FN(vecu) *)(b + VL * v);
@@ -57,24 +59,38 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
             *(FN(vecu) *)(o + r * ldo + VL * v) = acc[r][v];
 }
 
+#define GEMM_TILE(NR, NV)                                                                  \
+    FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0, o + m0 * spad + c0, spad,  \
+                  NR, NV)
+/* the rows of one panel: whole tiles, then one tile of the rows left (each row's sums
+ * run over k in the same order whatever the tile, so the tiling never changes a bit) */
 #define GEMM_PANEL(NV)                                                                    \
     do {                                                                                   \
+        enum { TR = TILE_ROWS(NV) };                                                       \
         int64_t m0 = 0;                                                                    \
-        for (; m0 + TILE_ROWS <= m; m0 += TILE_ROWS)                                       \
-            FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0,                 \
-                          o + m0 * spad + c0, spad, TILE_ROWS, NV);                         \
-        for (; m0 < m; ++m0)                                                               \
-            FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0,                 \
-                          o + m0 * spad + c0, spad, 1, NV);                                 \
+        for (; m0 + TR <= m; m0 += TR)                                                     \
+            GEMM_TILE(TR, NV);                                                             \
+        switch (m - m0) {                                                                  \
+        case 7: GEMM_TILE(TR > 7 ? 7 : 1, NV); break;                                      \
+        case 6: GEMM_TILE(TR > 6 ? 6 : 1, NV); break;                                      \
+        case 5: GEMM_TILE(TR > 5 ? 5 : 1, NV); break;                                      \
+        case 4: GEMM_TILE(TR > 4 ? 4 : 1, NV); break;                                      \
+        case 3: GEMM_TILE(TR > 3 ? 3 : 1, NV); break;                                      \
+        case 2: GEMM_TILE(TR > 2 ? 2 : 1, NV); break;                                      \
+        case 1: GEMM_TILE(1, NV); break;                                                   \
+        default: break;                                                                    \
+        }                                                                                  \
     } while (0)
 
-/* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to 4 VL columns. */
+/* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to PANEL_VECS
+ * vectors (a last 3 vectors: one panel of 3). */
 static inline __attribute__((always_inline)) void
 FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
          const float *restrict b, int64_t spad, float *restrict o)
 {
-    for (int64_t c0 = 0; c0 < spad; c0 += 4 * VL) {
-        const int64_t nv = (spad - c0) / VL < 4 ? (spad - c0) / VL : 4;
+    for (int64_t c0 = 0, nv; c0 < spad; c0 += nv * VL) {
+        const int64_t left = (spad - c0) / VL;
+        nv = left <= PANEL_VECS || left == 3 ? left : PANEL_VECS;
         if (nv == 4)
             GEMM_PANEL(4);
         else if (nv == 3)
@@ -231,6 +247,8 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
 }
 
 #undef GEMM_PANEL
+#undef GEMM_TILE
 #undef FN
 #undef TILE_ROWS
+#undef PANEL_VECS
 #undef VL

@@ -395,7 +395,8 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #pragma GCC optimize("no-trapping-math")
 #endif
 #define VL 4
-#define TILE_ROWS 2
+#define TILE_ROWS(nv) 2
+#define PANEL_VECS 4
 #define FN(name) name##_base
 #include "gat_forward.h"
 #if defined(__GNUC__) && !defined(__clang__)
@@ -407,8 +408,11 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
 #pragma GCC optimize("no-trapping-math")
+/* 16 vector registers: 4 rows of 2 or 3 vectors, 8 rows of one (8 accumulators at
+ * least, which two FMA pipes of 4 cycles' latency keep busy) */
 #define VL 8
-#define TILE_ROWS 2
+#define TILE_ROWS(nv) ((nv) == 1 ? 8 : 4)
+#define PANEL_VECS 2
 #define FN(name) name##_avx2
 #include "gat_forward.h"
 #pragma GCC pop_options
@@ -416,7 +420,8 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 #pragma GCC push_options
 #pragma GCC target("avx512f,avx512vl,avx512bw,avx512dq,avx2,fma")
 #define VL 16
-#define TILE_ROWS 4
+#define TILE_ROWS(nv) 4
+#define PANEL_VECS 4
 #define FN(name) name##_avx512
 #include "gat_forward.h"
 #pragma GCC pop_options
@@ -426,6 +431,7 @@ typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int
 static struct {
     const char *name;
     forward_fn fn;
+    int64_t lanes; /* floats per vector */
 } levels[3];
 static int n_levels = 0, current = 0;
 
@@ -438,14 +444,17 @@ static void pick_forward(void)
     if (avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl")
         && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq")) {
         levels[n_levels].name = "avx512";
+        levels[n_levels].lanes = 16;
         levels[n_levels++].fn = forward_avx512;
     }
     if (avx2) {
         levels[n_levels].name = "avx2";
+        levels[n_levels].lanes = 8;
         levels[n_levels++].fn = forward_avx2;
     }
 #endif
     levels[n_levels].name = "base";
+    levels[n_levels].lanes = 4;
     levels[n_levels++].fn = forward_base;
     current = 0;
 }
@@ -455,6 +464,15 @@ static PyObject *py_forward_level(PyObject *self, PyObject *args)
     (void)self;
     (void)args;
     return PyUnicode_FromString(levels[current].name);
+}
+
+/* The width the packed rows are whole multiples of: the widest build's vector (levels[0]),
+ * which every narrower build this CPU runs divides. */
+static PyObject *py_pad_floats(PyObject *self, PyObject *args)
+{
+    (void)self;
+    (void)args;
+    return PyLong_FromLongLong((long long)levels[0].lanes);
 }
 
 static PyObject *py_forward_levels(PyObject *self, PyObject *args)
@@ -509,8 +527,8 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
     for (Py_ssize_t l = 0; l < n_layers; ++l) {
         const int64_t *lm = m + LAYER_META * l;
         const int64_t hc = lm[2] * lm[3];
-        if (lm[0] < 1 || lm[1] < 1 || lm[1] > lm[0] || lm[2] < 1 || lm[3] < 1 || lm[5] % 16
-            || lm[5] < hc + 2 * lm[2] || lm[5] > max_spad || hc > max_hc || lm[6] < ACT_NONE
+        if (lm[0] < 1 || lm[1] < 1 || lm[1] > lm[0] || lm[2] < 1 || lm[3] < 1
+            || lm[5] % levels[current].lanes || lm[5] < hc + 2 * lm[2] || lm[5] > max_spad || hc > max_hc || lm[6] < ACT_NONE
             || lm[6] > ACT_RELU || lm[11] < 1 || (l > 0 && (lm[4] != hc_prev || lm[0] > m[
             LAYER_META * (l - 1) + 1])) || lm[0] > m[0]) {
             PyErr_Format(PyExc_ValueError, "forward: inconsistent sizes of layer %zd", l);
@@ -599,6 +617,9 @@ static PyMethodDef methods[] = {
      "The build of forward() in use: 'avx512', 'avx2' or 'base' (4-float vectors)."},
     {"forward_levels", py_forward_levels, METH_NOARGS,
      "The builds of forward() this CPU can run, widest first."},
+    {"pad_floats", py_pad_floats, METH_NOARGS,
+     "The width in floats that forward()'s packed rows must be whole multiples of (the\n"
+     "vector of the widest build this CPU runs: every build it runs reads them)."},
     {"set_forward_level", py_set_forward_level, METH_VARARGS,
      "set_forward_level(name): run that build of forward() from now on (for tests and\n"
      "benchmarks; ValueError if this CPU or build lacks it)."},
