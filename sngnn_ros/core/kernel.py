@@ -195,7 +195,7 @@ class KernelPlan:
         if nearest is not None:
             sel = selection(topo, rows, *nearest)
             n = max(int(sel[2]), int(sel[3]))
-            workspace += ((n0 * block + 7) // 8 * 8 + 16 * n + 3) // 4 + 1
+            workspace += ((n0 * block + 7) // 8 * 8 + 32 * n + 3) // 4 + 1
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
                    block=block, workspace=workspace, sel=sel, rows_on=n_on)

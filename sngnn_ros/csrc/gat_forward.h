@@ -202,18 +202,13 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
     const int64_t off = (int64_t)(work - ws) + scratch;
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
     uint8_t *on = NULL;
-    double *d2 = NULL;
-    int64_t *idx = NULL;
-    if (sel != NULL) {
+    if (sel != NULL)
         on = (uint8_t *)(trig + 2 * block);
-        d2 = (double *)(on + (n0 * block + 7) / 8 * 8);
-        idx = (int64_t *)(d2 + (sel[2] > sel[3] ? sel[2] : sel[3]));
-    }
     for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
         const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
         int64_t hc_prev = 0;
         if (sel != NULL)
-            select_rows(poses, p0, nq, n0, sel, geom, on, d2, idx);
+            select_rows(poses, p0, nq, n0, sel, geom, on, on + (n0 * block + 7) / 8 * 8);
         for (int64_t l = 0; l < n_layers; ++l) {
             const int64_t *lm = meta + LAYER_META * l;
             const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];

@@ -324,49 +324,79 @@ static void select_smallest(const double *restrict d2, int64_t *restrict idx, in
     }
 }
 
+/* Switch on, at pose q, the rows of the k (< n) of rows[0..n) nearest (px, py); their
+ * rows are off at q before. prev[0..k): the k chosen at the previous pose of the block
+ * (`warm`), and on return the k chosen here. The previous pose's k bound the k-th
+ * smallest key here by the largest of their keys, so with `warm` only the entities
+ * within that bound (poses in Z-order: a few more than k) go through the quickselect. */
 static void keep_nearest(const int64_t *restrict rows, int64_t n, int64_t k, double px,
                          double py, const double *restrict geom, uint8_t *restrict on,
-                         int64_t nq, int64_t q, double *restrict d2, int64_t *restrict idx)
+                         int64_t nq, int64_t q, double *restrict d2, int64_t *restrict idx,
+                         int64_t *restrict prev, const int warm)
 {
-    if (k <= 0 || n <= k)
-        return;
     for (int64_t i = 0; i < n; ++i) {
         const double dx = geom[4 * rows[i]] - px, dy = geom[4 * rows[i] + 1] - py;
         d2[i] = dx * dx + dy * dy;
-        idx[i] = i;
-        on[rows[i] * nq + q] = 0;
     }
-    select_smallest(d2, idx, n, k);
-    for (int64_t i = 0; i < k; ++i)
+    int64_t c = n;
+    if (warm) {
+        int64_t t = prev[0];
+        for (int64_t j = 1; j < k; ++j)
+            t = key_less(d2, t, prev[j]) ? prev[j] : t;
+        c = 0;
+        for (int64_t i = 0; i < n; ++i) { /* key_i <= key_t */
+            idx[c] = i;
+            c += (d2[i] < d2[t]) | ((d2[i] == d2[t]) & (i <= t));
+        }
+    } else {
+        for (int64_t i = 0; i < n; ++i)
+            idx[i] = i;
+    }
+    if (c > k)
+        select_smallest(d2, idx, c, k);
+    for (int64_t i = 0; i < k; ++i) {
+        prev[i] = idx[i];
         on[rows[idx[i]] * nq + q] = 1;
+    }
 }
 
-/* on[r * nq + q] for the rows r < n0 and poses p0 + q, q < nq. */
+/* on[r * nq + q] for the rows r < n0 and poses p0 + q, q < nq. `scratch`: select_bytes
+ * less the switches. */
 static void select_rows(const double *restrict poses, int64_t p0, int64_t nq, int64_t n0,
                         const int64_t *restrict sel, const double *restrict geom,
-                        uint8_t *restrict on, double *restrict d2, int64_t *restrict idx)
+                        uint8_t *restrict on, void *restrict scratch)
 {
     const int64_t k_h = sel[0], k_o = sel[1], n_hr = sel[2], n_or = sel[3], n_ir = sel[4];
     const int64_t *hr = sel + 5, *orow = hr + n_hr, *ir = orow + n_or;
+    const int64_t n = n_hr > n_or ? n_hr : n_or;
+    double *d2 = scratch;
+    int64_t *idx = (int64_t *)(d2 + n), *prev_h = idx + n, *prev_o = prev_h + n;
+    const int pick_h = k_h > 0 && n_hr > k_h, pick_o = k_o > 0 && n_or > k_o;
     memset(on, 1, (size_t)(n0 * nq));
+    for (int64_t i = 0; pick_h && i < n_hr; ++i)
+        memset(on + hr[i] * nq, 0, (size_t)nq);
+    for (int64_t i = 0; pick_o && i < n_or; ++i)
+        memset(on + orow[i] * nq, 0, (size_t)nq);
     for (int64_t q = 0; q < nq; ++q) {
         const double px = poses[3 * (p0 + q)], py = poses[3 * (p0 + q) + 1];
-        keep_nearest(hr, n_hr, k_h, px, py, geom, on, nq, q, d2, idx);
-        keep_nearest(orow, n_or, k_o, px, py, geom, on, nq, q, d2, idx);
+        if (pick_h)
+            keep_nearest(hr, n_hr, k_h, px, py, geom, on, nq, q, d2, idx, prev_h, q > 0);
+        if (pick_o)
+            keep_nearest(orow, n_or, k_o, px, py, geom, on, nq, q, d2, idx, prev_o, q > 0);
         for (int64_t i = 0; i < n_ir; ++i)
             on[ir[3 * i] * nq + q] = on[ir[3 * i + 1] * nq + q] & on[ir[3 * i + 2] * nq + q];
     }
 }
 
 /* Bytes of forward()'s workspace for the selection (after the trig doubles): the
- * switches of a block, rounded to 8 bytes, then a distance and an index per row of
- * the larger kind. */
+ * switches of a block, rounded to 8 bytes, then, per row of the larger kind, a distance,
+ * an index and the previous pose's choice of each kind. */
 static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
 {
     if (sel == NULL)
         return 0;
     const int64_t n = sel[2] > sel[3] ? sel[2] : sel[3];
-    return (n0 * block + 7) / 8 * 8 + 16 * n;
+    return (n0 * block + 7) / 8 * 8 + 32 * n;
 }
 
 /* ------------------------------------------------------------ whole forward pass
