@@ -110,6 +110,24 @@ def test_edge_cases_equal_each_poses_own_sub_scene(backend):
         assert np.abs(est.score(sc, poses) - est.score_reference(sc, poses)).max() < 2e-6
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_ties_go_to_the_earlier_entity_along_a_map(backend):
+    """People on a 1 m lattice and poses on a 0.5 m one (each pose equidistant from 2 or 4
+    of them, runs of neighbouring poses, repeated poses and headings): each pose keeps
+    the nearest, ties to the entity listed first, as its own sub-scene does. In the C
+    forward only the first pose of a block looks at every person; the others start from
+    their predecessor's choice."""
+    g = np.arange(-3.0, 3.5, 1.0)
+    people = tuple(Entity(i + 1, float(x), float(y), 0.1 * i)
+                   for i, (x, y) in enumerate((x, y) for y in g for x in g))
+    sc = Scene(people, (), (), [(-4, -4), (4, -4), (4, 4), (-4, 4)])
+    xy = np.array([(x, y) for y in np.arange(-2.5, 2.6, 0.5) for x in np.arange(-2.5, 2.6, 0.5)])
+    poses = np.column_stack([np.repeat(xy, 2, axis=0), np.tile([0.0, 2.0], len(xy))])
+    est = ComplianceEstimator(random_gat(4, hidden=8, layers=3), backend=backend,
+                              nearest=Nearest(6, 0))
+    assert np.abs(est.score(sc, poses) - est.score_reference(sc, poses)).max() < 2e-6
+
+
 def test_every_build_of_the_c_forward_switches_rows_alike():
     """Each instruction-set build of the C forward (AVX-512, AVX2, 4-float vectors) scores
     the nearest entities as the reference does."""
