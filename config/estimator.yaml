@@ -38,7 +38,9 @@ sngnn_estimator:
     relevance_radius_m: 6.0   # leave out people/objects farther than this from the grid [m]; 0 = keep all
     max_people: 200           # most people per scene (the nearest to the grid centre kept); 0 = no limit
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
-    max_room_vertices: 100    # a room with more corners is refused; 0 = no limit
+    max_room_vertices: 2000   # a room with more corners is refused; 0 = no limit
+    room_corners: 20          # straight sides merged; past 20 corners (SocNav1's most) steps within room_tolerance_m removed, then cut to 20; 0 = as given
+    room_tolerance_m: 0.1     # [m] a room over room_corners loses corners this close to their neighbours' line
     nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all
     nearest_objects: 9        # each pose is scored with its nearest 9 objects (SocNav1's most); 0 = all
     max_service_poses: 20000  # most poses in one get_compliance request (more: refused at once)

@@ -66,6 +66,23 @@ def test_nothing_to_drop_returns_the_same_snapshot_and_big_rooms_are_refused() -
         bound_snapshot(snap([person(1, 1)], room=round_room), GRID, Bounds(0.0, 0, 0, 100))
 
 
+def test_a_room_past_socnav1s_corners_is_given_as_the_room_it_outlines() -> None:
+    """A 200-point round room (within max_room_vertices) is given to the network with at
+    most room_corners corners, computed once per room: the next snapshot with the same
+    polygon gets the same array, which nobody can change; room_corners 0 keeps it."""
+    t = np.linspace(0, 2 * math.pi, 200, endpoint=False)
+    round_room = np.column_stack([10 * np.cos(t), 10 * np.sin(t)])
+    s = snap([person(1, 1)], room=round_room)
+    bounds = Bounds(0.0, 0, 0, 2000, room_corners=20, room_tolerance_m=0.1)
+    out, dropped = bound_snapshot(s, GRID, bounds)
+    assert 3 <= len(out.room) <= 20 and not any(dropped.values())
+    assert all(any(np.array_equal(c, p) for p in round_room) for c in out.room)
+    again, _ = bound_snapshot(snap([person(2, 2)], room=round_room.copy()), GRID, bounds)
+    assert again.room is out.room and not out.room.flags.writeable
+    kept, _ = bound_snapshot(s, GRID, Bounds(0.0, 0, 0, 2000, room_corners=0))
+    assert kept is s
+
+
 def test_radius_effect_is_measured_not_assumed(fixture_scenes) -> None:
     est = ComplianceEstimator.load()
     scenes = [ls.scene for ls in fixture_scenes[:20]]

@@ -692,6 +692,24 @@ def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) ->
     assert np.abs(cost.astype(int) - exact.capped(99).cost).max() <= 5
 
 
+def test_a_room_with_its_sides_cut_into_pieces_is_scored_as_its_corners(make, oracle) -> None:
+    """A room polygon from a map: the 6 m room with each side cut into 40 pieces (160
+    points, which the node refused before) gives the 4-corner room's map cell for cell;
+    with `room_corners: 0` (the polygon as it is) the network sees 160 short walls and
+    the map differs."""
+    t = np.arange(40)[:, None] / 40.0
+    cut = np.vstack([ROOM[i] + t * (ROOM[(i + 1) % 4] - ROOM[i]) for i in range(4)])
+    h = make()
+    h.publish(room=cut)
+    grid, cost = occupancy_grid_to_cost(h.next_map())
+    expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
+    assert np.array_equal(cost, expected.capped(99).cost)
+    raw = make([Parameter("room_corners", value=0)])
+    raw.publish(room=cut)
+    _, cost_raw = occupancy_grid_to_cost(raw.next_map())
+    assert np.abs(cost_raw.astype(int) - cost.astype(int)).max() >= 2
+
+
 def test_a_crowd_is_scored_with_each_cells_nearest_people(make, oracle) -> None:
     """40 people from a tracker (no links given: the node infers them) in the 6 m room:
     every cell equals the core's map, each cell scored with its nearest 20 people, so the

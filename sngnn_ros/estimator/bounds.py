@@ -11,8 +11,13 @@ cost of a map grows with the scene. Before a scene is built:
 2. of the rest, at most ``max_people`` people and ``max_objects`` objects
    are kept, the ones nearest the region's centre (the robot, for a
    robot-centred map);
-3. a room with more than ``max_room_vertices`` corners is refused (its walls
-   are graph nodes; simplify the polygon).
+3. a room with more than ``max_room_vertices`` corners is refused (bounded
+   work for the next step);
+4. the room is given to the network as it learned rooms
+   (`sngnn_ros.core.room.room_as_learned`): corners on straight sides merged
+   and, past ``room_corners`` (SocNav1's 20), the steps within
+   ``room_tolerance_m`` removed and the count cut, so that a polygon traced
+   from a map scores like the room it outlines.
 
 Explicit interactions follow the kept entities (indices are remapped;
 interactions with a dropped party are dropped).
@@ -22,10 +27,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.room import SOCNAV1_MAX_CORNERS, room_as_learned
 from ..core.scene import Entity, Scene
 from .pipeline import InputError, InteractionRef, Snapshot
 
@@ -66,6 +73,8 @@ class Bounds:
     max_people: int
     max_objects: int
     max_room_vertices: int
+    room_corners: int = SOCNAV1_MAX_CORNERS
+    room_tolerance_m: float = 0.1
 
 
 def _keep(entities: Sequence[Entity], region: Region, radius: float,
@@ -87,6 +96,28 @@ def _keep(entities: Sequence[Entity], region: Region, radius: float,
     return [int(i) for i in idx], far, over
 
 
+@lru_cache(maxsize=8)
+def _learned(raw: bytes, shape: tuple[int, ...], corners: int,
+             tolerance_m: float) -> NDArray[np.float64] | None:
+    """`room_as_learned` of the room with these bytes (None: unchanged), once per room:
+    a map's polygon arrives once and is in every snapshot after it."""
+    room = np.frombuffer(raw, dtype=np.float64).reshape(shape)
+    out = room_as_learned(room, corners, tolerance_m)
+    if out is room:
+        return None
+    out.setflags(write=False)
+    return out
+
+
+def learned_room(room: NDArray[np.float64], bounds: Bounds) -> NDArray[np.float64]:
+    """The room the network is given (module doc, 4.); `room` itself when unchanged."""
+    if bounds.room_corners <= 0:
+        return room
+    arr = np.ascontiguousarray(room, dtype=np.float64)
+    out = _learned(arr.tobytes(), arr.shape, bounds.room_corners, bounds.room_tolerance_m)
+    return room if out is None else out
+
+
 def bound_snapshot(snap: Snapshot, region: Region,
                    bounds: Bounds) -> tuple[Snapshot, dict[str, int]]:
     """The snapshot with only what may matter for `region` (see the module docstring).
@@ -102,6 +133,9 @@ def bound_snapshot(snap: Snapshot, region: Region,
         raise InputError("invalid", f"the room has {n_vertices} corners, more than "
                                     f"max_room_vertices ({bounds.max_room_vertices}); "
                                     "simplify the polygon")
+    room = learned_room(snap.room, bounds)
+    if room is not snap.room:
+        snap = replace(snap, room=room)
     people, p_far, p_over = _keep(snap.people, region, bounds.relevance_radius_m,
                                   bounds.max_people)
     objects, o_far, o_over = _keep(snap.objects, region, bounds.relevance_radius_m,

@@ -16,6 +16,7 @@ from typing import Any
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
+from ..core.room import SOCNAV1_MAX_CORNERS
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -113,8 +114,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "the request's poses) are kept; 0 = no limit", (0, 100_000)),
     ParamSpec("max_objects", 50, "most objects in a scene, the nearest kept; 0 = no limit",
               (0, 100_000)),
-    ParamSpec("max_room_vertices", 100, "a room polygon with more corners is refused; 0 = no "
+    ParamSpec("max_room_vertices", 2000, "a room polygon with more corners is refused; 0 = no "
               "limit", (0, 100_000)),
+    ParamSpec("room_corners", SOCNAV1_MAX_CORNERS, "the room is given to the network with "
+              "corners on straight sides merged and, past this many (SocNav1 has at most 20), "
+              "the steps within room_tolerance_m removed and the rest cut to this many, the "
+              "least shaping first; 0 = the polygon as it is", (0, 100_000)),
+    ParamSpec("room_tolerance_m", 0.1, "a room of more than room_corners corners loses those "
+              "within this distance [m] of the line between their neighbours (a wall traced on a "
+              "map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
     ParamSpec("nearest_people", SOCNAV1_MAX_PEOPLE, "each pose is scored with only its nearest "
               "this many people (SocNav1 has at most 20 in a scene: with more, the network "
               "underrates the person beside the robot); 0 = all", (0, 100_000), read_only=True),
@@ -205,7 +213,9 @@ class EstimatorConfig:
     relevance_radius_m: float = 6.0
     max_people: int = 200
     max_objects: int = 50
-    max_room_vertices: int = 100
+    max_room_vertices: int = 2000
+    room_corners: int = SOCNAV1_MAX_CORNERS
+    room_tolerance_m: float = 0.1
     nearest_people: int = SOCNAV1_MAX_PEOPLE
     nearest_objects: int = SOCNAV1_MAX_OBJECTS
     executor: str = "single_threaded"

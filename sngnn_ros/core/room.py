@@ -1,0 +1,96 @@
+"""The room polygon as the model learned it: at most SocNav1's 20 corners.
+
+Each side of the room's polygon is a wall node of the graph, linked to the
+room node, whose attention averages over them. SocNav1 rooms have at most 20
+corners, each side a real wall. A room polygon from a map or a floor plan
+often has many more: straight walls cut into pieces, the steps of a wall
+traced on an occupancy grid. The network then sees a room of many short
+walls that it never learned from: an empty square room scores 0.986 at its
+centre with 4 walls, 0.935 with the same sides cut into 100, and 0.78 traced
+on a 0.05 m grid (docs/rooms.md, `tools/rooms.py`).
+
+`room_as_learned` therefore
+
+1. merges corners that lie on the straight line between their neighbours
+   (within `COLLINEAR_M`): the same room, however its sides are divided;
+2. if more than `max_corners` remain, removes one corner at a time, the one
+   whose removal moves the boundary least (its distance to the segment that
+   would replace its two sides; ties: the earlier corner), until
+   `max_corners` remain.
+
+SocNav1's own rooms are left as they are: none has more than 20 corners, and
+none a corner within 2 mm of its neighbours' line (checked on both splits,
+`test_room.py`).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["COLLINEAR_M", "SOCNAV1_MAX_CORNERS", "room_as_learned"]
+
+SOCNAV1_MAX_CORNERS = 20  # SocNav1 rooms: closed polygons of up to 21 points
+COLLINEAR_M = 1e-5  # [m] on a straight side: float32 points (Point32) of a wall up to ~80 m away
+
+
+def _deviation(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
+    """Distance [m] from b to the segment a-c."""
+    ux, uy = c[0] - a[0], c[1] - a[1]
+    vx, vy = b[0] - a[0], b[1] - a[1]
+    uu = ux * ux + uy * uy
+    t = 0.0 if uu == 0.0 else min(1.0, max(0.0, (vx * ux + vy * uy) / uu))
+    return math.hypot(vx - t * ux, vy - t * uy)
+
+
+def room_as_learned(room: NDArray[np.float64], max_corners: int,
+                    tolerance_m: float = 0.0) -> NDArray[np.float64]:
+    """The corners of `room` (M, 2), closed (first point repeated) or not, that the
+    network is given (module doc); `room` itself when nothing is merged or removed.
+
+    `max_corners` 0 gives `room` as it is. A room with more than `max_corners`
+    corners on distinct lines also loses every corner within `tolerance_m` of the
+    segment that would replace its two sides (the steps and jitter of a traced
+    wall), smallest first, before the count is cut. The result is never fewer than
+    3 corners, in the room's order, closed if `room` was.
+    """
+    room = np.asarray(room, dtype=np.float64)
+    if max_corners <= 0 or len(room) < 4:
+        return room
+    closed = bool(np.array_equal(room[0], room[-1]))
+    corners = room[:-1] if closed else room
+    n = len(corners)
+    pts = [(float(x), float(y)) for x, y in corners]
+    prev = [(i - 1) % n for i in range(n)]
+    nxt = [(i + 1) % n for i in range(n)]
+    version = [0] * n
+    heap = [(_deviation(pts[prev[i]], pts[i], pts[nxt[i]]), i, 0) for i in range(n)]
+    heapq.heapify(heap)
+    alive = [True] * n
+    left = n
+    over: bool | None = None  # more than max_corners once the straight sides are merged
+    while heap and left > 3:
+        d, i, v = heap[0]
+        if not alive[i] or v != version[i]:
+            heapq.heappop(heap)  # removed, or its neighbours changed since this entry
+            continue
+        if d > COLLINEAR_M:
+            if over is None:
+                over = left > max_corners
+            if not over or (d > tolerance_m and left <= max_corners):
+                break
+        heapq.heappop(heap)
+        alive[i] = False
+        left -= 1
+        p, q = prev[i], nxt[i]
+        nxt[p], prev[q] = q, p
+        for j in (p, q):
+            version[j] += 1
+            heapq.heappush(heap, (_deviation(pts[prev[j]], pts[j], pts[nxt[j]]), j, version[j]))
+    if left == n:
+        return room
+    kept = corners[np.array(alive)]
+    return np.vstack([kept, kept[:1]]) if closed else kept
