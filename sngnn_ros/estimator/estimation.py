@@ -149,10 +149,11 @@ class Estimation:
         bounded, dropped = bound_snapshot(snap, region, Bounds(
             cfg.relevance_radius_m, cfg.max_people, cfg.max_objects, cfg.max_room_vertices,
             cfg.room_corners, cfg.room_tolerance_m))
-        if len(bounded.room) != len(snap.room):
+        if len(snap.room) > cfg.room_corners + 1 and len(bounded.room) != len(snap.room):
+            # past SocNav1's corners (a room traced on a map); merging straight sides is silent
             self._warn("bounds/room", f"the room polygon has {len(snap.room)} points: the network "
-                       f"is given {len(bounded.room)} (straight sides merged; room_corners "
-                       f"{cfg.room_corners}, room_tolerance_m {cfg.room_tolerance_m})")
+                       f"is given {len(bounded.room)} (room_corners {cfg.room_corners}, "
+                       f"room_tolerance_m {cfg.room_tolerance_m})")
         if dropped["people_over_cap"] or dropped["objects_over_cap"]:
             self.stats.dropped(dropped)
             self._warn("bounds/cap", f"scene over its caps: left out {dropped['people_over_cap']} "
