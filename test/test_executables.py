@@ -212,3 +212,65 @@ def test_sngnn_soak_still_scene_gives_the_same_map_every_time(env) -> None:
     assert proc.returncode == 0, proc.stdout + proc.stderr
     r = json.loads(proc.stdout.strip().splitlines()[-1])
     assert r["maps"] >= 5 and r["steady_percent"] == 100.0, r
+
+
+@pytest.mark.slow
+def test_sngnn_soak_does_not_see_other_nodes_on_its_domain(env, tmp_path) -> None:
+    """The soak draws its ROS domain at random, so it can share one with other nodes (the
+    suite's workers, another soak: a still soak once measured 28.6 % steady under the full
+    suite). A node publishing other people on `/people` in the soak's domain changes none
+    of the still soak's maps: the soak's processes have a namespace of their own."""
+    import json
+    import math
+    import threading
+
+    import rclpy
+    from geometry_msgs.msg import Pose, PoseArray
+    from rclpy.context import Context
+
+    from sngnn_ros.msg_adapters import make_header
+
+    domain_file = tmp_path / "domain"
+    wrapper = tmp_path / "estimator"
+    wrapper.write_text(f'#!/bin/sh\necho "$ROS_DOMAIN_ID" > {domain_file}\n'
+                       f'exec {EXES["estimator"]} "$@"\n')
+    wrapper.chmod(0o755)
+    soak = subprocess.Popen(
+        [str(BIN / "sngnn"), "soak", "--still", "--rate", "30", "--duration", "4", "--warmup",
+         "1", "--json", "--estimator", str(wrapper), *SMALL],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not domain_file.exists() or not domain_file.read_text().strip():
+        assert time.monotonic() < deadline and soak.poll() is None, "the soak did not start"
+        time.sleep(0.05)
+    ctx = Context()
+    stop = threading.Event()
+    rclpy.init(context=ctx, domain_id=int(domain_file.read_text()))
+    try:
+        node = rclpy.create_node("intruder", context=ctx)
+        pub = node.create_publisher(PoseArray, "/people", 10)
+
+        def intrude() -> None:
+            k = 0
+            while not stop.is_set():
+                msg = PoseArray(header=make_header("map", node.get_clock().now().nanoseconds))
+                for i in range(3):  # people who move: each message another scene
+                    p = Pose()
+                    p.position.x, p.position.y = math.cos(0.3 * k + i), math.sin(0.3 * k + i)
+                    p.orientation.w = 1.0
+                    msg.poses.append(p)
+                pub.publish(msg)
+                k += 1
+                time.sleep(1 / 30)
+
+        t = threading.Thread(target=intrude, daemon=True)
+        t.start()
+        out, err = soak.communicate(timeout=180)
+    finally:
+        stop.set()
+        if soak.poll() is None:
+            soak.kill()
+        rclpy.shutdown(context=ctx)
+    assert soak.returncode == 0, out + err
+    r = json.loads(out.strip().splitlines()[-1])
+    assert r["maps"] >= 5 and r["steady_percent"] == 100.0, r

@@ -26,7 +26,11 @@ the steadiness, the share of maps whose cells equal the previous map's, must
 be 100 % (issue #25).
 
 All processes use one ROS domain: a random one in 0..101 unless --attach
-(then the environment's), with discovery limited to localhost.
+(then the environment's), with discovery limited to localhost, and, unless
+--attach, a namespace of their own (``/sngnn_soak_<pid>``): a domain drawn
+at random can be one that other ROS nodes on the machine use (the test
+suite's workers, another soak), and the soak must not see their people or
+maps, nor they its.
 """
 
 from __future__ import annotations
@@ -159,6 +163,7 @@ class PublisherPlan:
     # walking (`moving`) or standing still where they start (velocity 0)
     people_msgs: bool = False
     moving: bool = True
+    namespace: str = ""  # of the publisher's topics ('': the root, as for --attach)
 
 
 def room_polygon(vertices: int = 4) -> np.ndarray:
@@ -217,7 +222,7 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
     from .qos import LATCHED_QOS, STREAM_QOS
 
     rclpy.init(args=[])  # not sys.argv: the soak's own options are no ROS arguments
-    node = rclpy.create_node("sngnn_soak_publisher")
+    node = rclpy.create_node("sngnn_soak_publisher", namespace=plan.namespace or None)
     room_pub = node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
     objects_pub = node.create_publisher(PoseArray, "objects", LATCHED_QOS)
     people_pub = (None if plan.people_msgs  # --walking: people_msgs/People on "people"
@@ -326,7 +331,7 @@ def _pose(x: float, y: float, yaw: float, yaw_to_quaternion: Any) -> Any:
 class _Observer:
     """Subscribes to the costmap and calls the service; runs its own executor thread."""
 
-    def __init__(self, service_hz: float) -> None:
+    def __init__(self, service_hz: float, namespace: str = "") -> None:
         import rclpy
         from nav_msgs.msg import OccupancyGrid
         from rclpy.executors import SingleThreadedExecutor
@@ -335,7 +340,7 @@ class _Observer:
         from sngnn_interfaces.srv import GetCompliance
 
         self._rclpy = rclpy
-        self.node = rclpy.create_node("sngnn_soak_observer")
+        self.node = rclpy.create_node("sngnn_soak_observer", namespace=namespace or None)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -442,13 +447,16 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
     import rclpy
 
     env = dict(os.environ)
+    namespace = ""  # --attach: the running estimator's topics, in the root namespace
     if args.attach is None:
+        namespace = f"/sngnn_soak_{os.getpid()}"
         env["ROS_DOMAIN_ID"] = str(random.Random().randrange(102))
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     proc = None
     if args.attach is None:
-        cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn"]
+        cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
+               f"__ns:={namespace}"]
         for p in args.param:
             cmd += ["-p", p]
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
@@ -458,7 +466,7 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
     else:
         pid = args.attach
     rclpy.init(args=[])
-    observer = _Observer(args.service_hz)
+    observer = _Observer(args.service_hz, namespace)
     ctx = mp.get_context("spawn")
     counts = ctx.Array("l", 2)
     started = ctx.Event()
@@ -480,7 +488,8 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
                                  objects=args.objects, room_vertices=args.room_vertices,
                                  still=args.still,
                                  people_msgs=getattr(args, "moving", None) is not None,
-                                 moving=getattr(args, "moving", None) is not False)
+                                 moving=getattr(args, "moving", None) is not False,
+                                 namespace=namespace)
             pub = ctx.Process(target=publisher_main,
                               args=(plan, counts, started, burst_stamp, stop_pub), daemon=True)
             pub.start()
