@@ -227,7 +227,6 @@ def test_sngnn_soak_does_not_see_other_nodes_on_its_domain(env, tmp_path) -> Non
     import rclpy
     from geometry_msgs.msg import Pose, PoseArray
     from rclpy.context import Context
-
     from sngnn_ros.msg_adapters import make_header
 
     domain_file = tmp_path / "domain"
