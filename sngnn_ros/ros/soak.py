@@ -455,8 +455,10 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     proc = None
     if args.attach is None:
+        # people_msgs trackers publish on the absolute /people (msg_adapters.registry):
+        # that name is moved into the namespace too
         cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
-               f"__ns:={namespace}"]
+               f"__ns:={namespace}", "-r", f"/people:={namespace}/people"]
         for p in args.param:
             cmd += ["-p", p]
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
