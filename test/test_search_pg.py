@@ -148,3 +148,21 @@ def test_a_killed_worker_leaves_the_study_resumable(pg, fixture_path, tmp_path, 
     monkeypatch.setenv("PGPASSFILE", env["PGPASSFILE"])
     table = _table(url, "killed", capsys)
     assert "| gcn | 2 | 2 |" in table and "failed" not in table, table  # the lost one not counted
+
+
+def test_a_storage_outlives_the_servers_dropping_its_connections(pg):
+    """A search runs for hours; a server restart, an idle timeout or a network blip drops
+    the connections its storage pools. Each is checked when taken from the pool, so the
+    next heartbeat or trial gets a new one instead of failing."""
+    psycopg = pytest.importorskip("psycopg", reason="needs psycopg 3 (the `search` extra)")
+    storage = open_storage(pg.url)
+    optuna.create_study(storage=storage, study_name="dropped")
+    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["dropped"]
+    conninfo = pg.url.replace("postgresql+psycopg://", "postgresql://")
+    with psycopg.connect(conninfo, autocommit=True) as admin:
+        dropped = admin.execute(
+            "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity "
+            "WHERE pid <> pg_backend_pid() AND datname = current_database()").fetchone()[0]
+    assert dropped >= 1  # the storage's pooled connection is gone
+    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["dropped"]
+    optuna.delete_study(study_name="dropped", storage=storage)

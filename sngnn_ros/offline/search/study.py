@@ -171,13 +171,16 @@ def open_storage(url: str, create: bool = True, grace: int = GRACE_S
     """
     if grace < 1:
         raise ValueError(f"the grace period must be at least 1 s (got {grace})")
-    engine_kwargs: dict[str, Any] = {}
+    # a server's connections can drop under a long search (a restart, an idle timeout, a
+    # network blip): each is checked when taken from the pool, and a dead one replaced,
+    # instead of failing the heartbeat or the trial that next uses it
+    engine_kwargs: dict[str, Any] = {"pool_pre_ping": True}
     if url.startswith("sqlite:///"):
         path = Path(url.removeprefix("sqlite:///"))
         if not create and not path.is_file():
             raise ValueError(f"no such study storage: {path}")
         path.parent.mkdir(parents=True, exist_ok=True)
-        engine_kwargs = {"connect_args": {"timeout": 60}}
+        engine_kwargs = {"connect_args": {"timeout": 60}}  # a file: nothing to drop
     for attempt in range(STORAGE_TRIES):
         try:
             with warnings.catch_warnings():  # heartbeats are "experimental" since Optuna 2.9
