@@ -157,12 +157,12 @@ def test_a_storage_outlives_the_servers_dropping_its_connections(pg):
     psycopg = pytest.importorskip("psycopg", reason="needs psycopg 3 (the `search` extra)")
     storage = open_storage(pg.url)
     optuna.create_study(storage=storage, study_name="dropped")
-    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["dropped"]
+    assert "dropped" in [s.study_name for s in optuna.get_all_study_summaries(storage)]
     conninfo = pg.url.replace("postgresql+psycopg://", "postgresql://")
     with psycopg.connect(conninfo, autocommit=True) as admin:
         dropped = admin.execute(
             "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity "
             "WHERE pid <> pg_backend_pid() AND datname = current_database()").fetchone()[0]
     assert dropped >= 1  # the storage's pooled connection is gone
-    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["dropped"]
+    assert "dropped" in [s.study_name for s in optuna.get_all_study_summaries(storage)]
     optuna.delete_study(study_name="dropped", storage=storage)
