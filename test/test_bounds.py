@@ -107,8 +107,7 @@ def test_default_caps_keep_every_person_a_cell_of_the_default_map_sees(shipped_m
     cfg = EstimatorConfig()
     hall = crowd_scene(576, 24.0, seed=0)  # 24 m x 24 m, one person per m2
     people = tuple(Entity(i + 1, h.x, h.y, h.yaw) for i, h in enumerate(hall.humans))
-    bounds = Bounds(cfg.relevance_radius_m, cfg.max_people, cfg.max_objects,
-                    cfg.max_room_vertices)
+    bounds = Bounds.of(cfg)
     grid_m = cfg.grid_width_m
     out, dropped = bound_snapshot(snap(people, room=hall.room),
                                   Region(-grid_m / 2, -grid_m / 2, grid_m / 2, grid_m / 2), bounds)

@@ -142,3 +142,28 @@ def test_published_grid_is_the_nodes_map_of_the_scene(fixture_path, shipped_mode
     assert set(np.unique(cm.cost[~cm.inside])) <= {-1}
     inside = cm.cost[cm.inside]
     assert inside.size and inside.min() >= 0 and inside.max() == 90  # capped at max_cost
+
+
+def test_published_grid_gives_the_network_the_room_as_the_node_does(fixture_path, tmp_path,
+                                                                    shipped_model_path):
+    """A scene file whose room has its sides cut into pieces (a polygon from a map) draws
+    the map the node publishes for it: the one of its corners (docs/rooms.md)."""
+    import dataclasses
+
+    from sngnn_ros.core.scene import read_socnav1, write_socnav1
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.offline.grid_image import published_costmap
+
+    ls = read_socnav1(fixture_path)[LONE_HUMAN]
+    corners = ls.scene.room[:-1]
+    t = np.arange(12)[:, None] / 12.0
+    cut = np.vstack([corners[i] + t * (corners[(i + 1) % len(corners)] - corners[i])
+                     for i in range(len(corners))])
+    path = tmp_path / "cut.json"
+    write_socnav1(path, [ls, dataclasses.replace(ls, scene=dataclasses.replace(ls.scene,
+                                                                               room=cut))])
+    cfg = EstimatorConfig(grid_width_m=6.0, grid_height_m=4.0, resolution=0.2)
+    plain = published_costmap(path, 0, str(shipped_model_path), cfg)
+    assert len(cut) > 20
+    assert np.array_equal(published_costmap(path, 1, str(shipped_model_path), cfg).cost,
+                          plain.cost)

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from ..core.room import SOCNAV1_MAX_CORNERS, room_as_learned
 from ..core.scene import Entity, Scene
+from .node_config import EstimatorConfig
 from .pipeline import InputError, InteractionRef, Snapshot
 
 __all__ = ["Bounds", "Region", "bound_snapshot", "radius_effect"]
@@ -75,6 +76,12 @@ class Bounds:
     max_room_vertices: int
     room_corners: int = SOCNAV1_MAX_CORNERS
     room_tolerance_m: float = 0.1
+
+    @classmethod
+    def of(cls, cfg: EstimatorConfig) -> Bounds:
+        """The node's limits in `cfg`."""
+        return cls(cfg.relevance_radius_m, cfg.max_people, cfg.max_objects,
+                   cfg.max_room_vertices, cfg.room_corners, cfg.room_tolerance_m)
 
 
 def _keep(entities: Sequence[Entity], region: Region, radius: float,

@@ -146,9 +146,7 @@ class Estimation:
         key = (snap.version, generation, region)
         if cached is not None and cached.key == key:
             return cached
-        bounded, dropped = bound_snapshot(snap, region, Bounds(
-            cfg.relevance_radius_m, cfg.max_people, cfg.max_objects, cfg.max_room_vertices,
-            cfg.room_corners, cfg.room_tolerance_m))
+        bounded, dropped = bound_snapshot(snap, region, Bounds.of(cfg))
         if len(snap.room) > cfg.room_corners + 1 and len(bounded.room) != len(snap.room):
             # past SocNav1's corners (a room traced on a map); merging straight sides is silent
             self._warn("bounds/room", f"the room polygon has {len(snap.room)} points: the network "

@@ -16,12 +16,14 @@ Needs matplotlib (the ``viz`` extra); it is imported only when drawing.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..core.costmap import Costmap
+from ..estimator.bounds import Bounds, learned_room
 from ..estimator.estimation import map_job
 from ..estimator.node_config import EstimatorConfig
 from ..estimator.pipeline import grid_for
@@ -43,6 +45,8 @@ def published_costmap(scene_path: str | Path, index: int = 0, model: str | None 
 
     cfg = config if config is not None else EstimatorConfig()
     scene = read_scene_line(scene_path, index).scene
+    # the room as the node gives it to the network (a polygon traced on a map: docs/rooms.md)
+    scene = replace(scene, room=learned_room(scene.room, Bounds.of(cfg)))
     robot = (0.0, 0.0, 0.0)
     grid = grid_for(cfg, robot)
     scorer = make_scorer(model or str(default_model_path()), cfg.chunk, cfg.threads or None,
