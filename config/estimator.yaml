@@ -40,6 +40,7 @@ sngnn_estimator:
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
     max_room_vertices: 2000   # a room with more corners is refused; 0 = no limit
     room_corners: 20          # straight sides merged; past 20 corners (SocNav1's most) steps within room_tolerance_m removed, then cut to 20; 0 = as given
+    room_polygon: ""          # the room in global_frame without a room topic, '[[x, y], ...]' (Nav2's footprint syntax); '' = wait for the topic
     room_tolerance_m: 0.1     # [m] a room over room_corners loses corners this close to their neighbours' line
     nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all
     nearest_objects: 9        # each pose is scored with its nearest 9 objects (SocNav1's most); 0 = all

@@ -8,6 +8,7 @@ check the QoS promises across processes. Small grids (4 m at 0.2 m) keep it fast
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -708,6 +709,25 @@ def test_a_room_with_its_sides_cut_into_pieces_is_scored_as_its_corners(make, or
     raw.publish(room=cut)
     _, cost_raw = occupancy_grid_to_cost(raw.next_map())
     assert np.abs(cost_raw.astype(int) - cost.astype(int)).max() >= 2
+
+
+def test_a_room_from_the_parameters_until_the_topic_gives_one(make, oracle) -> None:
+    """No room publisher: `room_polygon` (Nav2's footprint syntax, in global_frame) is the
+    room, and the map is the core's for it; a `room` message then replaces it."""
+    small = np.array([(-2.5, -2.0), (2.5, -2.0), (2.5, 2.0), (-2.5, 2.0)])
+    h = make([Parameter("global_frame", value="map"),
+              Parameter("room_polygon", value=json.dumps(small.tolist()))])
+    h.publish(room=None)
+    grid, cost = occupancy_grid_to_cost(h.next_map(where=lambda m: max(m.data) > 0))
+    expected = compute_costmap(oracle, core_scene(room=small), grid,
+                               HeadingPolicy.fixed(ROBOT[2]))
+    assert np.array_equal(cost, expected.capped(99).cost)
+    n = len(h.maps)
+    h.publish(robot=None, people=None)  # the room topic's 6 m room
+    _, cost_topic = occupancy_grid_to_cost(h.next_map(after=n, where=lambda m: not np.array_equal(
+        occupancy_grid_to_cost(m)[1], cost)))
+    topic = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
+    assert np.array_equal(cost_topic, topic.capped(99).cost)
 
 
 def test_a_crowd_is_scored_with_each_cells_nearest_people(make, oracle) -> None:

@@ -67,6 +67,13 @@ def test_defaults_are_valid_and_match_the_dataclass() -> None:
     ({"outside_room_cost": 101}, "outside"),
     ({"grid_width_m": 1000.0, "grid_height_m": 1000.0, "resolution": 0.1}, "cells"),
     ({"nonsense": 1}, "unknown"),
+    ({"room_polygon": "[[0, 0], [1, 0], [0, 1]]"}, "needs global_frame"),
+    ({"room_polygon": "[[0, 0], [1, 0]]", "global_frame": "map"}, "3 distinct corners"),
+    ({"room_polygon": "[[0, 0], [1, 1], [2, 2]]", "global_frame": "map"}, "zero area"),
+    ({"room_polygon": "[[0, 0], [1, 0], [0, NaN]]", "global_frame": "map"}, "not finite"),
+    ({"room_polygon": "0 0, 1 0, 0 1", "global_frame": "map"}, "not a list of"),
+    ({"room_polygon": "[[0, 0, 0], [1, 0, 0], [0, 1, 0]]", "global_frame": "map"},
+     "not a list of"),
 ])
 def test_bad_values_are_rejected_with_a_reason(values: dict, words: str) -> None:
     reason = validate(values)
@@ -82,6 +89,13 @@ def test_config_yaml_lists_every_parameter_with_its_default() -> None:
     assert params == {s.name: s.default for s in PARAMETERS}
     for s in PARAMETERS:  # same types as declared (a 5 for a double would be rejected by ROS)
         assert type(params[s.name]) is type(s.default), s.name
+
+
+def test_room_polygon_is_nav2s_footprint_syntax() -> None:
+    cfg = EstimatorConfig.from_values({"room_polygon": " [[-5, -4.5], [5,-4.5] , [5, 4], "
+                                                       "[-5, 4]] ", "global_frame": "map"})
+    np.testing.assert_array_equal(cfg.room_points, [(-5, -4.5), (5, -4.5), (5, 4), (-5, 4)])
+    assert EstimatorConfig().room_points is None  # '': the room topic's
 
 
 def test_needs_robot() -> None:

@@ -15,10 +15,15 @@ Prints three tables (docs/rooms.md), with the node's defaults
    of the rectangle itself: the worst cell and the mean difference over the
    cells inside both rooms, for the traced polygon as given and as learned,
    and the time `room_as_learned` took.
-3. *SocNav1's own rooms* (with `--data`, the folder of the splits): how many
+3. *Room size*: empty square rooms of side 8 to 100 m (the robot at the
+   centre) and the same with one person 1.2 m ahead of it, facing it: the
+   compliance at the centre, 0.6 m ahead and 2.2 m away; for `room_polygon`,
+   a polygon much larger than the room the robot is in.
+4. *SocNav1's own rooms* (with `--data`, the folder of the splits): how many
    `room_as_learned` changes (none may: the network learned them as they
-   are), their most corners, and the share with a corner within the
-   tolerance of its neighbours' segment (kept, as within 20 corners).
+   are), their most corners, the share with a corner within the
+   tolerance of its neighbours' segment (kept, as within 20 corners), and
+   the longer side of their bounding boxes.
 """
 
 from __future__ import annotations
@@ -38,6 +43,7 @@ from sngnn_ros.core.room import SOCNAV1_MAX_CORNERS, room_as_learned
 from sngnn_ros.core.scene import Entity, Scene, points_in_polygon, read_socnav1
 
 PIECES = (1, 2, 5, 10, 25)
+SIDES = (8.0, 16.0, 30.0, 50.0, 100.0)
 ANGLES = (0, 10, 20, 30, 45)
 TOLERANCE_M = 0.1  # the node's room_tolerance_m
 CELL_M = 0.05  # the occupancy grid the rooms are traced on
@@ -134,6 +140,18 @@ def least_deviation(room: NDArray[np.float64]) -> float:
     return float(np.hypot(*(v - t[:, None] * u).T).min())
 
 
+def size_table(est: ComplianceEstimator) -> list[dict]:
+    poses = np.array([(0.0, 0.0, 0.0), (0.6, 0.0, 0.0), (2.0, 1.0, 1.0)])
+    person = (Entity(1, 1.2, 0.0, math.pi),)
+    rows = []
+    for side in SIDES:
+        room = cut_square(1, side / 2)
+        rows.append({"side_m": side,
+                     "empty": est.score(Scene((), (), (), room), poses).tolist(),
+                     "person": est.score(Scene(person, (), (), room), poses).tolist()})
+    return rows
+
+
 def socnav1_changed(data: Path) -> dict[str, float]:
     """Per split: the rooms `room_as_learned` changes, the rooms, and the share [%] with a
     corner within the tolerance of its neighbours' segment (kept: within 20 corners)."""
@@ -146,6 +164,9 @@ def socnav1_changed(data: Path) -> dict[str, float]:
         out[f"{split} with a corner within {TOLERANCE_M} m, %"] = round(
             100.0 * float(np.mean([least_deviation(r) <= TOLERANCE_M for r in rooms])), 1)
         out[f"{split} most corners"] = max(len(r) - 1 for r in rooms)
+        side = np.array([float(np.ptp(r, axis=0).max()) for r in rooms])  # bounding box [m]
+        out[f"{split} room size m, median / 95 % / max"] = [
+            round(float(v), 1) for v in np.percentile(side, [50, 95, 100])]
     return out
 
 
@@ -174,6 +195,13 @@ def main() -> int:
                  ("empty given", "empty learned", "person given", "person learned")]
         print(f"{r['angle']:>6}{r['corners']:>9}{r['corners_learned']:>9}{r['learn_ms']:>6.1f}"
               + "".join(f"{c:>16}" for c in cells))
+    out["size"] = size_table(est)
+    print("\nempty square rooms, and one person 1.2 m ahead: compliance at the centre / "
+          "0.6 m ahead / 2.2 m away")
+    print(f"{'side':>6}{'empty':>22}{'a person':>22}")
+    for r in out["size"]:
+        print(f"{r['side_m']:>6g}" + "".join(
+            f"{' / '.join(f'{v:.3f}' for v in r[k]):>22}" for k in ("empty", "person")))
     if args.data is not None:
         out["socnav1_changed"] = socnav1_changed(args.data)
         print("\nSocNav1 rooms changed:", out["socnav1_changed"])

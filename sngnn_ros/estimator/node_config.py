@@ -9,14 +9,19 @@ checks that).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, fields
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
 from ..core.room import SOCNAV1_MAX_CORNERS
+from ..core.scene import polygon_area
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -120,6 +125,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "corners on straight sides merged and, past this many (SocNav1 has at most 20), "
               "the steps within room_tolerance_m removed and the rest cut to this many, the "
               "least shaping first; 0 = the polygon as it is", (0, 100_000)),
+    ParamSpec("room_polygon", "", "the room in global_frame when no `room` topic is published, "
+              "in Nav2's footprint syntax '[[x, y], [x, y], ...]' [m] (a `room` message replaces "
+              "it); '' = wait for the topic", read_only=True),
     ParamSpec("room_tolerance_m", 0.1, "a room of more than room_corners corners loses those "
               "within this distance [m] of the line between their neighbours (a wall traced on a "
               "map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
@@ -215,6 +223,7 @@ class EstimatorConfig:
     max_objects: int = 50
     max_room_vertices: int = 2000
     room_corners: int = SOCNAV1_MAX_CORNERS
+    room_polygon: str = ""
     room_tolerance_m: float = 0.1
     nearest_people: int = SOCNAV1_MAX_PEOPLE
     nearest_objects: int = SOCNAV1_MAX_OBJECTS
@@ -264,6 +273,11 @@ class EstimatorConfig:
         return Nearest(self.nearest_people, self.nearest_objects)
 
     @property
+    def room_points(self) -> NDArray[np.float64] | None:
+        """The configured room (`room_polygon`, in `target_frame`), or None: the topic's."""
+        return parse_polygon(self.room_polygon) if self.room_polygon.strip() else None
+
+    @property
     def needs_tf(self) -> bool:
         """Whether this configuration cannot work without tf2 (robot pose from tf, ROS4HRI)."""
         return self.robot_pose_source == "tf" or self.people_type == "hri"
@@ -298,6 +312,28 @@ def _check_one(spec: ParamSpec, value: Any) -> str | None:
     return None
 
 
+def parse_polygon(text: str) -> NDArray[np.float64]:
+    """(M, 2) points of a polygon in Nav2's footprint syntax, '[[x, y], [x, y], ...]' [m].
+
+    Raises:
+        ValueError: not that syntax, a non-finite point, fewer than 3 distinct corners,
+            or zero area.
+    """
+    try:
+        pts = np.array(json.loads(text), dtype=np.float64)
+    except (json.JSONDecodeError, TypeError, ValueError) as exc:
+        raise ValueError(f"not a list of [x, y] points: {text!r}") from exc
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"not a list of [x, y] points: {text!r}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("a point is not finite")
+    if len(np.unique(pts, axis=0)) < 3:
+        raise ValueError(f"needs at least 3 distinct corners, got {len(pts)} points")
+    if abs(polygon_area(np.vstack([pts, pts[:1]]))) < 1e-6:
+        raise ValueError("the polygon is degenerate (zero area)")
+    return pts
+
+
 def validate(values: dict[str, Any]) -> str | None:
     """The reason `values` (name -> value, all parameters or a subset) are unusable, or None."""
     for name, value in values.items():
@@ -312,6 +348,13 @@ def validate(values: dict[str, Any]) -> str | None:
     if g and f and g != f:
         return (f"global_frame '{g}' and its older name frame_id '{f}' differ: set only "
                 "global_frame")
+    if str(merged["room_polygon"]).strip():
+        try:
+            parse_polygon(str(merged["room_polygon"]))
+        except ValueError as exc:
+            return f"room_polygon: {exc}"
+        if not (g or f):
+            return "room_polygon needs global_frame: the frame its points are in"
     w = merged["grid_width_m"] / merged["resolution"]
     h = merged["grid_height_m"] / merged["resolution"]
     if w * h > MAX_CELLS:

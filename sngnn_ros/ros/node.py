@@ -203,6 +203,10 @@ class SocialCostmapNode(LifecycleNode):
         self._markers_pub = self.create_lifecycle_publisher(MarkerArray, "social_markers",
                                                             MAP_QOS)
         self._publishers_made = [map_pub, score_pub, self._markers_pub]
+        room = cfg.room_points
+        if room is not None:  # the configured room, until a `room` message replaces it
+            self.inputs.put(ROOM, Stamped(room, cfg.target_frame, 0),
+                            self.get_clock().now().nanoseconds)
         self._subs = self._subscribe()
         self._scheduler = MapScheduler(self._cycle, lambda: self.inputs.version,
                                        1.0 / cfg.rate_hz)
