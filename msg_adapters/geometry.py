@@ -23,7 +23,7 @@ from geometry_msgs.msg import (
 )
 from numpy.typing import NDArray
 
-from sngnn_ros.core.scene import Entity, polygon_area
+from sngnn_ros.core.scene import Entity, polygon_problem
 
 from .common import AdapterError, Stamped, finite, header_of, make_header
 
@@ -125,15 +125,9 @@ def polygon_to_room(msg: PolygonStamped,
     """
     frame, stamp = header_of(msg.header, what)
     pts = np.array([(p.x, p.y) for p in msg.polygon.points], dtype=np.float64).reshape(-1, 2)
-    if not np.all(np.isfinite(pts)):
-        raise AdapterError(f"{what}: polygon has NaN/inf points")
-    corners = pts[:-1] if len(pts) > 1 and np.array_equal(pts[0], pts[-1]) else pts
-    if len(np.unique(corners, axis=0)) < 3:
-        raise AdapterError(
-            f"{what}: polygon needs at least 3 distinct corners, got {len(corners)} points"
-        )
-    if abs(polygon_area(np.vstack([corners, corners[:1]]))) < 1e-6:
-        raise AdapterError(f"{what}: polygon is degenerate (zero area)")
+    problem = polygon_problem(pts)
+    if problem is not None:
+        raise AdapterError(f"{what}: {problem}")
     return Stamped(pts, frame, stamp)
 
 

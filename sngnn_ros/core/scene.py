@@ -183,6 +183,20 @@ def polygon_area(poly: NDArray[np.float64]) -> float:
     return 0.5 * float(np.sum(x[:-1] * y[1:] - x[1:] * y[:-1]))
 
 
+def polygon_problem(points: NDArray[np.float64]) -> str | None:
+    """Why the points (M, 2) of a room polygon, closed (first point repeated) or not, bound
+    no room, or None: a point not finite, fewer than 3 distinct corners, or zero area."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if not np.all(np.isfinite(pts)):
+        return "polygon has a point that is not finite (NaN/inf)"
+    corners = pts[:-1] if len(pts) > 1 and np.array_equal(pts[0], pts[-1]) else pts
+    if len(np.unique(corners, axis=0)) < 3:
+        return f"polygon needs at least 3 distinct corners, got {len(corners)} points"
+    if abs(polygon_area(np.vstack([corners, corners[:1]]))) < 1e-6:
+        return "polygon is degenerate (zero area)"
+    return None
+
+
 def points_in_polygon(points: NDArray[np.float64], poly: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Even-odd rule: which of `points` (P, 2) lie inside the closed polygon (M, 2)."""
     px = points[:, 0:1]

@@ -21,7 +21,7 @@ from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
 from ..core.room import SOCNAV1_MAX_CORNERS
-from ..core.scene import polygon_area
+from ..core.scene import polygon_problem
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
@@ -325,12 +325,9 @@ def parse_polygon(text: str) -> NDArray[np.float64]:
         raise ValueError(f"not a list of [x, y] points: {text!r}") from exc
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise ValueError(f"not a list of [x, y] points: {text!r}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError("a point is not finite")
-    if len(np.unique(pts, axis=0)) < 3:
-        raise ValueError(f"needs at least 3 distinct corners, got {len(pts)} points")
-    if abs(polygon_area(np.vstack([pts, pts[:1]]))) < 1e-6:
-        raise ValueError("the polygon is degenerate (zero area)")
+    problem = polygon_problem(pts)  # what a `room` message is checked for, too
+    if problem is not None:
+        raise ValueError(problem)
     return pts
 
 
