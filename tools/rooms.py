@@ -39,13 +39,18 @@ from numpy.typing import NDArray
 
 from sngnn_ros.core.costmap import GridGeometry, HeadingPolicy, compute_costmap
 from sngnn_ros.core.engine import ComplianceEstimator
-from sngnn_ros.core.room import SOCNAV1_MAX_CORNERS, room_as_learned
+from sngnn_ros.core.room import (
+    ROOM_TOLERANCE_M,
+    SOCNAV1_MAX_CORNERS,
+    deviation,
+    room_as_learned,
+)
 from sngnn_ros.core.scene import Entity, Scene, points_in_polygon, read_socnav1
 
 PIECES = (1, 2, 5, 10, 25)
 SIDES = (8.0, 16.0, 30.0, 50.0, 100.0)
 ANGLES = (0, 10, 20, 30, 45)
-TOLERANCE_M = 0.1  # the node's room_tolerance_m
+TOLERANCE_M = ROOM_TOLERANCE_M  # the node's room_tolerance_m
 CELL_M = 0.05  # the occupancy grid the rooms are traced on
 PERSON = Entity(1, 1.0, 0.5, math.pi)
 
@@ -133,11 +138,8 @@ def traced_table(est: ComplianceEstimator) -> list[dict]:
 
 def least_deviation(room: NDArray[np.float64]) -> float:
     """The distance [m] of the room's corner nearest the segment between its neighbours."""
-    p = room[:-1]
-    a, c = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
-    u, v = c - a, p - a
-    t = np.clip((u * v).sum(1) / np.maximum((u * u).sum(1), 1e-300), 0.0, 1.0)
-    return float(np.hypot(*(v - t[:, None] * u).T).min())
+    p = [(float(x), float(y)) for x, y in room[:-1]]
+    return min(deviation(p[i - 1], p[i], p[(i + 1) % len(p)]) for i in range(len(p)))
 
 
 def size_table(est: ComplianceEstimator) -> list[dict]:

@@ -31,13 +31,15 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["COLLINEAR_M", "SOCNAV1_MAX_CORNERS", "room_as_learned"]
+__all__ = ["COLLINEAR_M", "ROOM_TOLERANCE_M", "SOCNAV1_MAX_CORNERS", "deviation",
+           "room_as_learned"]
 
 SOCNAV1_MAX_CORNERS = 20  # SocNav1 rooms: closed polygons of up to 21 points
 COLLINEAR_M = 1e-5  # [m] on a straight side: float32 points (Point32) of a wall up to ~80 m away
+ROOM_TOLERANCE_M = 0.1  # [m] the node's default room_tolerance_m: two cells of a 0.05 m map
 
 
-def _deviation(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
+def deviation(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
     """Distance [m] from b to the segment a-c."""
     ux, uy = c[0] - a[0], c[1] - a[1]
     vx, vy = b[0] - a[0], b[1] - a[1]
@@ -67,7 +69,7 @@ def room_as_learned(room: NDArray[np.float64], max_corners: int,
     prev = [(i - 1) % n for i in range(n)]
     nxt = [(i + 1) % n for i in range(n)]
     version = [0] * n
-    heap = [(_deviation(pts[prev[i]], pts[i], pts[nxt[i]]), i, 0) for i in range(n)]
+    heap = [(deviation(pts[prev[i]], pts[i], pts[nxt[i]]), i, 0) for i in range(n)]
     heapq.heapify(heap)
     alive = [True] * n
     left = n
@@ -89,7 +91,7 @@ def room_as_learned(room: NDArray[np.float64], max_corners: int,
         nxt[p], prev[q] = q, p
         for j in (p, q):
             version[j] += 1
-            heapq.heappush(heap, (_deviation(pts[prev[j]], pts[j], pts[nxt[j]]), j, version[j]))
+            heapq.heappush(heap, (deviation(pts[prev[j]], pts[j], pts[nxt[j]]), j, version[j]))
     if left == n:
         return room
     kept = corners[np.array(alive)]

@@ -32,7 +32,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.room import SOCNAV1_MAX_CORNERS, room_as_learned
+from ..core.room import ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS, room_as_learned
 from ..core.scene import Entity, Scene
 from .node_config import EstimatorConfig
 from .pipeline import InputError, InteractionRef, Snapshot
@@ -75,7 +75,7 @@ class Bounds:
     max_objects: int
     max_room_vertices: int
     room_corners: int = SOCNAV1_MAX_CORNERS
-    room_tolerance_m: float = 0.1
+    room_tolerance_m: float = ROOM_TOLERANCE_M
 
     @classmethod
     def of(cls, cfg: EstimatorConfig) -> Bounds:

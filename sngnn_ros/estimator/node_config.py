@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
-from ..core.room import SOCNAV1_MAX_CORNERS
+from ..core.room import ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS
 from ..core.scene import polygon_problem
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
@@ -128,9 +128,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("room_polygon", "", "the room in global_frame when no `room` topic is published, "
               "in Nav2's footprint syntax '[[x, y], [x, y], ...]' [m] (a `room` message replaces "
               "it); '' = wait for the topic", read_only=True),
-    ParamSpec("room_tolerance_m", 0.1, "a room of more than room_corners corners loses those "
-              "within this distance [m] of the line between their neighbours (a wall traced on a "
-              "map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
+    ParamSpec("room_tolerance_m", ROOM_TOLERANCE_M, "a room of more than room_corners corners "
+              "loses those within this distance [m] of the line between their neighbours (a wall "
+              "traced on a map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
     ParamSpec("nearest_people", SOCNAV1_MAX_PEOPLE, "each pose is scored with only its nearest "
               "this many people (SocNav1 has at most 20 in a scene: with more, the network "
               "underrates the person beside the robot); 0 = all", (0, 100_000), read_only=True),
@@ -224,7 +224,7 @@ class EstimatorConfig:
     max_room_vertices: int = 2000
     room_corners: int = SOCNAV1_MAX_CORNERS
     room_polygon: str = ""
-    room_tolerance_m: float = 0.1
+    room_tolerance_m: float = ROOM_TOLERANCE_M
     nearest_people: int = SOCNAV1_MAX_PEOPLE
     nearest_objects: int = SOCNAV1_MAX_OBJECTS
     executor: str = "single_threaded"
