@@ -262,7 +262,7 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
  * maxima and sums, its a_dst per head, and a list of in-neighbours (int32). */
 static int64_t scratch_floats(int64_t heads, int64_t max_degree)
 {
-    return (heads * max_degree + 2 + heads) * BLOCK + max_degree; /* + masked_row's list */
+    return (heads * max_degree + 2 + heads) * BLOCK + max_degree; /* + attend_row's list */
 }
 
 MULTIVERSION

@@ -455,10 +455,13 @@ def run_soak(args: argparse.Namespace) -> SoakResult:
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     proc = None
     if args.attach is None:
-        # people_msgs trackers publish on the absolute /people (msg_adapters.registry):
-        # that name is moved into the namespace too
+        from sngnn_ros.msg_adapters.registry import people_input
+
+        # people_msgs trackers publish on an absolute name (its default topic, /people):
+        # moved into the namespace too, where --walking's publisher sends its people
+        tracked = people_input("people_msgs").default_topic
         cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
-               f"__ns:={namespace}", "-r", f"/people:={namespace}/people"]
+               f"__ns:={namespace}", "-r", f"{tracked}:={namespace}{tracked}"]
         for p in args.param:
             cmd += ["-p", p]
         proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
