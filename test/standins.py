@@ -161,7 +161,7 @@ class InvalidArgumentException(TransformException):
 
 
 class Buffer:
-    """tf2_ros.Buffer's constructor, set_transform(_static) and lookup_transform.
+    """tf2_ros.Buffer's constructor, set_transform(_static), clear and lookup_transform.
 
     Holds TransformStamped messages per (parent, child) and serves direct edges
     only, with tf2's rules in time: time 0 is the latest sample; a time between
@@ -176,6 +176,7 @@ class Buffer:
         self.cache_time = cache_time
         self.node = node
         self._edges: dict[tuple[str, str], list[TransformStamped]] = {}
+        self._static: set[tuple[str, str]] = set()
         self.calls: list[tuple[str, str, int, int]] = []  # target, source, time ns, timeout ns
 
     @staticmethod
@@ -190,7 +191,12 @@ class Buffer:
         return True
 
     def set_transform_static(self, transform: TransformStamped, authority: str) -> bool:
+        self._static.add((transform.header.frame_id, transform.child_frame_id))
         return self.set_transform(transform, authority)
+
+    def clear(self) -> None:
+        """tf2's Buffer.clear(): every stamped transform goes, static ones stay."""
+        self._edges = {k: v for k, v in self._edges.items() if k in self._static}
 
     def lookup_transform(self, target_frame: str, source_frame: str, time: Any,
                          timeout: Any = None) -> TransformStamped:

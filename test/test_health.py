@@ -6,17 +6,27 @@ import math
 
 import pytest
 
-from sngnn_ros.estimator.health import ERROR, OK, WARN, MapStats, assess
+from sngnn_ros.estimator.health import ERROR, OK, WARN, InputTally, MapStats, assess
 from sngnn_ros.estimator.node_config import EstimatorConfig
 
 CFG = EstimatorConfig(rate_hz=10.0, max_input_age_s=2.0)
 USED = ("people", "objects", "room", "robot_pose")
 FRESH = {"people": 0.01, "objects": None, "room": 5.0, "robot_pose": 0.02, "interactions": None}
 MODEL = {"model": "m.pt", "alive": True}
+NOW_NS = 1_000 * 10**9  # the node's clock
 
 
-def levels(stats: MapStats, now: float, state: str = "active", ages=FRESH, model=MODEL):
-    return {s.name: s for s in assess(now, state, CFG, stats, ages, {}, model, USED)}
+def tally(ages=FRESH, **kw) -> InputTally:
+    """What the subscriptions would count for these ages [s] on the node's clock."""
+    stamps = {k: NOW_NS - int(a * 1e9) for k, a in ages.items() if a is not None}
+    accepted = {k: 1 for k in stamps}
+    return InputTally(kw.pop("accepted", accepted), {}, stamps, **kw)
+
+
+def levels(stats: MapStats, now: float, state: str = "active", ages=FRESH, model=MODEL,
+           inputs: InputTally | None = None):
+    inputs = tally(ages) if inputs is None else inputs
+    return {s.name: s for s in assess(now, state, CFG, stats, inputs, NOW_NS, model, USED)}
 
 
 def feed(stats: MapStats, input_hz: float, map_hz: float, seconds: float = 5.0) -> float:
@@ -83,3 +93,41 @@ def test_map_stats_summary_is_a_rolling_window_of_percentiles() -> None:
     assert out["latency_p50_ms"] == pytest.approx(300.0)
     assert out["compute_p50_ms"] == pytest.approx(30.0)
     assert out["map_rate_hz"] == pytest.approx(3 / 5.0)  # the window keeps 3 maps
+
+
+def test_inputs_that_arrive_and_are_refused_say_why_not_never_received() -> None:
+    s = MapStats()
+    why = "people is stale by 57 years (max_input_age_s 2): is use_sim_time set?"
+    refused = tally(dict(FRESH, people=None, robot_pose=None), accepted={},
+                    refusals={"people": why})
+    st = levels(s, 1.0, inputs=refused)
+    assert st["inputs"].level == WARN
+    assert st["inputs"].message == f"rejected: {why}"
+    assert "never received" not in st["inputs"].message
+    assert st["inputs"].values["people age [s]"] == "rejected"
+    s.map_failed(1.0, "missing", "waiting for people, robot_pose")
+    costmap = levels(s, 1.0, inputs=refused)["costmap"]
+    assert costmap.level == ERROR and "every message refused: " + why in costmap.message
+    # nothing at all: never received
+    st = levels(MapStats(), 1.0, inputs=tally(dict(FRESH, robot_pose=None)))["inputs"]
+    assert st.message == "never received: robot_pose"
+
+
+def test_after_a_jump_back_missing_inputs_are_awaited_not_never_received() -> None:
+    ages = dict(FRESH, people=None, robot_pose=None)
+    inputs = tally(ages, accepted={"people": 40, "robot_pose": 40, "room": 1})
+    st = levels(MapStats(), 1.0, inputs=inputs)["inputs"]
+    assert st.level == WARN
+    assert st.message == "none since the clock jumped back: people, robot_pose"
+    assert st.values["people age [s]"] == "none since the clock jumped back"
+
+
+def test_ages_are_on_the_node_clock_so_a_paused_clock_ages_nothing() -> None:
+    s = MapStats()
+    inputs = tally()
+    # wall time passes (the monotonic `now` of the rates), the node's clock does not
+    for wall in (1.0, 6.0, 60.0):
+        assert levels(s, wall, inputs=inputs)["inputs"].level == OK
+    late = assess(1.0, "active", CFG, s, inputs, NOW_NS + 3 * 10**9, MODEL, USED)[1]
+    assert late.level == WARN and late.message == "stale: people, robot_pose"
+    assert late.values["people age [s]"] == "3.01"

@@ -21,6 +21,7 @@ from sngnn_ros.estimator.pipeline import (
     SceneInputs,
     Stamped,
     build_scene,
+    describe_age,
     grid_for,
     headings_for,
 )
@@ -142,7 +143,7 @@ def test_missing_inputs_are_named() -> None:
 def test_age_limit() -> None:
     inp = filled(stamp=9 * SEC)
     assert inp.snapshot(10 * SEC, max_age_s=2.0).robot == (0.0, 0.0, 0.0)
-    with pytest.raises(InputError, match="people is 3.00 s old") as err:
+    with pytest.raises(InputError, match="latest people is 3.00 s old") as err:
         inp.snapshot(12 * SEC, max_age_s=2.0)
     assert err.value.kind == "stale"
     inp.snapshot(12 * SEC, max_age_s=0.0)  # 0 = no limit
@@ -179,15 +180,66 @@ def test_versions_and_latest_arrival() -> None:
     assert inp.version == v0 + 3
 
 
-def test_explicit_interactions_age_from_arrival() -> None:
+def test_explicit_interactions_age_from_arrival_on_the_node_clock() -> None:
     clock = FakeMonotonic()
     inp = SceneInputs(monotonic_ns=clock)
     inp.put(PEOPLE, Stamped((), "map", 0), now_ns=0)
     inp.put(ROOM, Stamped(ROOM_SQ, "map", 0), now_ns=0)
-    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 1, False),), "", 0), now_ns=0)
-    assert inp.snapshot(0, max_age_s=1.0, need_robot=False).interactions is not None
-    clock.t = 2 * SEC
-    assert inp.snapshot(0, max_age_s=1.0, need_robot=False).interactions is None
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 1, False),), "", 0), now_ns=SEC)
+    assert inp.snapshot(SEC, max_age_s=1.0, need_robot=False).interactions is not None
+    clock.t = 5 * SEC  # a paused simulated clock: wall time passes, the node's clock does not
+    assert inp.snapshot(SEC, max_age_s=1.0, need_robot=False).interactions is not None
+    assert inp.snapshot(3 * SEC, max_age_s=1.0, need_robot=False).interactions is None
+
+
+def test_stamps_ahead_of_the_clock_are_refused_and_far_ones_name_the_clock() -> None:
+    inp = filled(stamp=0)
+    # within max_input_age_s either way: used
+    inp.put(PEOPLE, Stamped((), "map", 11 * SEC), now_ns=10 * SEC, max_age_s=2.0)
+    with pytest.raises(InputError, match="3.00 s ahead .* before the clock jumped back") as err:
+        inp.put(PEOPLE, Stamped((), "map", 13 * SEC), now_ns=10 * SEC, max_age_s=2.0)
+    assert err.value.kind == "future"
+    # a bag's stamps (2025) on a node on the wall clock, and the other way round
+    bag, wall = 1_750_000_000 * SEC, 3_550_000_000 * SEC
+    with pytest.raises(InputError, match="stale by 57 years .*is use_sim_time set") as err:
+        inp.put(ROBOT, Stamped((0.0, 0.0, 0.0), "map", bag), now_ns=wall, max_age_s=2.0)
+    assert err.value.kind == "stale"
+    with pytest.raises(InputError, match="57 years ahead .*use_sim_time set on this node"):
+        inp.put(PEOPLE, Stamped((), "map", wall), now_ns=bag, max_age_s=2.0)
+    # a minute late is a late message, not another clock
+    with pytest.raises(InputError) as err:
+        inp.put(PEOPLE, Stamped((), "map", SEC), now_ns=50 * SEC, max_age_s=2.0)
+    assert "use_sim_time" not in str(err.value) and "49.00 s" in str(err.value)
+    inp.put(PEOPLE, Stamped((), "map", wall), now_ns=bag, max_age_s=0.0)  # 0: no rule at all
+
+
+def test_describe_age() -> None:
+    assert [describe_age(s) for s in (0.617, -3.0, 210.0, 4 * 3600.0, 12 * 86400.0,
+                                      57.2 * 365.25 * 86400)] == [
+        "0.62 s", "3.00 s", "3.5 min", "4.0 h", "12 days", "57 years"]
+
+
+def test_rewind_forgets_the_inputs_of_before_the_jump_but_keeps_the_room() -> None:
+    clock = FakeMonotonic()
+    inp = SceneInputs(monotonic_ns=clock)
+    inp.put(PEOPLE, Stamped((Entity(1, 1.0, 0.0, 0.0),), "map", 90 * SEC), now_ns=90 * SEC)
+    inp.put(ROOM, Stamped(ROOM_SQ, "map", 80 * SEC), now_ns=80 * SEC)
+    inp.put(ROBOT, Stamped((0.0, 0.0, 0.0), "map", 90 * SEC), now_ns=90 * SEC)
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 0, True),), "", 0), now_ns=90 * SEC)
+    v = inp.version
+    clock.t = 7
+    inp.rewind(10 * SEC)
+    assert inp.version == v + 1
+    assert inp.latest(PEOPLE) is None and inp.latest(ROBOT) is None
+    assert inp.latest(INTERACTIONS) is None
+    with pytest.raises(InputError, match="waiting for people, robot_pose") as err:
+        inp.snapshot(10 * SEC, max_age_s=2.0)
+    assert err.value.kind == "missing"
+    # the room stays, and neither its age nor a map's stamp comes from before the jump
+    inp.put(PEOPLE, Stamped((), "map", 10 * SEC + 5), now_ns=10 * SEC + 5, max_age_s=2.0)
+    snap = inp.snapshot(10 * SEC + 5, max_age_s=2.0, need_robot=False)
+    assert np.array_equal(snap.room, ROOM_SQ) and snap.data_stamp_ns == 10 * SEC + 5
+    assert snap.frame_id == "map"
 
 
 # ------------------------------------------------------------------ scene, grid, headings
@@ -286,7 +338,7 @@ def test_latched_objects_with_an_old_stamp_never_age_people_do() -> None:
     inp.put(PEOPLE, Stamped((Entity(0, 0.5, 0.0, 0.0),), "map", now), now, max_age_s=2.0)
     snap = inp.snapshot(now + 1_000_000_000, 2.0, need_robot=False)
     assert len(snap.objects) == 1 and len(snap.people) == 1
-    with pytest.raises(InputError, match="people is .* old"):
+    with pytest.raises(InputError, match="people is stale by 60.00 s"):
         inp.put(PEOPLE, Stamped((), "map", old), now, max_age_s=2.0)
 
 

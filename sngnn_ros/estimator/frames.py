@@ -281,6 +281,13 @@ class FrameTransformer:
         self.errors: Counter[tuple[str, str]] = Counter()  # (source frame, reason) -> count
         self.fallbacks: Counter[str] = Counter()  # source frame -> count
 
+    def rewind(self) -> None:
+        """The clock jumped back: the source forgets its history (``clear()``, as tf2's
+        Buffer does on its own), when it has one; static transforms stay."""
+        clear = getattr(self.source, "clear", None)
+        if clear is not None:
+            clear()
+
     def lookup(self, frame: str, stamp_ns: int) -> LookupResult:
         """``T_target_frame`` for data stamped `stamp_ns`; counts errors and fall-backs.
 
@@ -391,6 +398,12 @@ class InMemoryTransformSource:
     def frames(self) -> set[str]:
         with self._lock:
             return set(self._parent) | set(self._parent.values())
+
+    def clear(self) -> None:
+        """Forget every stamped transform; static ones stay (tf2's ``Buffer.clear()``)."""
+        with self._lock:
+            self._edges = {k: e for k, e in self._edges.items() if e.static}
+            self._parent = {c: p for c, p in self._parent.items() if (p, c) in self._edges}
 
     def _chain(self, frame: str) -> list[str]:
         out = [frame]

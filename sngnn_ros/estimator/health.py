@@ -10,8 +10,13 @@ publishes on ``/diagnostics`` about once a second:
   below 90 % of what the inputs allow (their changes, at most one per
   ``1 / rate_hz``; a map made from changes that came together counts once),
   else OK; inactive (lifecycle) is OK, and says so;
-- ``inputs``: WARN when a used input is older than ``max_input_age_s``;
+- ``inputs``: WARN when a used input is older than ``max_input_age_s``,
+  when every message of one was refused (and why: "stale by 57 years: is
+  use_sim_time set?"), or when none has arrived (since a jump back of the
+  clock, or ever); ages are on the node's clock, as the maps judge them;
 - ``model``: ERROR when the inference process died.
+
+`sngnn_ros.estimator.clock` adds ``clock`` (the jumps of the node's clock).
 """
 
 from __future__ import annotations
@@ -25,8 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .node_config import EstimatorConfig
+from .pipeline import KINDS
 
-__all__ = ["ERROR", "OK", "STALE", "WARN", "MapStats", "Status", "assess"]
+__all__ = ["ERROR", "OK", "STALE", "WARN", "InputTally", "MapStats", "Status", "assess"]
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
 RATE_WINDOW_S = 5.0  # map and input rates are measured over this window [s]
@@ -41,6 +47,25 @@ class Status:
     level: int
     message: str
     values: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class InputTally:
+    """What the input subscriptions counted, for `assess`.
+
+    Attributes:
+        accepted: input kind -> messages accepted so far.
+        rejected: (input kind, reason) -> messages refused so far.
+        stamps_ns: input kind -> the node-clock time of its latest accepted message
+            (its stamp, or its arrival when unstamped); forgotten at a jump back.
+        refusals: input kind -> why its latest message was refused, while none has
+            been accepted since.
+    """
+
+    accepted: Mapping[str, int] = field(default_factory=dict)
+    rejected: Mapping[tuple[str, str], int] = field(default_factory=dict)
+    stamps_ns: Mapping[str, int] = field(default_factory=dict)
+    refusals: Mapping[str, str] = field(default_factory=dict)
 
 
 class MapStats:
@@ -124,60 +149,18 @@ def _fmt(v: float) -> str:
 
 
 def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
-           input_ages: Mapping[str, float | None], rejected: Mapping[tuple[str, str], int],
-           model: Mapping[str, object], used_inputs: tuple[str, ...]) -> list[Status]:
+           inputs: InputTally, now_ns: int, model: Mapping[str, object],
+           used_inputs: tuple[str, ...]) -> list[Status]:
     """The node's statuses (see the module docstring).
 
     Args:
+        now: `time.monotonic()` [s], for the map rate.
         state: the lifecycle state label ('unconfigured', 'inactive', 'active', ...).
-        input_ages: input kind -> seconds since its last accepted message (None: never).
-        rejected: (input kind, reason) -> messages rejected so far.
+        inputs: what the subscriptions counted.
+        now_ns: the node's clock [ns], for the inputs' ages.
         model: what the scorer reports (model path, backend, process, alive, ...).
         used_inputs: the inputs a map needs with this configuration.
     """
-    s = stats.summary(now, 1.0 / config.rate_hz)
-    values = {k: _fmt(v) for k, v in s.items()} | {
-        "state": state, "rate_hz (target)": f"{config.rate_hz:g}",
-        "maps abandoned (inputs overtook them)": str(stats.abandoned),
-        "people (latest map)": str(stats.people),
-        "people moving (latest map)": str(stats.moving),
-    } | {f"left out ({k})": str(n) for k, n in sorted(stats.dropped_total.items())}
-    if state != "active":
-        costmap = Status("costmap", OK, f"{state}: no maps (lifecycle)", values)
-    elif model.get("alive") is False:
-        costmap = Status("costmap", ERROR, "no map possible: the inference process died", values)
-    elif stats.problem is not None:
-        _, kind, message = stats.problem
-        costmap = Status("costmap", ERROR, f"no map possible ({kind}): {message}", values)
-    else:
-        achievable = s["achievable_rate_hz"]
-        if stats.maps == 0:
-            costmap = Status("costmap", WARN, "no map yet", values)
-        # one map of slack: the newest change's map may still be in the making
-        elif s["map_rate_hz"] + 1.0 / RATE_WINDOW_S < RATE_TOLERANCE * achievable:
-            costmap = Status("costmap", WARN, f"map rate {s['map_rate_hz']:.1f} Hz is below "
-                             f"{RATE_TOLERANCE:.0%} of {achievable:.1f} Hz", values)
-        else:
-            costmap = Status("costmap", OK, f"{s['map_rate_hz']:.1f} maps/s", values)
-
-    ivalues: dict[str, str] = {}
-    stale = []
-    for kind, age in input_ages.items():
-        ivalues[f"{kind} age [s]"] = "never received" if age is None else f"{age:.2f}"
-        limit = config.max_input_age_s
-        if kind in used_inputs and age is not None and limit > 0 and age > limit \
-                and kind not in ("room", "objects"):
-            stale.append(kind)
-    for (kind, reason), n in sorted(rejected.items()):
-        ivalues[f"rejected {kind} ({reason})"] = str(n)
-    missing = [k for k in used_inputs if input_ages.get(k) is None and k != "objects"]
-    if stale:
-        inputs = Status("inputs", WARN, "stale: " + ", ".join(stale), ivalues)
-    elif missing:
-        inputs = Status("inputs", WARN, "never received: " + ", ".join(missing), ivalues)
-    else:
-        inputs = Status("inputs", OK, "receiving", ivalues)
-
     mvalues = {str(k): str(v) for k, v in model.items()}
     if model.get("alive") is False:
         model_status = Status("model", ERROR, "the inference process died", mvalues)
@@ -186,4 +169,70 @@ def assess(now: float, state: str, config: EstimatorConfig, stats: MapStats,
                               "not loaded", mvalues)
     else:
         model_status = Status("model", OK, "loaded", mvalues)
-    return [costmap, inputs, model_status]
+    return [_costmap_status(now, state, config, stats, model, inputs.refusals),
+            _inputs_status(config, inputs, now_ns, used_inputs), model_status]
+
+
+def _costmap_status(now: float, state: str, config: EstimatorConfig, stats: MapStats,
+                    model: Mapping[str, object], refusals: Mapping[str, str]) -> Status:
+    s = stats.summary(now, 1.0 / config.rate_hz)
+    values = {k: _fmt(v) for k, v in s.items()} | {
+        "state": state, "rate_hz (target)": f"{config.rate_hz:g}",
+        "maps abandoned (inputs overtook them)": str(stats.abandoned),
+        "people (latest map)": str(stats.people),
+        "people moving (latest map)": str(stats.moving),
+    } | {f"left out ({k})": str(n) for k, n in sorted(stats.dropped_total.items())}
+    if state != "active":
+        return Status("costmap", OK, f"{state}: no maps (lifecycle)", values)
+    if model.get("alive") is False:
+        return Status("costmap", ERROR, "no map possible: the inference process died", values)
+    if stats.problem is not None:
+        _, kind, message = stats.problem
+        if kind == "missing" and refusals:  # they do arrive: say why none is used
+            message += "; every message refused: " + "; ".join(refusals.values())
+        return Status("costmap", ERROR, f"no map possible ({kind}): {message}", values)
+    achievable = s["achievable_rate_hz"]
+    if stats.maps == 0:
+        return Status("costmap", WARN, "no map yet", values)
+    # one map of slack: the newest change's map may still be in the making
+    if s["map_rate_hz"] + 1.0 / RATE_WINDOW_S < RATE_TOLERANCE * achievable:
+        return Status("costmap", WARN, f"map rate {s['map_rate_hz']:.1f} Hz is below "
+                      f"{RATE_TOLERANCE:.0%} of {achievable:.1f} Hz", values)
+    return Status("costmap", OK, f"{s['map_rate_hz']:.1f} maps/s", values)
+
+
+def _inputs_status(config: EstimatorConfig, inputs: InputTally, now_ns: int,
+                   used_inputs: tuple[str, ...]) -> Status:
+    """``inputs``: the age of each on the node's clock; stale, refused or missing ones."""
+    values: dict[str, str] = {}
+    stale, refused, missing = [], [], []
+    limit = config.max_input_age_s
+    for kind in KINDS:
+        stamp = inputs.stamps_ns.get(kind)
+        if stamp is None:
+            values[f"{kind} age [s]"] = ("rejected" if kind in inputs.refusals else
+                                         "none since the clock jumped back"
+                                         if inputs.accepted.get(kind) else "never received")
+            if kind in used_inputs and kind != "objects":
+                if kind in inputs.refusals:
+                    refused.append(inputs.refusals[kind])
+                else:
+                    missing.append(kind)
+            continue
+        age = (now_ns - stamp) * 1e-9
+        values[f"{kind} age [s]"] = f"{age:.2f}"
+        if kind in used_inputs and limit > 0 and age > limit and kind not in ("room", "objects"):
+            stale.append(kind)
+    for (kind, reason), n in sorted(inputs.rejected.items()):
+        values[f"rejected {kind} ({reason})"] = str(n)
+    if refused:
+        return Status("inputs", WARN, "rejected: " + "; ".join(refused), values)
+    if stale:
+        return Status("inputs", WARN, "stale: " + ", ".join(stale), values)
+    if missing:
+        again = [k for k in missing if inputs.accepted.get(k)]
+        never = [k for k in missing if not inputs.accepted.get(k)]
+        parts = ([f"none since the clock jumped back: {', '.join(again)}"] if again else []) \
+            + ([f"never received: {', '.join(never)}"] if never else [])
+        return Status("inputs", WARN, "; ".join(parts), values)
+    return Status("inputs", OK, "receiving", values)

@@ -8,7 +8,9 @@ the frame rule and the input age limit, and hands out consistent snapshots.
 
 Times: ``stamp_ns`` are message stamps on the ROS clock ([ns], 0 = no
 stamp); ``arrival_ns`` are `time.monotonic_ns()` readings taken when a
-message arrived, used for latency.
+message arrived, used for latency. `check_stamp` is the age rule on the
+node's clock (simulated under ``use_sim_time``); `SceneInputs.rewind` is what
+a jump back of that clock does to the stored inputs (docs/node.md, "Time").
 """
 
 from __future__ import annotations
@@ -35,6 +37,8 @@ __all__ = [
     "Snapshot",
     "Stamped",
     "build_scene",
+    "check_stamp",
+    "describe_age",
     "grid_for",
     "headings_for",
 ]
@@ -44,18 +48,69 @@ T = TypeVar("T")
 PEOPLE, OBJECTS, ROOM, ROBOT = "people", "objects", "room", "robot_pose"
 INTERACTIONS = "interactions"
 KINDS = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
+AGING = (PEOPLE, ROBOT)  # the kinds whose stamps `check_stamp` judges
+#: a stamp this far [s] from the node's clock is another clock's, not a late or early
+#: message (a bag's stamps on a node on the wall clock, or the other way round)
+CLOCK_MISMATCH_S = 60.0
 
 
 class InputError(ValueError):
     """An input that is not used, or a snapshot that cannot be made.
 
     Attributes:
-        kind: a short machine-readable reason ('frame', 'stale', 'missing', 'invalid').
+        kind: a short machine-readable reason ('frame', 'stale', 'future', 'missing',
+            'invalid').
     """
 
     def __init__(self, kind: str, message: str) -> None:
         super().__init__(message)
         self.kind = kind
+
+
+def describe_age(seconds: float) -> str:
+    """A duration [s] as a person reads it: '0.62 s', '3.5 min', '4.0 h', '12 days', '57 years'."""
+    s = abs(seconds)
+    if s < 120:
+        return f"{s:.2f} s"
+    if s < 7200:
+        return f"{s / 60:.1f} min"
+    if s < 2 * 86400:
+        return f"{s / 3600:.1f} h"
+    year = 365.25 * 86400
+    if s < 2 * year:
+        return f"{s / 86400:.0f} days"
+    return f"{s / year:.0f} years"
+
+
+def check_stamp(kind: str, stamp_ns: int, now_ns: int, max_age_s: float,
+                past: bool = True) -> None:
+    """The age rule of people and robot poses, on the node's clock (`now_ns`, [ns]).
+
+    With ``max_age_s`` > 0, a stamp older than that is stale, and one further
+    ahead of the clock than that is from another clock or from before a jump
+    back of this one (a looping bag's previous pass): neither is used. A zero
+    stamp never ages. Past `CLOCK_MISMATCH_S` the message asks about
+    ``use_sim_time``: the usual cause of a stamp years away from the clock.
+    With ``past=False`` only stamps ahead of the clock are refused (tracked
+    objects, which never age but must not poison their tracker).
+
+    Raises:
+        InputError: 'stale' or 'future', the message saying by how much.
+    """
+    if max_age_s <= 0 or not stamp_ns:
+        return
+    age = (now_ns - stamp_ns) * 1e-9
+    if age >= -max_age_s and (age <= max_age_s or not past):
+        return
+    clocks = abs(age) > CLOCK_MISMATCH_S
+    if age > 0:
+        hint = ": is use_sim_time set?" if clocks else ""
+        raise InputError("stale", f"{kind} is stale by {describe_age(age)} (max_input_age_s "
+                                  f"{max_age_s:g}){hint}")
+    hint = (": is use_sim_time set on this node and not on the publisher?" if clocks
+            else " (a message from before the clock jumped back?)")
+    raise InputError("future", f"{kind} is stamped {describe_age(age)} ahead of the node's "
+                               f"clock (max_input_age_s {max_age_s:g}){hint}")
 
 
 @dataclass(frozen=True)
@@ -113,11 +168,12 @@ class SceneInputs:
     ``frame_id=''`` the frame of the first accepted input is adopted and all
     later inputs must agree. Inputs are never transformed (no tf2).
 
-    Age rule (``max_age_ns`` > 0): people and the robot pose whose stamp is
-    older than the limit on the node clock are not used; a zero stamp never
-    ages. The room and the objects never age (map data, often published once,
-    latched; tracked objects leave through their tracker's timeout instead).
-    Explicit interactions (no header) age from their arrival.
+    Age rule (``max_age_ns`` > 0, `check_stamp`): people and the robot pose
+    whose stamp is older than the limit on the node clock, or further ahead of
+    it, are not used; a zero stamp never ages. The room and the objects never
+    age (map data, often published once, latched; tracked objects leave
+    through their tracker's timeout instead). Explicit interactions (no
+    header) age from their arrival on the node clock.
     """
 
     def __init__(self, frame_id: str = "", monotonic_ns: Any = time.monotonic_ns) -> None:
@@ -178,16 +234,28 @@ class SceneInputs:
         """
         if kind not in KINDS:
             raise ValueError(f"unknown input kind {kind!r}")
-        if kind not in (ROOM, OBJECTS, INTERACTIONS) and max_age_s > 0:
-            age = self._age_s(item.stamp_ns, now_ns)
-            if age > max_age_s:
-                raise InputError("stale", f"{kind} is {age:.2f} s old (max_input_age_s "
-                                          f"{max_age_s:g}); not used")
+        if kind in AGING:
+            check_stamp(kind, item.stamp_ns, now_ns, max_age_s)
         with self._lock:
             if kind != INTERACTIONS:
                 self._check_frame(item.frame_id, kind, adopt=True)
             self._slots[kind] = _Slot(item.value, item.frame_id, item.stamp_ns,
                                       self._monotonic_ns(), now_ns)
+            self._version += 1
+
+    def rewind(self, now_ns: int, keep: Sequence[str] = (ROOM,)) -> None:
+        """The node's clock jumped back to `now_ns` [ns]: forget every input but `keep`.
+
+        The inputs of the time before the jump describe a future the clock has
+        not reached again (a looping bag's previous pass). The kinds in `keep`
+        (map data that is often published once, latched: the room, objects that
+        are not tracked) keep their value, with no stamp and received now, so
+        that neither their age nor a map's stamp comes from before the jump.
+        """
+        with self._lock:
+            self._slots = {k: replace(v, stamp_ns=0, arrival_ns=self._monotonic_ns(),
+                                      received_ns=now_ns)
+                           for k, v in self._slots.items() if k in keep}
             self._version += 1
 
     def latest(self, kind: str) -> Any:
@@ -220,11 +288,11 @@ class SceneInputs:
                 if k == ROBOT and not need_robot:
                     del slots[k]  # optional here: a stale pose is simply not used
                     continue
-                raise InputError("stale", f"latest {k} is {age:.2f} s old "
+                raise InputError("stale", f"latest {k} is {describe_age(age)} old "
                                           f"(max_input_age_s {max_age_s:g})")
         inter = slots.get(INTERACTIONS)
         if inter is not None and max_age_s > 0:
-            if (self._monotonic_ns() - inter.arrival_ns) * 1e-9 > max_age_s:
+            if (now_ns - inter.received_ns) * 1e-9 > max_age_s:  # on the node's clock
                 inter = None
         used = [slots[k] for k in (PEOPLE, OBJECTS, ROOM, ROBOT) if k in slots]
         if inter is not None:

@@ -340,6 +340,10 @@ class Groups:
         self._groups: dict[str, tuple[tuple[str, ...], int]] = {}
         self._lock = threading.Lock()
 
+    def clear(self) -> None:
+        with self._lock:
+            self._groups.clear()
+
     def update(self, group_id: str, members: Sequence[str], stamp_ns: int) -> None:
         """Set (or, with no members, remove) a group as of `stamp_ns` [ns]."""
         with self._lock:

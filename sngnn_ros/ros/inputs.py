@@ -10,7 +10,6 @@ input rate costs one cheap callback per message, never a map.
 from __future__ import annotations
 
 import threading
-import time
 from collections import Counter
 from collections.abc import Callable
 from typing import Any
@@ -21,6 +20,7 @@ from rclpy.node import Node
 from sngnn_ros.msg_adapters import AdapterError
 
 from ..estimator.frames import FrameError
+from ..estimator.health import InputTally
 from ..estimator.node_config import EstimatorConfig
 from ..estimator.pipeline import InputError, SceneInputs
 from .qos import INPUT_QOS, LATCHED_INPUT_QOS
@@ -39,7 +39,11 @@ class InputSubscriptions:
             frame_extrapolation, frame_stale, frame_unavailable, frame_invalid),
             'stale' and 'error' (an unexpected exception in the adapter).
         accepted: input kind -> count.
-        last_arrival: input kind -> `time.monotonic()` of the last accepted message.
+        stamps_ns: input kind -> the node-clock time of the last accepted message (its
+            stamp, or its arrival when unstamped): its age is judged on the node's clock,
+            as the maps judge it (a paused simulated clock ages nothing).
+        refusals: input kind -> why its last message was refused, while none has been
+            accepted since.
     """
 
     def __init__(self, node: Node, inputs: SceneInputs, config: Callable[[], EstimatorConfig],
@@ -53,7 +57,8 @@ class InputSubscriptions:
         self._lock = threading.Lock()
         self.rejected: Counter[tuple[str, str]] = Counter()
         self.accepted: Counter[str] = Counter()
-        self.last_arrival: dict[str, float] = {}
+        self.stamps_ns: dict[str, int] = {}
+        self.refusals: dict[str, str] = {}
         self.callbacks: dict[str, Callable[[Any], None]] = {}  # topic -> message callback
 
     def add(self, msg_type: Any, topic: str, kind: str, adapt: Callable[[Any], Any],
@@ -81,11 +86,11 @@ class InputSubscriptions:
 
         Also used without a subscription (the robot pose from tf, on a timer).
         """
+        now_ns = self._node.get_clock().now().nanoseconds
         try:
             item = adapt(msg)
             if item is not None:
-                self._inputs.put(kind, item, self._node.get_clock().now().nanoseconds,
-                                 self._config().max_input_age_s)
+                self._inputs.put(kind, item, now_ns, self._config().max_input_age_s)
         except AdapterError as exc:
             self.reject(kind, "invalid", str(exc))
             return False
@@ -100,7 +105,8 @@ class InputSubscriptions:
             return False
         with self._lock:
             self.accepted[kind] += 1
-            self.last_arrival[kind] = time.monotonic()
+            self.stamps_ns[kind] = getattr(item, "stamp_ns", 0) or now_ns
+            self.refusals.pop(kind, None)
         self._on_accept(kind)
         return True
 
@@ -108,12 +114,26 @@ class InputSubscriptions:
         """Count a rejected `kind` message for `reason` and log `message` (rate-limited)."""
         with self._lock:
             self.rejected[(kind, reason)] += 1
+            self.refusals[kind] = message
         self._log(f"{kind}/{reason}", f"ignored a {kind} message: {message}")
 
-    def counts(self) -> tuple[dict[str, int], dict[tuple[str, str], int], dict[str, float]]:
-        """Copies of (accepted, rejected, last_arrival), taken together."""
+    def given(self, kind: str, now_ns: int) -> None:
+        """An input stored without a message (a parameter's room) counts as received now."""
         with self._lock:
-            return dict(self.accepted), dict(self.rejected), dict(self.last_arrival)
+            self.stamps_ns[kind] = now_ns
+
+    def rewind(self, now_ns: int, keep: tuple[str, ...]) -> None:
+        """The clock jumped back to `now_ns`: forget the times and refusals of every kind
+        but `keep`, whose values stay (`SceneInputs.rewind`), as if received now."""
+        with self._lock:
+            self.stamps_ns = {k: now_ns for k in self.stamps_ns if k in keep}
+            self.refusals.clear()
+
+    def counts(self) -> InputTally:
+        """Copies of the counts, taken together."""
+        with self._lock:
+            return InputTally(dict(self.accepted), dict(self.rejected), dict(self.stamps_ns),
+                              dict(self.refusals))
 
     def destroy(self) -> None:
         for sub in self._subs:

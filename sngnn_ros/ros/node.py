@@ -36,6 +36,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PolygonStamped
 from nav_msgs.msg import OccupancyGrid
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.clock import ClockChange, JumpThreshold, TimeJump
+from rclpy.duration import Duration
 from rclpy.executors import (
     MultiThreadedExecutor,
     SingleThreadedExecutor,
@@ -62,9 +64,10 @@ from sngnn_ros.msg_adapters.registry import MessagePackageMissing
 from ..core.costmap import FREE, Costmap, GridGeometry
 from ..core.resources import ResourceError, default_model_path
 from ..core.scene import SceneError
+from ..estimator.clock import JUMP_AHEAD_S, JUMP_BACK_S, ClockJumps
 from ..estimator.estimation import Estimation
 from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
-from ..estimator.health import MapStats, assess
+from ..estimator.health import InputTally, MapStats, assess
 from ..estimator.node_config import MAX_CELLS, EstimatorConfig
 from ..estimator.pipeline import (
     INTERACTIONS,
@@ -142,6 +145,13 @@ class SocialCostmapNode(LifecycleNode):
         self._publishers_made: list[Any] = []  # made by configure
         self._service: Any = None
         self.model_path = ""
+        self.clock_jumps = ClockJumps()
+        self._rewinds = 0  # jumps back handled so far: a map begun before one is not published
+        self._placeholder_due = False  # activated at clock 0 (sim time before /clock)
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(seconds=JUMP_AHEAD_S),
+                          min_backward=Duration(seconds=-JUMP_BACK_S)),
+            post_callback=self._on_clock_jump)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         if cfg.autostart:
@@ -162,7 +172,7 @@ class SocialCostmapNode(LifecycleNode):
     @property
     def rejected(self) -> Counter[tuple[str, str]]:
         """(input kind, reason) -> messages rejected so far."""
-        return Counter(self._subs.counts()[1]) if self._subs else Counter()
+        return Counter(self._subs.counts().rejected) if self._subs else Counter()
 
     @property
     def maps_published(self) -> int:
@@ -203,11 +213,12 @@ class SocialCostmapNode(LifecycleNode):
         self._markers_pub = self.create_lifecycle_publisher(MarkerArray, "social_markers",
                                                             MAP_QOS)
         self._publishers_made = [map_pub, score_pub, self._markers_pub]
+        self._subs = self._subscribe()
         room = cfg.room_points
         if room is not None:  # the configured room, until a `room` message replaces it
-            self.inputs.put(ROOM, Stamped(room, cfg.target_frame, 0),
-                            self.get_clock().now().nanoseconds)
-        self._subs = self._subscribe()
+            now_ns = self.get_clock().now().nanoseconds
+            self.inputs.put(ROOM, Stamped(room, cfg.target_frame, 0), now_ns)
+            self._subs.given(ROOM, now_ns)
         self._scheduler = MapScheduler(self._cycle, lambda: self.inputs.version,
                                        1.0 / cfg.rate_hz)
         w, h = cfg.grid_cells
@@ -318,6 +329,7 @@ class SocialCostmapNode(LifecycleNode):
 
     def destroy_node(self) -> None:
         self._teardown()
+        self._jump_handle.unregister()
         super().destroy_node()
 
     # ----------------------------------------------------------------- inputs
@@ -384,6 +396,7 @@ class SocialCostmapNode(LifecycleNode):
         if est is None:
             return True
         self._last_version = self.inputs.version
+        rewinds = self._rewinds
         try:
             made = est.make_map(should_stop)
         except Cancelled:
@@ -405,13 +418,21 @@ class SocialCostmapNode(LifecycleNode):
             return True
         if self._state != "active":
             return True  # deactivated while it was computed
+        if rewinds != self._rewinds:  # made from inputs of before a jump back of the clock
+            self.stats.map_abandoned()
+            return True
         snap, result = made.snapshot, made.result
+        stamp_ns = snap.data_stamp_ns or self.get_clock().now().nanoseconds
+        if not stamp_ns:
+            self._log("map/clock", "costmap not published: the clock is at 0 (use_sim_time and "
+                      "no /clock yet) and no input is stamped", level="info")
+            return True
         try:
             self._map_pub.publish(costmap_to_occupancy_grid(
-                result.costmap.capped(self.config.max_cost), snap.frame_id, snap.data_stamp_ns))
+                result.costmap.capped(self.config.max_cost), snap.frame_id, stamp_ns))
             if self.config.markers:
                 self._markers_pub.publish(scene_markers(
-                    made.scene, snap.frame_id, snap.data_stamp_ns, snap.interactions is not None,
+                    made.scene, snap.frame_id, stamp_ns, snap.interactions is not None,
                     snap.robot))
             if result.robot_score is not None:
                 self._compliance_pub.publish(Float32(data=result.robot_score))
@@ -435,8 +456,13 @@ class SocialCostmapNode(LifecycleNode):
     def _no_map(self, exc: InputError) -> None:
         """No map can be made from the inputs: say why, and never leave a stale map latched."""
         self.stats.map_failed(time.monotonic(), exc.kind, str(exc))
+        settling = self.clock_jumps.settling(self.get_clock().now().nanoseconds)
         if exc.kind == "missing":  # normal while publishers start: info, not warning
             self._log("map/missing", f"no costmap yet: {exc}", level="info")
+        elif exc.kind == "stale" and settling:  # the clock jumped ahead: not the inputs' fault
+            self._log("map/settling", f"costmap kept while the inputs of the new time arrive "
+                      f"(the clock jumped ahead): {exc}", level="info")
+            return
         else:
             self._log(f"map/{exc.kind}", f"costmap not updated: {exc}")
         if exc.kind == "stale" and self._last_map is not None and not self._cleared:
@@ -448,18 +474,26 @@ class SocialCostmapNode(LifecycleNode):
                                       "arrive")
 
     def _publish_placeholder(self, grid: GridGeometry, frame: str) -> None:
-        if self._state != "active" or not frame:
+        stamp_ns = self.get_clock().now().nanoseconds
+        if self._state != "active" or not frame or not stamp_ns:  # 0: sim time, no /clock yet
             return
         try:
             self._map_pub.publish(costmap_to_occupancy_grid(
-                Costmap.uniform(grid, FREE), frame, self.get_clock().now().nanoseconds))
+                Costmap.uniform(grid, FREE), frame, stamp_ns))
         except Exception as exc:  # noqa: BLE001 - e.g. the context shut down under Ctrl-C
             if self.context.ok():
                 self._log("map/publish", f"placeholder map not published: {exc}", level="error")
 
     def _first_placeholder(self) -> None:
         """At activation, before any map: one with no social cost, so Nav2 need not wait."""
+        self._placeholder_due = False
         if self._last_map is not None:
+            return
+        if not self.get_clock().now().nanoseconds:
+            self._placeholder_due = True  # published at the first /clock (`_on_clock_jump`)
+            self.get_logger().info("no placeholder map at activation: the clock is at 0 "
+                                   "(use_sim_time, no /clock yet); one is published at the "
+                                   "first /clock message")
             return
         cfg = self.config
         frame = cfg.target_frame or (self.inputs.frame_id or "")
@@ -492,6 +526,44 @@ class SocialCostmapNode(LifecycleNode):
             f"latency median {s['latency_p50_ms']:.0f} ms (p95 {s['latency_p95_ms']:.0f}); "
             f"{self.stats.abandoned} maps abandoned so far (overtaken by newer inputs)")
         self._stats_at, self._stats_count = now, int(s["maps"])
+
+    # ------------------------------------------------------------------ clock
+    def _on_clock_jump(self, jump: TimeJump) -> None:
+        """The node's clock jumped (a looping or skipped bag): see `sngnn_ros.estimator.clock`."""
+        now_ns = self.get_clock().now().nanoseconds
+        done = self.clock_jumps.jumped(jump.delta.nanoseconds, now_ns,
+                                       self.config.max_input_age_s, time.monotonic())
+        switched = {ClockChange.ROS_TIME_ACTIVATED: " (use_sim_time switched on)",
+                    ClockChange.ROS_TIME_DEACTIVATED: " (use_sim_time switched off)"}.get(
+                        jump.clock_change, "")
+        if done.back:
+            self._rewind(now_ns)
+            self.get_logger().warning(
+                f"the clock {done.describe()} to {now_ns * 1e-9:.3f} s{switched} (a looping "
+                "bag?): tracks, inputs and the scene of before the jump were cleared; the "
+                "next maps are made from the inputs of the new time")
+        else:
+            self.get_logger().info(
+                f"the clock {done.describe()} to {now_ns * 1e-9:.3f} s{switched}: for "
+                f"max_input_age_s ({self.config.max_input_age_s:g} s) the last map is not "
+                "replaced by one with no social cost, while the new time's inputs arrive")
+        if self._placeholder_due and self._state == "active":
+            self._first_placeholder()
+
+    def _rewind(self, now_ns: int) -> None:
+        """Forget every input of before a jump back of the clock; drop the map in progress."""
+        self._rewinds += 1
+        wired = self.robot_inputs
+        if wired is not None:
+            keep = wired.rewind()
+        else:
+            keep = (ROOM,)
+            self.inputs.rewind(now_ns, keep)
+        if self._subs is not None:
+            self._subs.rewind(now_ns, keep)
+        if self._estimation is not None:
+            self._estimation.reconfigured(chunk_changed=False)  # the cached scene
+        self._on_input("clock")
 
     # ---------------------------------------------------------------- service
     def _on_get_compliance(self, request: Any, response: Any) -> Any:
@@ -552,7 +624,9 @@ class SocialCostmapNode(LifecycleNode):
             except InputError as exc:
                 self._no_map(exc)
         wired, subs = self.robot_inputs, self._subs
-        if wired is not None and subs is not None and self._state == "active":
+        now_ns = self.get_clock().now().nanoseconds
+        if wired is not None and subs is not None and self._state == "active" \
+                and not self.clock_jumps.settling(now_ns):  # not timed out by a jump ahead
             for kind, item in wired.expired():  # tracks that timed out without new messages
                 try:
                     self.inputs.put(kind, item, self.get_clock().now().nanoseconds,
@@ -560,12 +634,11 @@ class SocialCostmapNode(LifecycleNode):
                 except InputError:
                     continue  # stale anyway: the snapshot says so
                 self._on_input(kind)
-        accepted, rejected, arrivals = self._subs.counts() if self._subs else ({}, {}, {})
-        kinds = (PEOPLE, OBJECTS, ROOM, ROBOT, INTERACTIONS)
-        ages = {k: (now - arrivals[k]) if k in arrivals else None for k in kinds}
+        tally = self._subs.counts() if self._subs else InputTally()
         used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
         model = self._estimation.describe() if self._estimation is not None else {}
-        statuses = assess(now, self._state, cfg, self.stats, ages, rejected, model, used)
+        statuses = assess(now, self._state, cfg, self.stats, tally, now_ns, model, used)
+        statuses.append(self.clock_jumps.status(now, self.get_clock().ros_time_is_active))
         if self.transformer is not None:  # transforms into global_frame: how many fell back
             tf = self.transformer.counts()
             inputs = next(st for st in statuses if st.name == "inputs")

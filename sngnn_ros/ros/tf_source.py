@@ -3,7 +3,7 @@
 tf2_ros is not on PyPI (so not in a wheel-based venv) but every ROS 2 install
 has it. This module imports it lazily and uses only its public API:
 ``tf2_ros.Buffer(cache_time=Duration, node=None)``,
-``tf2_ros.TransformListener(buffer, node, spin_thread=...)``,
+``tf2_ros.TransformListener(buffer, node, spin_thread=...)``, ``Buffer.clear()``,
 ``Buffer.lookup_transform(target_frame, source_frame, time, timeout)`` returning
 a ``geometry_msgs/TransformStamped``, and the exceptions
 ``tf2_ros.LookupException`` / ``ConnectivityException`` /
@@ -79,6 +79,10 @@ class Tf2TransformSource:
         named = tuple(getattr(tf2_ros, n) for n in _REASONS if hasattr(tf2_ros, n))
         base = getattr(tf2_ros, "TransformException", None)
         self._caught = named + ((base,) if base is not None else ())
+
+    def clear(self) -> None:
+        """Forget the buffer's history (``Buffer.clear()``; tf2 keeps static transforms)."""
+        self.buffer.clear()
 
     def lookup(self, target: str, source: str, stamp_ns: int) -> Transform2D:
         """``T_target_source`` at `stamp_ns` [ns] (0 = latest); `FrameError` on any tf2 error."""

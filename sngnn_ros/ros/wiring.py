@@ -43,7 +43,15 @@ from sngnn_ros.msg_adapters.registry import (
 from ..core.scene import Entity
 from ..estimator.frames import FrameError, FrameTransformer, normalize_frame
 from ..estimator.node_config import EstimatorConfig
-from ..estimator.pipeline import INTERACTIONS, ROBOT, InteractionRef, SceneInputs
+from ..estimator.pipeline import (
+    INTERACTIONS,
+    OBJECTS,
+    ROBOT,
+    ROOM,
+    InteractionRef,
+    SceneInputs,
+    check_stamp,
+)
 from ..estimator.tracks import Groups, Tracker, TrackerConfig
 
 __all__ = ["RobotInputs", "split_classes"]
@@ -186,6 +194,9 @@ class RobotInputs:
             self.person_errors(errors)
         now = self._now_ns()
         stamp = obs.stamp_ns or now
+        # before the tracker: a track stamped ahead of the clock would refuse every message
+        # up to that stamp (a looping bag's previous pass, after the clock jumped back)
+        check_stamp(what, stamp, now, self._config().max_input_age_s, past=people)
         # hri: a listed person whose frame is not there (yet) keeps its last pose
         listed = [i for i in map(person_id_of_frame, (e.source for e in errors)) if i]
         tracker.update(obs.value, stamp, complete=kind.complete, listed=listed)
@@ -231,6 +242,32 @@ class RobotInputs:
                 if what == "people":
                     self._put_groups()
         return out
+
+    # --------------------------------------------------------------- time
+    def rewind(self) -> tuple[str, ...]:
+        """The node's clock jumped back (a looping bag): forget everything of before the jump.
+
+        Tracks (positions, velocities, assumed headings), groups and the
+        transform history go; so does every stored input but the room and
+        untracked objects (`SceneInputs.rewind`), which are often latched map
+        data that no one sends again.
+
+        Returns:
+            the input kinds kept.
+        """
+        for tracker in (self.people_tracker, self.objects_tracker):
+            if tracker is not None:
+                tracker.clear()
+        if self.groups is not None:
+            self.groups.clear()
+        self._groups_seen = False
+        self._people_keys = ()
+        self._shown.clear()
+        if self.transformer is not None:
+            self.transformer.rewind()
+        keep = (ROOM,) if self.objects_tracker is not None else (ROOM, OBJECTS)
+        self._inputs.rewind(self._now_ns(), keep)
+        return keep
 
     # ------------------------------------------------------------- groups
     def group(self, msg: Any) -> Stamped[tuple[InteractionRef, ...]]:
