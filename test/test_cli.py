@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 import torch
 
-from sngnn_ros.cli import _model_arg, main
+from sngnn_ros.cli import main
+from sngnn_ros.commands.common import model_arg
 from sngnn_ros.core.engine import ComplianceEstimator
 from sngnn_ros.core.model import load_checkpoint
 
@@ -396,7 +397,7 @@ def test_evaluate_an_ensemble(tiny_run, fixture_path, fixture_scenes, capsys):
                  "proxemics", "--json"]) == 0
     res = last_json(capsys.readouterr().out)
     assert [m["model"] for m in res["members"]][1] == "proxemics"
-    members = [ComplianceEstimator.load(tiny_run[0]), _model_arg("proxemics")]
+    members = [ComplianceEstimator.load(tiny_run[0]), model_arg("proxemics")]
     mean = np.mean([predict_scenes(m, fixture_scenes) for m in members], axis=0)
     labels = np.array([ls.score for ls in fixture_scenes])
     assert res["model"] == "mean of 2 models" and res["n"] == 60
