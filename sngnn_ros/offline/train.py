@@ -250,9 +250,51 @@ def train(
     """Train with early stopping on the dev split; returns the best model and a history."""
     log = log or sys.stderr  # looked up per call: a caller may have replaced sys.stderr
     torch.set_num_threads(cfg.threads)
-    torch.manual_seed(cfg.seed)
+    torch.manual_seed(cfg.seed)  # the teachers' and then the model's construction draw from it
     rng = np.random.default_rng(cfg.seed)
     t0 = time.monotonic()
+    data = _prepare(train_scenes, dev_scenes, model_config, cfg, log, t0)
+    model = build_model(model_config)
+    mean, std = data.tr.feature_stats()
+    model.feat_mean.copy_(mean)
+    model.feat_std.copy_(std)
+    best, history = _fit(model, data.tr, data.dev, cfg, rng, t0, log, on_epoch)
+    model.load_state_dict(best[2])
+    model.eval()
+    fold_info = _held_out_score(model, data, model_config, cfg, log)
+    info = {
+        "best_dev_mse": best[0],
+        "best_epoch": best[1],
+        "epochs_run": len(history),
+        "train_graphs": len(data.tr),
+        "dev_graphs": len(data.dev),
+        "minutes": (time.monotonic() - t0) / 60,
+        "history": history,
+        "model_config": dataclasses.asdict(model_config),
+        "train_config": dataclasses.asdict(cfg),
+        "teacher": data.teacher_info,
+        "fold": fold_info,
+        "host": host_info(cfg.threads),  # bit-identical reruns need the same CPU type and threads
+    }
+    return model, info
+
+
+@dataclass
+class _Prepared:
+    """The featurised training and dev graphs with their targets set, and what the card says
+    of the teachers and of the fold left out."""
+
+    tr: GraphSet
+    dev: GraphSet
+    held_out: list[LabelledScene]  # cross-fitting: the training scenes of fold `fold`
+    own_fold: dict[str, int] | None
+    teacher_info: dict[str, Any] | None
+
+
+def _prepare(train_scenes: list[LabelledScene], dev_scenes: list[LabelledScene],
+             model_config: GATConfig, cfg: TrainConfig, log: TextIO, t0: float) -> _Prepared:
+    """Leave the fold out, add the copies, featurise, and set the targets (labels or the
+    teachers' scores)."""
     n_scenes = len(train_scenes)
     held_out: list[LabelledScene] = []
     own_fold = {"fold": cfg.fold, "folds": cfg.folds, "scenes": n_scenes} if cfg.folds else None
@@ -260,16 +302,7 @@ def train(
         fold = fold_of(n_scenes, cfg.folds)
         held_out = [ls for ls, k in zip(train_scenes, fold, strict=True) if k == cfg.fold]
         train_scenes = [ls for ls, k in zip(train_scenes, fold, strict=True) if k != cfg.fold]
-    scenes = list(train_scenes) + ([mirror(s) for s in train_scenes] if cfg.mirror else [])
-    n_labelled = len(scenes)
-    if cfg.augment:
-        scenes += displaced(scenes, cfg.augment, cfg.augment_m, cfg.augment_deg, cfg.seed)
-    n_own_links = len(scenes)  # from here on: copies with other links, the originals' targets
-    if cfg.relink:
-        scenes += relinked(scenes[:n_labelled])
-    n_relinked = len(scenes) - n_own_links
-    if cfg.unlink:
-        scenes += unlinked(scenes[:n_labelled])
+    scenes, n_labelled, n_own_links, n_relinked = _with_copies(train_scenes, cfg)
     tr = GraphSet(scenes, model_config.transform)
     dev = GraphSet(dev_scenes, model_config.transform)
     print(f"train: {len(tr)} graphs (mirror={cfg.mirror}, {n_own_links - n_labelled} displaced, "
@@ -288,11 +321,32 @@ def train(
               f"{1 - cfg.teacher_weight:g} x label", file=log, flush=True)
     for start in range(n_own_links, len(tr), n_labelled):  # relinked, unlinked copies:
         tr.y[start:start + n_labelled] = tr.y[:n_labelled].clone()  # the originals' targets
+    return _Prepared(tr, dev, held_out, own_fold, teacher_info)
 
-    model = build_model(model_config)
-    mean, std = tr.feature_stats()
-    model.feat_mean.copy_(mean)
-    model.feat_std.copy_(std)
+
+def _with_copies(train_scenes: list[LabelledScene], cfg: TrainConfig,
+                 ) -> tuple[list[LabelledScene], int, int, int]:
+    """The training scenes in the order their targets are set: the scenes and their mirror
+    images (labelled), the displaced copies (teachers' scores), then the relinked and the
+    unlinked copies of the labelled ones (their originals' targets); with the number
+    labelled, the number up to the end of the displaced copies, and the number relinked."""
+    scenes = list(train_scenes) + ([mirror(s) for s in train_scenes] if cfg.mirror else [])
+    n_labelled = len(scenes)
+    if cfg.augment:
+        scenes += displaced(scenes, cfg.augment, cfg.augment_m, cfg.augment_deg, cfg.seed)
+    n_own_links = len(scenes)  # from here on: copies with other links, the originals' targets
+    if cfg.relink:
+        scenes += relinked(scenes[:n_labelled])
+    n_relinked = len(scenes) - n_own_links
+    if cfg.unlink:
+        scenes += unlinked(scenes[:n_labelled])
+    return scenes, n_labelled, n_own_links, n_relinked
+
+
+def _fit(model: GAT, tr: GraphSet, dev: GraphSet, cfg: TrainConfig, rng: np.random.Generator,
+         t0: float, log: TextIO, on_epoch: Callable[[dict[str, Any]], None] | None,
+         ) -> tuple[tuple[float, int, dict[str, Any]], list[dict[str, Any]]]:
+    """The epoch loop: (best dev MSE, its epoch, its weights) and one history row per epoch."""
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     steps_per_epoch = math.ceil(len(tr) / cfg.batch_size)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(
@@ -304,18 +358,8 @@ def train(
     best = (math.inf, -1, copy.deepcopy(model.state_dict()))
     history = []
     for epoch in range(1, cfg.epochs + 1):
-        model.train()
         te = time.monotonic()
-        total = 0.0
-        for b in tr.batches(cfg.batch_size, rng):
-            opt.zero_grad()
-            loss = torch.mean((model(b.x, b.src, b.dst, b.robot, b.edge_type) - b.y) ** 2)
-            loss.backward()
-            opt.step()
-            sched.step()
-            if averaged is not None:
-                averaged.update_parameters(model)
-            total += float(loss.detach()) * len(b.y)
+        total = _epoch(model, tr, cfg.batch_size, rng, opt, sched, averaged)
         kept = averaged.module if averaged is not None else model
         dev_mse = mse(kept, dev)
         if dev_mse < best[0]:
@@ -329,35 +373,49 @@ def train(
               f"{elapsed / 60:.1f} min", file=log, flush=True)
         if on_epoch:
             on_epoch(row)
-        if epoch - best[1] >= cfg.patience:
-            print(f"early stop: no better dev MSE for {cfg.patience} epochs", file=log)
+        if (why := _stop(epoch, best[1], elapsed, cfg)):
+            print(why, file=log)
             break
-        if elapsed > cfg.max_minutes * 60:
-            print(f"time budget of {cfg.max_minutes} min reached", file=log)
-            break
-    model.load_state_dict(best[2])
-    model.eval()
-    fold_info = None
-    if cfg.folds:  # the scenes this model never saw: an estimate beside dev, of 1/K of training
-        fold_info = {**own_fold, "held_out_scenes": len(held_out),
-                     "held_out_mse": mse(model, GraphSet(held_out, model_config.transform))}
-        print(f"fold {cfg.fold}/{cfg.folds}: MSE {fold_info['held_out_mse']:.5f} on its "
-              f"{len(held_out)} held-out training scenes", file=log, flush=True)
-    info = {
-        "best_dev_mse": best[0],
-        "best_epoch": best[1],
-        "epochs_run": len(history),
-        "train_graphs": len(tr),
-        "dev_graphs": len(dev),
-        "minutes": (time.monotonic() - t0) / 60,
-        "history": history,
-        "model_config": dataclasses.asdict(model_config),
-        "train_config": dataclasses.asdict(cfg),
-        "teacher": teacher_info,
-        "fold": fold_info,
-        "host": host_info(cfg.threads),  # bit-identical reruns need the same CPU type and threads
-    }
-    return model, info
+    return best, history
+
+
+def _epoch(model: GAT, tr: GraphSet, batch_size: int, rng: np.random.Generator,
+           opt: torch.optim.Optimizer, sched: Any, averaged: Any) -> float:
+    """One pass over the shuffled training graphs; the sum of their squared errors."""
+    model.train()
+    total = 0.0
+    for b in tr.batches(batch_size, rng):
+        opt.zero_grad()
+        loss = torch.mean((model(b.x, b.src, b.dst, b.robot, b.edge_type) - b.y) ** 2)
+        loss.backward()
+        opt.step()
+        sched.step()
+        if averaged is not None:
+            averaged.update_parameters(model)
+        total += float(loss.detach()) * len(b.y)
+    return total
+
+
+def _stop(epoch: int, best_epoch: int, elapsed: float, cfg: TrainConfig) -> str | None:
+    """Why training stops after `epoch` (None: it goes on)."""
+    if epoch - best_epoch >= cfg.patience:
+        return f"early stop: no better dev MSE for {cfg.patience} epochs"
+    if elapsed > cfg.max_minutes * 60:
+        return f"time budget of {cfg.max_minutes} min reached"
+    return None
+
+
+def _held_out_score(model: GAT, data: _Prepared, model_config: GATConfig, cfg: TrainConfig,
+                    log: TextIO) -> dict[str, Any] | None:
+    """Cross-fitting: the MSE on the scenes this model never saw, an estimate beside dev of
+    1/K of training (None without folds)."""
+    if not cfg.folds:
+        return None
+    fold_info = {**data.own_fold, "held_out_scenes": len(data.held_out),
+                 "held_out_mse": mse(model, GraphSet(data.held_out, model_config.transform))}
+    print(f"fold {cfg.fold}/{cfg.folds}: MSE {fold_info['held_out_mse']:.5f} on its "
+          f"{len(data.held_out)} held-out training scenes", file=log, flush=True)
+    return fold_info
 
 
 def train_files(
