@@ -20,51 +20,27 @@ def write_model_card(
     est = ComplianceEstimator.load(checkpoint)
     dev_scenes = read_socnav1(dev_path)
     dev = {links: evaluate_scenes(est, with_links(dev_scenes, links)) for links in LINKS}
-    mc, tc = info["model_config"], info["train_config"]
-    n_params = sum(p.numel() for p in est.model.parameters())
     card = checkpoint.with_name("MODEL_CARD.md") if checkpoint.name == "sngnn_gat.pt" \
         else checkpoint.with_suffix(".md")
-    rows = "\n".join(
-        f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
-    )
     arch = getattr(est.model, "ARCH", "gat")
-    copies = 1 + tc.get("augment", 0)  # the labelled graphs and their displaced copies
-    relinks = (1 if tc.get("relink") else 0) + (1 if tc.get("unlink") else 0)
-    n_train = info["train_graphs"] // (copies + relinks) // (2 if tc["mirror"] else 1)
-    scenes_line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
-                   else f"{n_train} scenes, no mirror augmentation")
-    if copies > 1:
-        scenes_line += (f", and {copies - 1} unlabelled copies of each with the robot displaced "
-                        f"by up to {tc['augment_m']:g} m and {tc['augment_deg']:g}°, scored by "
-                        "the teachers")
-    if tc.get("relink"):
-        scenes_line += (", and one more copy of each labelled graph with the interactions the "
-                        "node infers by default in place of the hand-made ones, trained to the "
-                        "original's target")
-    if tc.get("unlink"):
-        scenes_line += (", and one more copy of each labelled graph without any interactions, "
-                        "trained to the original's target")
-    fold = info.get("fold")
-    if fold:
-        scenes_line += (f"; a fold model: only the scenes outside fold {fold['fold']} of "
-                        f"{fold['folds']} of the {fold['scenes']}, its MSE on the "
-                        f"{fold['held_out_scenes']} held out {fold['held_out_mse']:.5f} (as a "
-                        "teacher it scores only those; `sngnn evaluate` pools the folds)")
-    config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
-    host = info.get("host") or host_info(tc["threads"])
-    eval_cmd = f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"
-    metric_rows = "\n".join(
-        f"| development | {label} | {bold}{dev[links]['mse']:.5f}{bold} | {dev[links]['n']} "
-        f"| `{eval_cmd}{flag}` |"
-        for links, label, bold, flag in (
-            ("inferred", "inferred by the node (a tracker without interactions)", "**",
-             " --links inferred"),
-            ("none", "none", "", " --links none"),
-            ("given", "hand-made (SocNav1's own)", "**", "")))
-    teacher = info.get("teacher")
-    distilled = _distilled(teacher, tc["teacher_weight"], bool(fold)) if teacher else ""
-    rebuild = "Rebuilding it needs the teacher files named by `--teacher`. " if teacher else ""
-    card.write_text(f"""# Model card: `{checkpoint.name}`
+    n_params = sum(p.numel() for p in est.model.parameters())
+    host = info.get("host") or host_info(info["train_config"]["threads"])
+    card.write_text("".join((
+        _summary(checkpoint, arch, info["model_config"]),
+        _data(info, train_path, dev_path),
+        _command(info, command, host),
+        _reproducibility(host),
+        _metrics(dev, f"sngnn evaluate --data {dev_path.name} --model {checkpoint.name}"),
+        _architecture(arch, info["model_config"], n_params),
+        _training(info),
+        _files(checkpoint),
+        USE_AND_LIMITS,
+    )), encoding="utf-8")
+    return card
+
+
+def _summary(checkpoint: Path, arch: str, mc: dict[str, Any]) -> str:
+    return f"""# Model card: `{checkpoint.name}`
 
 A graph neural network (`{arch}`) that scores how socially acceptable it is
 for a robot to stand at a pose, given the people, objects, interactions and
@@ -73,13 +49,22 @@ Neural Networks for Human-aware Social Navigation" (Manso et al.), on the
 paper's scene-to-graph transform {mc.get('transform', 1)}, trained by this
 package's own training command.
 
-## Data
+"""
+
+
+def _data(info: dict[str, Any], train_path: Path, dev_path: Path) -> str:
+    """The data section: the splits, the copies trained on, the teachers, model selection."""
+    tc = info["train_config"]
+    teacher = info.get("teacher")
+    distilled = (_distilled(teacher, tc["teacher_weight"], bool(info.get("fold")))
+                 if teacher else "")
+    return f"""## Data
 
 SocNav1 by Luis J. Manso, Pilar Bachiller, Pedro Núñez, Luis V. Calderita and
 Diego R. Faria, licensed CC BY 4.0 (upstream: gnns4hri/SocNav1). This model is
 derived from it.
 
-- training: `{train_path.name}`, {info['train_graphs']} graphs ({scenes_line});
+- training: `{train_path.name}`, {info['train_graphs']} graphs ({_scenes_line(info)});
 - development: `{dev_path.name}`, {info['dev_graphs']} scenes, used for early
   stopping and model selection only;
 - the test split was not used.
@@ -89,7 +74,41 @@ by their dev MSE among a few runs (docs/model.md lists them);
 early stopping keeps the epoch with the best dev MSE. Nothing else is fitted
 to the dev split.
 
-## Command
+"""
+
+
+def _scenes_line(info: dict[str, Any]) -> str:
+    """What the training graphs are: the scenes, their mirror images and other copies."""
+    tc = info["train_config"]
+    copies = 1 + tc.get("augment", 0)  # the labelled graphs and their displaced copies
+    relinks = (1 if tc.get("relink") else 0) + (1 if tc.get("unlink") else 0)
+    n_train = info["train_graphs"] // (copies + relinks) // (2 if tc["mirror"] else 1)
+    line = (f"{n_train} scenes plus their left-right mirror images" if tc["mirror"]
+            else f"{n_train} scenes, no mirror augmentation")
+    if copies > 1:
+        line += (f", and {copies - 1} unlabelled copies of each with the robot displaced "
+                 f"by up to {tc['augment_m']:g} m and {tc['augment_deg']:g}°, scored by "
+                 "the teachers")
+    if tc.get("relink"):
+        line += (", and one more copy of each labelled graph with the interactions the "
+                 "node infers by default in place of the hand-made ones, trained to the "
+                 "original's target")
+    if tc.get("unlink"):
+        line += (", and one more copy of each labelled graph without any interactions, "
+                 "trained to the original's target")
+    fold = info.get("fold")
+    if fold:
+        line += (f"; a fold model: only the scenes outside fold {fold['fold']} of "
+                 f"{fold['folds']} of the {fold['scenes']}, its MSE on the "
+                 f"{fold['held_out_scenes']} held out {fold['held_out_mse']:.5f} (as a "
+                 "teacher it scores only those; `sngnn evaluate` pools the folds)")
+    return line
+
+
+def _command(info: dict[str, Any], command: str, host: dict[str, Any]) -> str:
+    rebuild = ("Rebuilding it needs the teacher files named by `--teacher`. "
+               if info.get("teacher") else "")
+    return f"""## Command
 
 ```
 {command}
@@ -98,7 +117,11 @@ to the dev split.
 {rebuild}{info['epochs_run']} epochs run in {info['minutes']:.1f} min on
 {describe_host(host)}; best epoch {info['best_epoch']}.
 
-## Reproducibility
+"""
+
+
+def _reproducibility(host: dict[str, Any]) -> str:
+    return f"""## Reproducibility
 
 Training is seeded and deterministic on one kind of machine: on the same CPU
 model ({host.get('cpu', 'not recorded')}), with torch {host.get('torch', '?')} and
@@ -109,11 +132,24 @@ the instruction set), so the weights come out slightly different and the dev
 MSE agrees only within a tolerance; the differences measured between CPU types
 are in docs/model.md.
 
-## Metrics
+"""
+
+
+def _metrics(dev: dict[str, dict[str, Any]], eval_cmd: str) -> str:
+    """The dev MSE with the node's inferred links, none and the hand-made ones."""
+    rows = "\n".join(
+        f"| development | {label} | {bold}{dev[links]['mse']:.5f}{bold} | {dev[links]['n']} "
+        f"| `{eval_cmd}{flag}` |"
+        for links, label, bold, flag in (
+            ("inferred", "inferred by the node (a tracker without interactions)", "**",
+             " --links inferred"),
+            ("none", "none", "", " --links none"),
+            ("given", "hand-made (SocNav1's own)", "**", "")))
+    return f"""## Metrics
 
 | split | interactions | MSE (0..1 scale) | scenes | measured by |
 | --- | --- | --- | --- | --- |
-{metric_rows}
+{rows}
 
 "Inferred" is what the node scores when its people come from a tracker that
 publishes no interactions: it infers them from the geometry
@@ -124,7 +160,12 @@ after 5,000 runs and 0.03173 on test; humans relabelling the dev split 0.022.
 The dataset's label noise floor (pooled within-scenario variance) is about
 0.0158.
 
-## Architecture
+"""
+
+
+def _architecture(arch: str, mc: dict[str, Any], n_params: int) -> str:
+    config_rows = "\n".join(f"| {k} | {v} |" for k, v in mc.items() if k not in ("transform",))
+    return f"""## Architecture
 
 | field | value |
 | --- | --- |
@@ -133,7 +174,16 @@ The dataset's label noise floor (pooled within-scenario variance) is about
 | parameters | {n_params} |
 | input | node features standardised with training-set statistics |
 
-## Training
+"""
+
+
+def _training(info: dict[str, Any]) -> str:
+    """The optimiser's settings and the MSE of every epoch."""
+    tc = info["train_config"]
+    rows = "\n".join(
+        f"| {h['epoch']} | {h['train_mse']:.5f} | {h['dev_mse']:.5f} |" for h in info["history"]
+    )
+    return f"""## Training
 
 Adam, lr {tc['lr']} cosine-decayed to lr/20, batch {tc['batch_size']} graphs,
 weight decay {tc['weight_decay']}, exponential moving average of the weights
@@ -144,12 +194,19 @@ weight decay {tc['weight_decay']}, exponential moving average of the weights
 | --- | --- | --- |
 {rows}
 
-## Files
+"""
+
+
+def _files(checkpoint: Path) -> str:
+    return f"""## Files
 
 - `{checkpoint.name}`: sha256 `{file_sha256(checkpoint)}`
 - written {_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}
 
-## Use and limits
+"""
+
+
+USE_AND_LIMITS = """## Use and limits
 
 Scores are relative to the robot pose; scenes in any frame are supported.
 SocNav1 is simulated single-room scenes labelled by a small group of people;
@@ -157,8 +214,7 @@ it says nothing about crowds, children, corridors or cultural differences.
 Its scenes hold at most 20 people and 9 objects, and with more in one graph
 the network underrates the person beside the robot: the engine scores each
 pose with only its nearest 20 people and 9 objects (docs/crowds.md).
-""", encoding="utf-8")
-    return card
+"""
 
 
 def _distilled(teacher: dict[str, Any], weight: float, fold_model: bool = False) -> str:
