@@ -36,6 +36,7 @@ maps, nor they its.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import faulthandler
 import hashlib
 import json
@@ -47,7 +48,7 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -212,74 +213,66 @@ def step(w: np.ndarray, dt: float) -> None:
 
 def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: Any,
                    stop: Any) -> None:
-    """The load generator (runs in its own process; see the module docstring)."""
+    """The load generator (runs in its own process; see the module docstring): counts[0],
+    counts[1] the people and robot_pose messages sent, burst_stamp the stamp [ns] of the
+    normal message sent right after the burst, until `stop` is set or plan.seconds pass."""
     import rclpy
-    from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
-
-    from sngnn_ros.msg_adapters import make_header, room_to_polygon, xyyaw_to_pose_stamped
-    from sngnn_ros.msg_adapters.geometry import yaw_to_quaternion
-
-    from .qos import LATCHED_QOS, STREAM_QOS
 
     rclpy.init(args=[])  # not sys.argv: the soak's own options are no ROS arguments
     node = rclpy.create_node("sngnn_soak_publisher", namespace=plan.namespace or None)
-    room_pub = node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
-    objects_pub = node.create_publisher(PoseArray, "objects", LATCHED_QOS)
-    people_pub = (None if plan.people_msgs  # --walking: people_msgs/People on "people"
-                  else node.create_publisher(PoseArray, "people", STREAM_QOS))
-    robot_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
-    clock = node.get_clock()
-
-    # static map data: stamp 0 ("never ages", docs/node.md), as a latched map would be
-    room_pub.publish(room_to_polygon(room_polygon(plan.room_vertices), plan.frame, 0))
-    objects = PoseArray(header=make_header(plan.frame, 0))
-    for x, y, yaw in object_poses(plan.objects, plan.seed):
-        objects.poses.append(_pose(x, y, yaw, yaw_to_quaternion))
-    objects_pub.publish(objects)
-
-    people = walkers(plan.people, plan.seed)
-    if not plan.moving:
-        people[:, 3:5] = 0.0  # standing where they start, facing as they would walk
-    tracked = _people_msgs_publisher(node, STREAM_QOS) if plan.people_msgs else None
-    burst = walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
-    t0 = time.monotonic()
+    publisher = _Publisher(node, plan)
     started.set()
-    periods = {"people": 1.0 / plan.people_hz if plan.people_hz > 0 else math.inf,
-               "robot": 1.0 / plan.robot_hz if plan.robot_hz > 0 else math.inf}
-    due = {k: t0 for k in periods}
-    last_step = t0
     try:
-        while True:
-            now = time.monotonic()
-            if now - t0 > plan.seconds or stop.is_set():
-                break
+        publisher.run(counts, burst_stamp, stop)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+class _Publisher:
+    """The load generator's topics: the room and the objects latched (stamp 0) at once, then
+    people and the robot's pose, each at its rate, stamped with the time of publication."""
+
+    def __init__(self, node: Any, plan: PublisherPlan) -> None:
+        from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
+
+        from sngnn_ros.msg_adapters import make_header, room_to_polygon
+
+        from .qos import LATCHED_QOS, STREAM_QOS
+
+        self.plan, self.clock = plan, node.get_clock()
+        room_pub = node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
+        objects_pub = node.create_publisher(PoseArray, "objects", LATCHED_QOS)
+        self.people_pub = (None if plan.people_msgs  # --walking: people_msgs/People on "people"
+                           else node.create_publisher(PoseArray, "people", STREAM_QOS))
+        self.robot_pub = node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
+        # static map data: stamp 0 ("never ages", docs/node.md), as a latched map would be
+        room_pub.publish(room_to_polygon(room_polygon(plan.room_vertices), plan.frame, 0))
+        objects = PoseArray(header=make_header(plan.frame, 0))
+        objects.poses = _poses(object_poses(plan.objects, plan.seed))
+        objects_pub.publish(objects)
+        self.people = walkers(plan.people, plan.seed)
+        if not plan.moving:
+            self.people[:, 3:5] = 0.0  # standing where they start, facing as they would walk
+        self.tracked = _people_msgs_publisher(node, STREAM_QOS) if plan.people_msgs else None
+        self.burst = walkers(plan.burst_people, plan.seed + 1) if plan.burst_people else None
+
+    def run(self, counts: Any, burst_stamp: Any, stop: Any) -> None:
+        """Publish each stream at its rate until `stop` is set or plan.seconds have passed."""
+        plan = self.plan
+        t0 = time.monotonic()
+        periods = {"people": 1.0 / plan.people_hz if plan.people_hz > 0 else math.inf,
+                   "robot": 1.0 / plan.robot_hz if plan.robot_hz > 0 else math.inf}
+        due = {k: t0 for k in periods}
+        self._last_step = t0
+        while (now := time.monotonic()) - t0 <= plan.seconds and not stop.is_set():
             if due["people"] <= now:
-                if not plan.still:
-                    step(people, now - last_step)
-                last_step = now
-                if tracked is not None:
-                    tracked[0].publish(tracked[1](people, plan.frame, clock.now().nanoseconds))
-                    counts[0] += 1
-                    due["people"] += periods["people"]
-                    continue
-                msg = PoseArray(header=make_header(plan.frame, clock.now().nanoseconds))
-                msg.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in people[:, :3]]
-                if burst is not None and now - t0 >= plan.burst_after_s:
-                    big = PoseArray(header=msg.header)
-                    big.poses = [_pose(x, y, yaw, yaw_to_quaternion) for x, y, yaw in burst[:, :3]]
-                    people_pub.publish(big)
-                    burst = None
-                    time.sleep(0.005)  # let the oversized one arrive first
-                    msg.header = make_header(plan.frame, clock.now().nanoseconds)
-                    burst_stamp.value = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-                people_pub.publish(msg)
+                self._send_people(now, now - t0 >= plan.burst_after_s, burst_stamp)
                 counts[0] += 1
                 due["people"] += periods["people"]
             if due["robot"] <= now:
-                pose = xyyaw_to_pose_stamped(*robot_pose(0.0 if plan.still else now - t0),
-                                             plan.frame,
-                                             clock.now().nanoseconds)
-                robot_pub.publish(pose)
+                pose = robot_pose(0.0 if plan.still else now - t0)
+                self.robot_pub.publish(self._robot_message(pose))
                 counts[1] += 1
                 due["robot"] += periods["robot"]
             for k in due:  # never try to catch up a backlog: keep the rate, skip the slots
@@ -290,9 +283,38 @@ def publisher_main(plan: PublisherPlan, counts: Any, started: Any, burst_stamp: 
                 time.sleep(max(0.0, nxt - time.monotonic()))
             else:
                 time.sleep(0.05)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+
+    def _send_people(self, now: float, burst_due: bool, burst_stamp: Any) -> None:
+        """The people, moved on since the last message (unless --still); the burst first when
+        it is due (PoseArray people only)."""
+        from geometry_msgs.msg import PoseArray
+
+        from sngnn_ros.msg_adapters import make_header
+
+        if not self.plan.still:
+            step(self.people, now - self._last_step)
+        self._last_step = now
+        frame = self.plan.frame
+        if self.tracked is not None:
+            publisher, message = self.tracked
+            publisher.publish(message(self.people, frame, self.clock.now().nanoseconds))
+            return
+        msg = PoseArray(header=make_header(frame, self.clock.now().nanoseconds))
+        msg.poses = _poses(self.people)
+        if self.burst is not None and burst_due:
+            big = PoseArray(header=msg.header)
+            big.poses = _poses(self.burst)
+            self.people_pub.publish(big)
+            self.burst = None
+            time.sleep(0.005)  # let the oversized one arrive first
+            msg.header = make_header(frame, self.clock.now().nanoseconds)
+            burst_stamp.value = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        self.people_pub.publish(msg)
+
+    def _robot_message(self, pose: tuple[float, float, float]) -> Any:
+        from sngnn_ros.msg_adapters import xyyaw_to_pose_stamped
+
+        return xyyaw_to_pose_stamped(*pose, self.plan.frame, self.clock.now().nanoseconds)
 
 
 def _people_msgs_publisher(node: Any, qos: Any) -> tuple[Any, Any]:
@@ -320,11 +342,14 @@ def _people_msgs_publisher(node: Any, qos: Any) -> tuple[Any, Any]:
     return node.create_publisher(People, "people", qos), message
 
 
-def _pose(x: float, y: float, yaw: float, yaw_to_quaternion: Any) -> Any:
+def _poses(rows: Any) -> list[Any]:
+    """geometry_msgs/Pose of each (x, y, yaw, ...) of `rows` (walkers, object poses)."""
     from geometry_msgs.msg import Point, Pose
 
-    return Pose(position=Point(x=float(x), y=float(y), z=0.0),
-                orientation=yaw_to_quaternion(float(yaw)))
+    from sngnn_ros.msg_adapters.geometry import yaw_to_quaternion
+
+    return [Pose(position=Point(x=float(x), y=float(y), z=0.0),
+                 orientation=yaw_to_quaternion(float(yaw))) for x, y, yaw, *_ in rows]
 
 
 # -------------------------------------------------------------- observer
@@ -425,12 +450,21 @@ class _Observer:
         res = fut.result()
         return ms, "ok" if res.success else res.message
 
+    def window(self, t0: float, t1: float) -> tuple[list, list, list, list]:
+        """What was received or sent in [t0, t1] (monotonic s): the maps, their latencies
+        [ms], the (round trip [ms], success) of the service calls, the maps' digests."""
+        with self._lock:
+            return ([m for m in self.maps if t0 <= m[0] <= t1],
+                    [ms for t, ms in self.latencies if t0 <= t <= t1],
+                    [(ms, ok) for sent, ms, ok in self.service if t0 <= sent <= t1],
+                    [d for t, d in self.digests if t0 <= t <= t1])
+
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
 
 
-# ------------------------------------------------------------------- run
+# ------------------------------------------------------------- processes
 def _find_estimator() -> str:
     from .demo import find_executable
 
@@ -440,144 +474,250 @@ def _find_estimator() -> str:
     return str(exe)
 
 
-def run_soak(args: argparse.Namespace) -> SoakResult:
-    """Start (or attach to) the estimator, load it, measure; see the module docstring."""
+def _isolation(args: argparse.Namespace) -> tuple[str, dict[str, str]]:
+    """The soak's namespace and its processes' environment: unless --attach, a namespace of
+    its own and a random ROS domain limited to localhost (set for this process too)."""
+    env = dict(os.environ)
+    if args.attach is not None:  # the running estimator's topics, in the root namespace
+        return "", env
+    namespace = f"/sngnn_soak_{os.getpid()}"
+    env["ROS_DOMAIN_ID"] = str(random.Random().randrange(102))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    return namespace, env
+
+
+@contextlib.contextmanager
+def _estimator(args: argparse.Namespace, namespace: str, env: dict[str, str]) -> Iterator[int]:
+    """The pid of the estimator under test: --attach's, or one started in `namespace` (and
+    stopped with SIGINT at the end)."""
+    if args.attach is not None:
+        yield args.attach
+        return
+    import signal
     import subprocess
 
+    from sngnn_ros.msg_adapters.registry import people_input
+
+    # people_msgs trackers publish on an absolute name (its default topic, /people):
+    # moved into the namespace too, where --walking's publisher sends its people
+    tracked = people_input("people_msgs").default_topic
+    cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
+           f"__ns:={namespace}", "-r", f"{tracked}:={namespace}{tracked}"]
+    for p in args.param:
+        cmd += ["-p", p]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL if not args.verbose else None,
+                            start_new_session=True)
+    try:
+        yield proc.pid
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+@contextlib.contextmanager
+def _observing(service_hz: float, namespace: str) -> Iterator[_Observer]:
     import rclpy
 
-    env = dict(os.environ)
-    namespace = ""  # --attach: the running estimator's topics, in the root namespace
-    if args.attach is None:
-        namespace = f"/sngnn_soak_{os.getpid()}"
-        env["ROS_DOMAIN_ID"] = str(random.Random().randrange(102))
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    proc = None
-    if args.attach is None:
-        from sngnn_ros.msg_adapters.registry import people_input
-
-        # people_msgs trackers publish on an absolute name (its default topic, /people):
-        # moved into the namespace too, where --walking's publisher sends its people
-        tracked = people_input("people_msgs").default_topic
-        cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
-               f"__ns:={namespace}", "-r", f"{tracked}:={namespace}{tracked}"]
-        for p in args.param:
-            cmd += ["-p", p]
-        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL if not args.verbose else None,
-                                start_new_session=True)
-        pid = proc.pid
-    else:
-        pid = args.attach
     rclpy.init(args=[])
-    observer = _Observer(args.service_hz, namespace)
-    ctx = mp.get_context("spawn")
-    counts = ctx.Array("l", 2)
-    started = ctx.Event()
-    burst_stamp = ctx.Value("q", 0)
-    stop_pub = ctx.Event()
-    pub = None
+    observer = _Observer(service_hz, namespace)
     try:
-        if not observer.client.wait_for_service(timeout_sec=args.start_timeout):
-            raise SystemExit("soak: the estimator's get_compliance service did not appear within "
-                             f"{args.start_timeout:g} s")
-        total = args.warmup + args.duration
-        if not args.idle:
-            plan = PublisherPlan(people=args.people, people_hz=args.rate,
-                                 robot_hz=args.robot_rate if args.robot_rate is not None
-                                 else args.rate, frame=args.frame,
-                                 seconds=total + args.start_timeout + 5.0,  # ended below
-                                 burst_people=args.burst,
-                                 burst_after_s=args.warmup + BURST_AT * args.duration,
-                                 objects=args.objects, room_vertices=args.room_vertices,
-                                 still=args.still,
-                                 people_msgs=getattr(args, "moving", None) is not None,
-                                 moving=getattr(args, "moving", None) is not False,
-                                 namespace=namespace)
-            pub = ctx.Process(target=publisher_main,
-                              args=(plan, counts, started, burst_stamp, stop_pub), daemon=True)
-            pub.start()
-            started.wait(timeout=30)
-            # the warm-up starts with the first map (start-up and discovery are not load)
-            deadline = time.monotonic() + args.start_timeout
-            while not observer.maps and time.monotonic() < deadline:
-                time.sleep(0.01)
-            if not observer.maps:
-                raise SystemExit(f"soak: no costmap within {args.start_timeout:g} s of the "
-                                 "first inputs")
-        t_start = time.monotonic()
-        warm_end = t_start + args.warmup
-        end = t_start + total
-        next_call = warm_end
-        cpu0 = rss0 = None
-        big: tuple[float, str] | None = None
-        big_sent = args.big_request <= 0
-        while (now := time.monotonic()) < end:
-            if cpu0 is None and now >= warm_end:
-                cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), now
-            if not big_sent and now >= warm_end:
-                big_sent = True
-                big = observer.call_big(args.frame, args.big_request, timeout_s=end - now + 30)
-            if args.service_hz > 0 and now >= next_call:
-                observer.call_service(args.frame)
-                next_call += 1.0 / args.service_hz
-            time.sleep(min(0.01, max(0.0, end - now)))
-        if cpu0 is None:
-            cpu0, rss0, t_cpu0 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
-        cpu1, rss1, t_cpu1 = _cpu_split(pid), _rss_mib(pid), time.monotonic()
-        peak = _rss_mib(pid, "VmHWM")
-        dt = max(1e-9, t_cpu1 - t_cpu0)
-        time.sleep(0.3)  # let the last service answers come back
-        with observer._lock:
-            maps = [m for m in observer.maps if warm_end <= m[0] <= end]
-            lat = [ms for t, ms in observer.latencies if warm_end <= t <= end]
-            svc = [(ms, ok) for sent, ms, ok in observer.service if warm_end <= sent <= end]
-            digests = [d for t, d in observer.digests if warm_end <= t <= end]
-        recovery = None
-        if args.burst and burst_stamp.value:
-            # the first map made from the normal message stamped right after the burst (or later)
-            after = [wall for _, stamp, wall in observer.maps if stamp >= burst_stamp.value]
-            recovery = (after[0] - burst_stamp.value) * 1e-6 if after else math.inf
-        window = args.duration
-        return SoakResult(
-            config={k: v for k, v in vars(args).items() if k not in ("json", "verbose")},
-            window_s=window,
-            maps=len(maps),
-            maps_per_s=len(maps) / window,
-            latency_ms=_percentiles(lat, (50, 95, 99)),
-            service_calls=len(svc),
-            service_failed=sum(1 for _, ok in svc if not ok),
-            service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
-            service_errors=dict(observer.service_errors),
-            rss_peak_mib=peak,
-            big_request_ms=big[0] if big else None,
-            big_request_result=big[1] if big else None,
-            cpu_percent=100.0 * (sum(cpu1) - sum(cpu0)) / dt,
-            cpu_percent_node=100.0 * (cpu1[0] - cpu0[0]) / dt,
-            cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
-            rss_start_mib=rss0,
-            rss_end_mib=rss1,
-            published={"people": int(counts[0]), "robot_pose": int(counts[1])},
-            burst_recovery_ms=recovery,
-            steady_percent=steadiness(digests) if args.still else None,
-        )
+        yield observer
     finally:
-        if pub is not None:
-            stop_pub.set()  # the load ends with the window
-            pub.join(timeout=5)
-            if pub.is_alive():
-                pub.terminate()
         observer.close()
         rclpy.try_shutdown()
-        if proc is not None:
-            import signal
 
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+
+class _Load:
+    """The publisher process (none with --idle) and what it shares with this one: the counts
+    of people and robot_pose messages sent, the stamp of the first message after the burst."""
+
+    def __init__(self, plan: PublisherPlan | None) -> None:
+        ctx = mp.get_context("spawn")
+        self.counts = ctx.Array("l", 2)
+        self.burst_stamp = ctx.Value("q", 0)
+        self._started, self._stop = ctx.Event(), ctx.Event()
+        self._process = None if plan is None else ctx.Process(
+            target=publisher_main,
+            args=(plan, self.counts, self._started, self.burst_stamp, self._stop), daemon=True)
+        self.running = False
+
+    def start(self) -> None:
+        if self._process is not None:
+            self._process.start()
+            self.running = True
+            self._started.wait(timeout=30)
+
+    def stop(self) -> None:
+        if self.running:
+            self._stop.set()  # the load ends with the window
+            self._process.join(timeout=5)
+            if self._process.is_alive():
+                self._process.terminate()
+
+
+def _plan(args: argparse.Namespace, namespace: str) -> PublisherPlan | None:
+    """What the publisher sends (None: --idle, nothing)."""
+    if args.idle:
+        return None
+    moving = getattr(args, "moving", None)  # set by --walking: people_msgs people
+    return PublisherPlan(people=args.people, people_hz=args.rate,
+                         robot_hz=args.robot_rate if args.robot_rate is not None else args.rate,
+                         frame=args.frame,
+                         seconds=args.warmup + args.duration + args.start_timeout + 5.0,
+                         burst_people=args.burst,
+                         burst_after_s=args.warmup + BURST_AT * args.duration,
+                         objects=args.objects, room_vertices=args.room_vertices,
+                         still=args.still, people_msgs=moving is not None,
+                         moving=moving is not False, namespace=namespace)
+
+
+def run_soak(args: argparse.Namespace) -> SoakResult:
+    """Start (or attach to) the estimator, load it, measure; see the module docstring."""
+    namespace, env = _isolation(args)
+    load = _Load(_plan(args, namespace))
+    with _estimator(args, namespace, env) as pid, \
+            _observing(args.service_hz, namespace) as observer:
+        try:
+            if not observer.client.wait_for_service(timeout_sec=args.start_timeout):
+                raise SystemExit("soak: the estimator's get_compliance service did not appear "
+                                 f"within {args.start_timeout:g} s")
+            load.start()
+            if load.running:
+                # the warm-up starts with the first map (start-up and discovery are not load)
+                _wait_for_first_map(observer, args.start_timeout)
+            window = _measure(args, observer, pid)
+            return _report(args, window, observer, load)
+        finally:
+            load.stop()
+
+
+def _wait_for_first_map(observer: _Observer, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not observer.maps and time.monotonic() < deadline:
+        time.sleep(0.01)
+    if not observer.maps:
+        raise SystemExit(f"soak: no costmap within {timeout_s:g} s of the first inputs")
+
+
+# ----------------------------------------------------------- measurement
+@dataclass(frozen=True)
+class _Usage:
+    """The estimator's CPU time so far [s] (node, inference process) and RSS [MiB] at `t`."""
+
+    cpu: tuple[float, float]
+    rss_mib: float
+    t: float
+
+
+def _usage(pid: int, t: float | None = None) -> _Usage:
+    cpu, rss = _cpu_split(pid), _rss_mib(pid)
+    return _Usage(cpu, rss, time.monotonic() if t is None else t)
+
+
+class _ServiceLoad:
+    """--service-hz: one single-pose get_compliance call every 1/hz s of the window."""
+
+    def __init__(self, observer: _Observer, frame: str, hz: float, start: float) -> None:
+        self.observer, self.frame, self.period, self.next = observer, frame, 1.0 / hz, start
+
+    def __call__(self, now: float, end: float) -> None:
+        if now >= self.next:
+            self.observer.call_service(self.frame)
+            self.next += self.period
+
+
+class _BigRequest:
+    """--big-request N: one request of N poses as the window starts (the loop waits for its
+    answer); `result` is its round trip [ms] and 'ok' or the node's message."""
+
+    def __init__(self, observer: _Observer, frame: str, n: int) -> None:
+        self.observer, self.frame, self.n = observer, frame, n
+        self.result: tuple[float, str] | None = None
+
+    def __call__(self, now: float, end: float) -> None:
+        if self.result is None:
+            self.result = self.observer.call_big(self.frame, self.n, timeout_s=end - now + 30)
+
+
+@dataclass(frozen=True)
+class _Window:
+    """What the measurement loop saw: the window [start, end] (monotonic s), the estimator's
+    usage at both ends and its peak RSS, the big request's result."""
+
+    start: float
+    end: float
+    before: _Usage
+    after: _Usage
+    peak_mib: float
+    big: tuple[float, str] | None
+
+
+def _measure(args: argparse.Namespace, observer: _Observer, pid: int) -> _Window:
+    """Warm up, then for the window: the probes (service calls, the big request) at their
+    times and the estimator's CPU and memory at both ends."""
+    t_start = time.monotonic()
+    warm_end, end = t_start + args.warmup, t_start + args.warmup + args.duration
+    big = _BigRequest(observer, args.frame, args.big_request) if args.big_request > 0 else None
+    probes: list[_BigRequest | _ServiceLoad] = [big] if big else []
+    if args.service_hz > 0:
+        probes.append(_ServiceLoad(observer, args.frame, args.service_hz, warm_end))
+    before = None
+    while (now := time.monotonic()) < end:
+        if now >= warm_end:
+            before = before or _usage(pid, now)
+            for probe in probes:
+                probe(now, end)
+        time.sleep(min(0.01, max(0.0, end - now)))
+    before = before or _usage(pid)
+    return _Window(warm_end, end, before, _usage(pid), _rss_mib(pid, "VmHWM"),
+                   big.result if big else None)
+
+
+# ---------------------------------------------------------------- report
+def _report(args: argparse.Namespace, w: _Window, observer: _Observer,
+            load: _Load) -> SoakResult:
+    """The SoakResult of the window: what the observer received and the estimator used."""
+    time.sleep(0.3)  # let the last service answers come back
+    maps, lat, svc, digests = observer.window(w.start, w.end)
+    dt = max(1e-9, w.after.t - w.before.t)
+    cpu0, cpu1 = w.before.cpu, w.after.cpu
+    return SoakResult(
+        config={k: v for k, v in vars(args).items() if k not in ("json", "verbose")},
+        window_s=args.duration,
+        maps=len(maps),
+        maps_per_s=len(maps) / args.duration,
+        latency_ms=_percentiles(lat, (50, 95, 99)),
+        service_calls=len(svc),
+        service_failed=sum(1 for _, ok in svc if not ok),
+        service_ms=_percentiles([ms for ms, _ in svc], (50, 95)),
+        service_errors=dict(observer.service_errors),
+        rss_peak_mib=w.peak_mib,
+        big_request_ms=w.big[0] if w.big else None,
+        big_request_result=w.big[1] if w.big else None,
+        cpu_percent=100.0 * (sum(cpu1) - sum(cpu0)) / dt,
+        cpu_percent_node=100.0 * (cpu1[0] - cpu0[0]) / dt,
+        cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
+        rss_start_mib=w.before.rss_mib,
+        rss_end_mib=w.after.rss_mib,
+        published={"people": int(load.counts[0]), "robot_pose": int(load.counts[1])},
+        burst_recovery_ms=_burst_recovery(observer, load.burst_stamp.value) if args.burst
+        else None,
+        steady_percent=steadiness(digests) if args.still else None,
+    )
+
+
+def _burst_recovery(observer: _Observer, stamp: int) -> float | None:
+    """[ms] from the normal message stamped right after the burst to the first map made from
+    it (or a later one); None when no burst was sent."""
+    if not stamp:
+        return None
+    after = [wall for _, map_stamp, wall in observer.maps if map_stamp >= stamp]
+    return (after[0] - stamp) * 1e-6 if after else math.inf
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
@@ -655,6 +795,26 @@ def format_result(r: SoakResult) -> str:
     return "\n".join(lines)
 
 
+def run_walking(args: argparse.Namespace) -> dict[str, SoakResult]:
+    """--walking: the same soak twice, the people as people_msgs tracks standing, then
+    walking with their velocities (issue 24)."""
+    runs = {}
+    for label, moving in (("standing", False), ("walking", True)):
+        one = argparse.Namespace(**vars(args), moving=moving)
+        one.param = [*args.param, "people_type:=people_msgs"]
+        runs[label] = run_soak(one)
+    return runs
+
+
+def format_walking(runs: dict[str, SoakResult], as_json: bool = False) -> str:
+    """Both runs of --walking and the ratio of their latency p95s."""
+    ratio = runs["walking"].latency_ms["p95"] / runs["standing"].latency_ms["p95"]
+    if as_json:
+        return json.dumps({k: asdict(v) for k, v in runs.items()} | {"latency_p95_ratio": ratio})
+    return "\n".join([*(f"{label}:\n{format_result(r)}" for label, r in runs.items()),
+                      f"latency p95 walking / standing: {ratio:.2f}"])
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="sngnn soak", description=__doc__.split("\n\n")[0])
     add_arguments(ap)
@@ -663,23 +823,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     faulthandler.dump_traceback_later((2 if args.walking else 1) * (
         args.start_timeout + args.warmup + args.duration + 60), exit=True)
     if args.walking:
-        runs = {}
-        for label, moving in (("standing", False), ("walking", True)):
-            one = argparse.Namespace(**vars(args), moving=moving)
-            one.param = [*args.param, "people_type:=people_msgs"]
-            runs[label] = run_soak(one)
-        ratio = runs["walking"].latency_ms["p95"] / runs["standing"].latency_ms["p95"]
-        if args.json:
-            print(json.dumps({k: asdict(v) for k, v in runs.items()}
-                             | {"latency_p95_ratio": ratio}), flush=True)
-        else:
-            for label, r in runs.items():
-                print(f"{label}:\n{format_result(r)}")
-            print(f"latency p95 walking / standing: {ratio:.2f}", flush=True)
-        faulthandler.cancel_dump_traceback_later()
-        return 0
-    result = run_soak(args)
-    print(json.dumps(asdict(result)) if args.json else format_result(result), flush=True)
+        print(format_walking(run_walking(args), args.json), flush=True)
+    else:
+        result = run_soak(args)
+        print(json.dumps(asdict(result)) if args.json else format_result(result), flush=True)
     faulthandler.cancel_dump_traceback_later()
     return 0
 
