@@ -147,15 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"demo: cannot find the installed executable(s) {', '.join(missing)} next to "
               f"{sys.executable}; install the package first (tools/bootstrap)", file=sys.stderr)
         return 2
-
-    env = dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(random.randint(0, 101)))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # find share/sngnn_ros of this install
-    env["PYTHONUNBUFFERED"] = "1"
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                          "AMENT_PREFIX_PATH")})
-
+    env = _isolated_env()
     player_cmd = [str(exes["scene_player"]), "--index", str(args.index), "--rate", str(args.rate)]
     if args.scene_file:
         player_cmd.insert(1, args.scene_file)
@@ -165,107 +157,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # rclpy and the messages only now: `--help` and the checks above need no ROS.
     import rclpy
-    from geometry_msgs.msg import PoseArray, PoseStamped
-    from nav_msgs.msg import OccupancyGrid
     from rclpy.executors import ExternalShutdownException
-    from std_msgs.msg import Float32
-
-    from sngnn_ros.msg_adapters import (
-        AdapterError,
-        occupancy_grid_to_cost,
-        pose_array_to_entities,
-        pose_stamped_to_xyyaw,
-        stamp_to_ns,
-    )
-
-    from .node import COMPLIANCE_QOS, INPUT_QOS, MAP_QOS
 
     print(f"demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; starting {' '.join(est_cmd)} and "
           f"{' '.join(player_cmd)}", flush=True)
     children = [_Child("estimator", est_cmd, env), _Child("scene_player", player_cmd, env)]
     rclpy.init(args=[])
-    node = rclpy.create_node("sngnn_demo")
-    state: dict[str, object] = {"people": [], "robot": None, "compliance": None}
-    maps: collections.deque[tuple[object, int]] = collections.deque()
-
-    def on_map(msg: object) -> None:
-        maps.append((msg, time.time_ns()))
-
-    def on_people(msg: object) -> None:
-        try:
-            state["people"] = [(e.x, e.y) for e in pose_array_to_entities(msg, "people").value]
-        except AdapterError:
-            pass
-
-    def on_robot(msg: object) -> None:
-        try:
-            state["robot"] = pose_stamped_to_xyyaw(msg, "robot_pose").value
-        except AdapterError:
-            pass
-
-    node.create_subscription(OccupancyGrid, "social_costmap", on_map, MAP_QOS)
-    node.create_subscription(Float32, "compliance",
-                             lambda m: state.__setitem__("compliance", m.data), COMPLIANCE_QOS)
-    node.create_subscription(PoseArray, "people", on_people, INPUT_QOS)
-    node.create_subscription(PoseStamped, "robot_pose", on_robot, INPUT_QOS)
-
+    view = _View(rclpy.create_node("sngnn_demo"))
     latencies: list[float] = []
     status = 0
-    deadline = time.monotonic() + args.timeout
-    clear = sys.stdout.isatty() and not args.once and args.latency is None
     try:
-        while True:
-            rclpy.spin_once(node, timeout_sec=0.1)
-            dead = [c for c in children if c.proc.poll() is not None]
-            if dead:
-                c = dead[0]
-                print(f"demo: {c.name} exited with status {c.proc.returncode}:\n{c.tail()}",
-                      file=sys.stderr)
-                status = 1
-                break
-            if not maps:
-                if not latencies and time.monotonic() > deadline:
-                    print(f"demo: no costmap within {args.timeout:g} s. Output so far:\n"
-                          + "\n".join(c.tail() for c in children), file=sys.stderr)
-                    status = 1
-                    break
-                continue
-            msg, received = maps.popleft()
-            # the score and the markers come on their own topics: give them a moment
-            settle = time.monotonic() + 3.0  # DDS discovery of the inputs can lag the map
-            while (state["compliance"] is None or state["robot"] is None) \
-                    and time.monotonic() < settle and args.latency is None:
-                rclpy.spin_once(node, timeout_sec=0.05)
-            grid, cost = occupancy_grid_to_cost(msg)
-            latency_ms = (received - stamp_to_ns(msg.header.stamp)) * 1e-6
-            latencies.append(latency_ms)
-            if args.latency is not None:
-                print(f"map {len(latencies)}/{args.latency}: latency {latency_ms:.0f} ms",
-                      flush=True)
-                if len(latencies) >= args.latency:
-                    break
-                continue
-            comp = state["compliance"]
-            lines = [
-                f"social_costmap: {grid.width} x {grid.height} cells at {grid.resolution:g} m, "
-                f"origin ({grid.origin_x:.2f}, {grid.origin_y:.2f}) in '{msg.header.frame_id}' "
-                "(x right, y up)",
-                "compliance at the robot pose: "
-                + (f"{comp:.3f} (cost {100 * (1 - comp):.0f})" if comp is not None else "n/a"),
-                f"input-to-costmap latency: {latency_ms:.0f} ms",
-                f"legend: cost 0 '{SHADES[0]}' .. 100 '{SHADES[-1]}', '{UNKNOWN_CHAR}' unknown, "
-                f"'{PERSON_CHAR}' person, {'/'.join(ROBOT_CHARS)} robot",
-                *render_ascii(grid, cost, state["people"], state["robot"], args.cols),
-            ]
-            if clear:
-                sys.stdout.write("\x1b[H\x1b[2J")
-            print("\n".join(lines), flush=True)
-            if args.once:
-                break
+        status = _watch(view, children, args, latencies)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        view.node.destroy_node()
         rclpy.try_shutdown()
         for c in children:
             c.stop()
@@ -274,6 +180,127 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"input-to-costmap latency over {len(lat)} maps: median {np.median(lat):.0f} ms, "
               f"p95 {np.percentile(lat, 95):.0f} ms, max {lat.max():.0f} ms")
     return status
+
+
+def _isolated_env() -> dict[str, str]:
+    """The children's environment (a random ROS domain on localhost unless one is set, this
+    install's ament prefix, unbuffered output); the domain is this process's too."""
+    env = dict(os.environ)
+    env.setdefault("ROS_DOMAIN_ID", str(random.randint(0, 101)))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)  # find share/sngnn_ros of this install
+    env["PYTHONUNBUFFERED"] = "1"
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                          "AMENT_PREFIX_PATH")})
+    return env
+
+
+class _View:
+    """The demo's node: the costmaps as they arrive, and the score, the people and the robot
+    as last received."""
+
+    def __init__(self, node: object) -> None:
+        from geometry_msgs.msg import PoseArray, PoseStamped
+        from nav_msgs.msg import OccupancyGrid
+        from std_msgs.msg import Float32
+
+        from .node import COMPLIANCE_QOS, INPUT_QOS, MAP_QOS
+
+        self.node = node
+        self.people: list[tuple[float, float]] = []
+        self.robot: tuple[float, float, float] | None = None
+        self.compliance: float | None = None
+        self.maps: collections.deque[tuple[object, int]] = collections.deque()
+        node.create_subscription(OccupancyGrid, "social_costmap",
+                                 lambda m: self.maps.append((m, time.time_ns())), MAP_QOS)
+        node.create_subscription(Float32, "compliance",
+                                 lambda m: setattr(self, "compliance", m.data), COMPLIANCE_QOS)
+        node.create_subscription(PoseArray, "people", self._on_people, INPUT_QOS)
+        node.create_subscription(PoseStamped, "robot_pose", self._on_robot, INPUT_QOS)
+
+    def _on_people(self, msg: object) -> None:
+        from sngnn_ros.msg_adapters import AdapterError, pose_array_to_entities
+
+        try:
+            self.people = [(e.x, e.y) for e in pose_array_to_entities(msg, "people").value]
+        except AdapterError:
+            pass
+
+    def _on_robot(self, msg: object) -> None:
+        from sngnn_ros.msg_adapters import AdapterError, pose_stamped_to_xyyaw
+
+        try:
+            self.robot = pose_stamped_to_xyyaw(msg, "robot_pose").value
+        except AdapterError:
+            pass
+
+    def settle(self, seconds: float) -> None:
+        """Spin until the score and the robot have come (they have topics of their own)."""
+        import rclpy
+
+        settle = time.monotonic() + seconds
+        while (self.compliance is None or self.robot is None) and time.monotonic() < settle:
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+
+
+def _watch(view: _View, children: list[_Child], args: argparse.Namespace,
+           latencies: list[float]) -> int:
+    """Show every map (or, --latency, its latency) until --once, N maps, a child's death or
+    no first map by --timeout; each map's latency appended to `latencies`; the exit status."""
+    import rclpy
+
+    from sngnn_ros.msg_adapters import occupancy_grid_to_cost, stamp_to_ns
+
+    deadline = time.monotonic() + args.timeout
+    clear = sys.stdout.isatty() and not args.once and args.latency is None
+    while True:
+        rclpy.spin_once(view.node, timeout_sec=0.1)
+        dead = [c for c in children if c.proc.poll() is not None]
+        if dead:
+            c = dead[0]
+            print(f"demo: {c.name} exited with status {c.proc.returncode}:\n{c.tail()}",
+                  file=sys.stderr)
+            return 1
+        if not view.maps:
+            if not latencies and time.monotonic() > deadline:
+                print(f"demo: no costmap within {args.timeout:g} s. Output so far:\n"
+                      + "\n".join(c.tail() for c in children), file=sys.stderr)
+                return 1
+            continue
+        msg, received = view.maps.popleft()
+        if args.latency is None:
+            view.settle(3.0)  # DDS discovery of the inputs can lag the map
+        grid, cost = occupancy_grid_to_cost(msg)
+        latency_ms = (received - stamp_to_ns(msg.header.stamp)) * 1e-6
+        latencies.append(latency_ms)
+        if args.latency is not None:
+            print(f"map {len(latencies)}/{args.latency}: latency {latency_ms:.0f} ms",
+                  flush=True)
+            if len(latencies) >= args.latency:
+                return 0
+            continue
+        if clear:
+            sys.stdout.write("\x1b[H\x1b[2J")
+        print("\n".join(_frame(view, msg, grid, cost, latency_ms, args.cols)), flush=True)
+        if args.once:
+            return 0
+
+
+def _frame(view: _View, msg: object, grid: GridGeometry, cost: NDArray[np.int8],
+           latency_ms: float, cols: int) -> list[str]:
+    """One map as the demo prints it: the score, the grid, the latency, the legend, the map."""
+    comp = view.compliance
+    return [
+        f"social_costmap: {grid.width} x {grid.height} cells at {grid.resolution:g} m, "
+        f"origin ({grid.origin_x:.2f}, {grid.origin_y:.2f}) in '{msg.header.frame_id}' "
+        "(x right, y up)",
+        "compliance at the robot pose: "
+        + (f"{comp:.3f} (cost {100 * (1 - comp):.0f})" if comp is not None else "n/a"),
+        f"input-to-costmap latency: {latency_ms:.0f} ms",
+        f"legend: cost 0 '{SHADES[0]}' .. 100 '{SHADES[-1]}', '{UNKNOWN_CHAR}' unknown, "
+        f"'{PERSON_CHAR}' person, {'/'.join(ROBOT_CHARS)} robot",
+        *render_ascii(grid, cost, view.people, view.robot, cols),
+    ]
 
 
 if __name__ == "__main__":
