@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
+from importlib import import_module
 from pathlib import Path
+from types import ModuleType
 
 
 def default_data_dir() -> Path:
@@ -21,6 +24,21 @@ def default_data_dir() -> Path:
 def missing_file(paths: list[Path] | tuple[Path, ...]) -> Path | None:
     """The first of `paths` that is not a file (None: all are there)."""
     return next((p for p in paths if not p.is_file()), None)
+
+
+def search_modules(command: str, *names: str) -> tuple[ModuleType, ...] | None:
+    """The modules `names` of sngnn_ros.offline.search, imported; None, the reason printed,
+    where Optuna (the `search` extra) is not installed."""
+    try:
+        return tuple(import_module(f"{__package__.rpartition('.')[0]}.offline.search.{name}")
+                     for name in names)
+    except ModuleNotFoundError as exc:
+        if exc.name != "optuna":
+            raise
+        from ..offline.search.defaults import NEEDS_OPTUNA
+
+        print(f"sngnn {command}: {NEEDS_OPTUNA}", file=sys.stderr)
+        return None
 
 
 def model_arg(value: str | None):

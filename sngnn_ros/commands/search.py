@@ -7,7 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .common import default_data_dir, missing_file
+from .common import default_data_dir, missing_file, search_modules
 
 HELP = ("hyper-parameter search over the paper's architectures on Optuna studies (resumable; "
         "many workers may share one storage)")
@@ -60,20 +60,14 @@ def add_arguments(s: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..offline.search.defaults import NEEDS_OPTUNA, hide_password
+    from ..offline.search.defaults import hide_password
 
-    try:
-        from ..offline.search.study import ALL_ARCHS, SearchConfig, run_search
-        from ..offline.search.table import import_jsonl
-    except ModuleNotFoundError as exc:
-        if exc.name != "optuna":
-            raise
-        print(f"sngnn search: {NEEDS_OPTUNA}", file=sys.stderr)
+    if (modules := search_modules("search", "study", "table")) is None:
         return 2
-
+    study, table = modules
     if args.import_jsonl:
         try:
-            n = import_jsonl(args.import_jsonl, args.storage, args.study)
+            n = table.import_jsonl(args.import_jsonl, args.storage, args.study)
         except (OSError, ValueError) as exc:
             print(f"sngnn search: --import-jsonl: {exc}", file=sys.stderr)
             return 2
@@ -88,19 +82,19 @@ def run(args: argparse.Namespace) -> int:
     if (p := missing_file(paths)) is not None:
         print(f"sngnn search: data file not found: {p}", file=sys.stderr)
         return 2
-    archs = ALL_ARCHS if args.arch == "all" else tuple(args.arch.split(","))
+    archs = study.ALL_ARCHS if args.arch == "all" else tuple(args.arch.split(","))
     transforms = (1, 2) if args.transform == "both" else (int(args.transform),)
     try:
-        search = SearchConfig(space=args.space, lr_range=args.lr_range, epochs=args.epochs,
-                              trial_minutes=args.trial_minutes, ema=args.ema,
-                              threads=args.threads, seed=args.seed)
-        run_search(read_socnav1(paths[0]), read_socnav1(paths[1]), archs, transforms,
-                   args.trials, search, storage=args.storage, study=args.study,
-                   minutes=args.minutes, sampler=args.sampler, pruner=args.pruner,
-                   # recorded with every trial and shown by `sngnn table`: no password
-                   command="sngnn " + " ".join(shlex.quote(hide_password(a))
-                                               for a in sys.argv[1:]),
-                   train_log=sys.stderr if args.verbose else None, grace=args.grace)
+        search = study.SearchConfig(space=args.space, lr_range=args.lr_range,
+                                    epochs=args.epochs, trial_minutes=args.trial_minutes,
+                                    ema=args.ema, threads=args.threads, seed=args.seed)
+        study.run_search(read_socnav1(paths[0]), read_socnav1(paths[1]), archs, transforms,
+                         args.trials, search, storage=args.storage, study=args.study,
+                         minutes=args.minutes, sampler=args.sampler, pruner=args.pruner,
+                         # recorded with every trial and shown by `sngnn table`: no password
+                         command="sngnn " + " ".join(shlex.quote(hide_password(a))
+                                                     for a in sys.argv[1:]),
+                         train_log=sys.stderr if args.verbose else None, grace=args.grace)
     except ValueError as exc:
         print(f"sngnn search: {exc}", file=sys.stderr)
         return 2

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .common import search_modules
+
 HELP = "markdown table of a search's results (from its study)"
 
 
@@ -21,39 +23,27 @@ def add_arguments(tb: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..offline.search.defaults import NEEDS_OPTUNA, hide_password
+    from ..offline.search.defaults import hide_password
 
-    try:
-        from ..offline.search.table import (
-            PRUNE_BEGIN,
-            PRUNE_END,
-            import_jsonl,
-            read_study,
-            render_pruners,
-            render_table,
-            write_between,
-        )
-    except ModuleNotFoundError as exc:
-        if exc.name != "optuna":
-            raise
-        print(f"sngnn table: {NEEDS_OPTUNA}", file=sys.stderr)
+    if (modules := search_modules("table", "table")) is None:
         return 2
+    (table,) = modules
 
     try:
         if args.results:  # the old JSON-lines record: imported once (again: adds nothing)
-            import_jsonl(args.results, args.storage, args.study)
-        rows = read_study(args.storage, args.study)
+            table.import_jsonl(args.results, args.storage, args.study)
+        rows = table.read_study(args.storage, args.study)
         if not rows:
             raise ValueError(f"no finished trials in study {args.study!r} of "
                              f"{hide_password(args.storage)}")
         if args.pruners:
-            text = render_pruners(rows)
+            text = table.render_pruners(rows)
             if args.out:
-                write_between(args.out, text, PRUNE_BEGIN, PRUNE_END)
+                table.write_between(args.out, text, table.PRUNE_BEGIN, table.PRUNE_END)
         else:
-            text = render_table(rows)
+            text = table.render_table(rows)
             if args.out:
-                write_between(args.out, text)
+                table.write_between(args.out, text)
     except (OSError, ValueError) as exc:
         print(f"sngnn table: {exc}", file=sys.stderr)
         return 2
