@@ -45,6 +45,12 @@ sngnn_estimator:
     nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all
     nearest_objects: 9        # each pose is scored with its nearest 9 objects (SocNav1's most); 0 = all
     max_service_poses: 20000  # most poses in one get_compliance request (more: refused at once)
+    # --- the room from the building map (docs/rooms.md "Rooms from the robot's map") ---
+    room_source: "topic"      # topic: room_polygon, replaced by `room` messages | map: the room the robot is in, from map_topic
+    map_topic: "map"          # nav_msgs/OccupancyGrid, transient local (map_server); also grid_mode map's
+    room_door_width_m: 1.2    # [m] room_source map: passages up to this wide are doorways
+    room_wall_gap_m: 3.5      # [m] room_source map: a gap up to this wide in one straight wall separates rooms
+    room_window_m: 24.0       # [m] room_source map: side of the square around the robot searched (bounds the work)
     # --- robot integration (docs/node.md "Frames", "Inputs"; docs/nav2.md) ---
     global_frame: ""          # frame of the costmap; inputs in other frames go through tf2; '' = the first input's frame
     robot_base_frame: "base_link"  # robot_pose_source tf: global_frame -> robot_base_frame

@@ -18,7 +18,11 @@ from .geometry import (
     yaw_to_quaternion,
 )
 from .interactions import interactions_from_msg, interactions_to_msg
-from .occupancy_grid import costmap_to_occupancy_grid, occupancy_grid_to_cost
+from .occupancy_grid import (
+    costmap_to_occupancy_grid,
+    occupancy_grid_to_cost,
+    occupancy_grid_to_map,
+)
 from .service import fill_response, pose_stamps_from_request, poses_from_request
 
 __all__ = [
@@ -33,6 +37,7 @@ __all__ = [
     "make_header",
     "ns_to_stamp",
     "occupancy_grid_to_cost",
+    "occupancy_grid_to_map",
     "polygon_to_room",
     "pose_array_to_entities",
     "pose_stamps_from_request",

@@ -17,10 +17,12 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from numpy.typing import NDArray
 
 from sngnn_ros.core.costmap import Costmap, GridGeometry
+from sngnn_ros.core.map_room import OccupancyMap
 
 from .common import AdapterError, make_header, ns_to_stamp
 
-__all__ = ["costmap_to_occupancy_grid", "grid_of_map_info", "occupancy_grid_to_cost"]
+__all__ = ["costmap_to_occupancy_grid", "grid_of_map_info", "occupancy_grid_to_cost",
+           "occupancy_grid_to_map"]
 
 
 def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) -> OccupancyGrid:
@@ -50,12 +52,30 @@ def occupancy_grid_to_cost(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np
     Raises:
         AdapterError: a rotated origin, or data whose length is not width * height.
     """
+    grid, cells = _grid_and_cells(msg)
+    return grid, cells.copy()
+
+
+def occupancy_grid_to_map(msg: OccupancyGrid) -> OccupancyMap:
+    """A building map (map_server's ``map``) for `sngnn_ros.core.map_room`; its cells are a
+    read-only view of the message's data (no copy of a large map).
+
+    Raises:
+        AdapterError: as `occupancy_grid_to_cost` (an empty map included).
+    """
+    grid, cells = _grid_and_cells(msg)
+    cells.setflags(write=False)
+    return OccupancyMap(grid, cells)
+
+
+def _grid_and_cells(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np.int8]]:
+    """The geometry and a (height, width) view of the data, checked against each other."""
     grid = grid_of_map_info(msg.info)
     w, h = grid.width, grid.height
     data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
     if data.size != w * h:
         raise AdapterError(f"grid data has {data.size} cells, width*height is {w * h}")
-    return grid, data.reshape(h, w).copy()
+    return grid, data.reshape(h, w)
 
 
 def grid_of_map_info(info: MapMetaData) -> GridGeometry:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,8 +34,17 @@ from ..core.motion import movers, with_predictions
 from ..core.scene import Scene
 from .bounds import Bounds, Region, bound_snapshot
 from .health import MapStats
+from .map_rooms import MapRooms
 from .node_config import EstimatorConfig
-from .pipeline import InputError, SceneInputs, Snapshot, build_scene, grid_for, headings_for
+from .pipeline import (
+    ROBOT,
+    InputError,
+    SceneInputs,
+    Snapshot,
+    build_scene,
+    grid_for,
+    headings_for,
+)
 from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
 
 __all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S", "map_job"]
@@ -108,6 +117,7 @@ class Estimation:
         self._restart_at = -float("inf")
         self._scorer: Scorer = self._new_scorer()
         self.map_grid: GridGeometry | None = None  # grid_mode 'map': the `map` topic's geometry
+        self.rooms: MapRooms | None = None  # room_source 'map': the room the robot is in
 
     def _new_scorer(self) -> Scorer:
         cfg = self._config()
@@ -132,6 +142,8 @@ class Estimation:
 
     def close(self) -> None:
         """Stop the scorer (bounded: `ProcessScorer.close`); an abnormal exit is logged."""
+        if self.rooms is not None:
+            self.rooms.close()
         scorer = self._scorer
         scorer.close()
         code = getattr(scorer, "exitcode", None)
@@ -203,13 +215,23 @@ class Estimation:
             ScorerError: the inference process died.
         """
         cfg = self._config()
-        snap = self.snapshot(cfg.needs_robot)
+        snap = self._map_snapshot(cfg)
         grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
         self.stats.scene_people(len(prep.scene.humans), prep.moving)
         job = map_job(prep.key, prep.scored, grid, cfg, snap.robot)
         return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
                        grid)
+
+    def _map_snapshot(self, cfg: EstimatorConfig) -> Snapshot:
+        """The inputs of a map; with room_source 'map', the room is the one the robot is in
+        now (`MapRooms.room_for`: never a room it has left)."""
+        rooms = self.rooms
+        if rooms is None:
+            return self.snapshot(cfg.needs_robot)
+        rooms.room_for(self.inputs.latest(ROBOT))  # raises until the robot's room is derived
+        snap = self.snapshot(need_robot=True)
+        return replace(snap, room=rooms.room_for(snap.robot))
 
     def _retrying(self, call: Callable[[Scorer], Any]) -> Any:
         """`call(scorer)`; once more on a new scorer when the inference process died in it."""

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
+from ..core.map_room import RoomSettings
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
 from ..core.room import ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS
@@ -31,6 +32,8 @@ PEOPLE_TYPES = ("pose_array", "people_msgs", "hri", "detection3d")
 OBJECT_TYPES = ("pose_array", "detection3d")
 HEADING_MODES = ("robot", "min", "mean")
 EXECUTORS = ("single_threaded", "multi_threaded")
+ROOM_SOURCES = ("topic", "map")
+_ROOMS = RoomSettings()  # the defaults of core.map_room
 EVALUATIONS = ("exact", "adaptive")  # core.costmap.EVALUATIONS (kept import-free of torch)
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
 
@@ -128,6 +131,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("room_polygon", "", "the room in global_frame when no `room` topic is published, "
               "in Nav2's footprint syntax '[[x, y], [x, y], ...]' [m] (a `room` message replaces "
               "it); '' = wait for the topic", read_only=True),
+    ParamSpec("room_source", "topic", "where the room comes from: 'topic' = room_polygon, "
+              "replaced by `room` messages; 'map' = the room the robot is in, derived from the "
+              "building map on map_topic (docs/rooms.md)", choices=ROOM_SOURCES, read_only=True),
+    ParamSpec("map_topic", "map", "the building map (nav_msgs/OccupancyGrid, transient local as "
+              "map_server publishes it), for room_source 'map' and grid_mode 'map'",
+              read_only=True),
+    ParamSpec("room_door_width_m", _ROOMS.door_width_m, "room_source map: passages up to this "
+              "wide [m] between walls are doorways that separate rooms", (0.0, 10.0)),
+    ParamSpec("room_wall_gap_m", _ROOMS.wall_gap_m, "room_source map: a gap up to this wide "
+              "[m] in one straight wall (an archway, an open kitchen) separates rooms",
+              (0.0, 50.0)),
+    ParamSpec("room_window_m", _ROOMS.window_m, "room_source map: the room is looked for in a "
+              "square of this side [m] around the robot (bounds the work; a larger room is cut "
+              "by it)", (1.0, 200.0)),
     ParamSpec("room_tolerance_m", ROOM_TOLERANCE_M, "a room of more than room_corners corners "
               "loses those within this distance [m] of the line between their neighbours (a wall "
               "traced on a map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
@@ -225,6 +242,11 @@ class EstimatorConfig:
     room_corners: int = SOCNAV1_MAX_CORNERS
     room_polygon: str = ""
     room_tolerance_m: float = ROOM_TOLERANCE_M
+    room_source: str = "topic"
+    map_topic: str = "map"
+    room_door_width_m: float = _ROOMS.door_width_m
+    room_wall_gap_m: float = _ROOMS.wall_gap_m
+    room_window_m: float = _ROOMS.window_m
     nearest_people: int = SOCNAV1_MAX_PEOPLE
     nearest_objects: int = SOCNAV1_MAX_OBJECTS
     executor: str = "single_threaded"
@@ -278,6 +300,12 @@ class EstimatorConfig:
         return parse_polygon(self.room_polygon) if self.room_polygon.strip() else None
 
     @property
+    def room_settings(self) -> RoomSettings:
+        """How room_source 'map' finds the robot's room (`sngnn_ros.core.map_room`)."""
+        return RoomSettings(window_m=self.room_window_m, door_width_m=self.room_door_width_m,
+                            wall_gap_m=self.room_wall_gap_m)
+
+    @property
     def needs_tf(self) -> bool:
         """Whether this configuration cannot work without tf2 (robot pose from tf, ROS4HRI)."""
         return self.robot_pose_source == "tf" or self.people_type == "hri"
@@ -285,7 +313,8 @@ class EstimatorConfig:
     @property
     def needs_robot(self) -> bool:
         """Whether a map can only be made once the robot pose is known."""
-        return self.grid_mode == "robot" or self.heading_mode == "robot"
+        return self.grid_mode == "robot" or self.heading_mode == "robot" \
+            or self.room_source == "map"
 
     @property
     def grid_cells(self) -> tuple[int, int]:
@@ -352,6 +381,10 @@ def validate(values: dict[str, Any]) -> str | None:
             return f"room_polygon: {exc}"
         if not (g or f):
             return "room_polygon needs global_frame: the frame its points are in"
+        if merged["room_source"] == "map":
+            return "room_polygon and room_source 'map' exclude each other: give one room source"
+    if not str(merged["map_topic"]).strip():
+        return "map_topic must name a topic"
     w = merged["grid_width_m"] / merged["resolution"]
     h = merged["grid_height_m"] / merged["resolution"]
     if w * h > MAX_CELLS:

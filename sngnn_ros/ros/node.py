@@ -56,15 +56,17 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 from sngnn_ros.msg_adapters.markers import scene_markers
-from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info
+from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info, occupancy_grid_to_map
 from sngnn_ros.msg_adapters.registry import MessagePackageMissing
 
 from ..core.costmap import FREE, Costmap, GridGeometry
+from ..core.map_room import RoomError
 from ..core.resources import ResourceError, default_model_path
 from ..core.scene import SceneError
 from ..estimator.estimation import Estimation
 from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
 from ..estimator.health import MapStats, assess
+from ..estimator.map_rooms import MapRooms
 from ..estimator.node_config import MAX_CELLS, EstimatorConfig
 from ..estimator.pipeline import (
     INTERACTIONS,
@@ -203,6 +205,10 @@ class SocialCostmapNode(LifecycleNode):
         self._markers_pub = self.create_lifecycle_publisher(MarkerArray, "social_markers",
                                                             MAP_QOS)
         self._publishers_made = [map_pub, score_pub, self._markers_pub]
+        if cfg.room_source == "map":  # the room the robot is in, from the building map
+            self._estimation.rooms = MapRooms(self.inputs, cfg.room_settings,
+                                              lambda: self.get_clock().now().nanoseconds,
+                                              self._room_derived)
         room = cfg.room_points
         if room is not None:  # the configured room, until a `room` message replaces it
             self.inputs.put(ROOM, Stamped(room, cfg.target_frame, 0),
@@ -330,7 +336,8 @@ class SocialCostmapNode(LifecycleNode):
         subs.add(wired.people_msg, wired.people_topic, PEOPLE, wired.people)
         subs.add(wired.objects_msg, wired.objects_topic, OBJECTS, wired.objects,
                  latched_too=True)
-        subs.add(PolygonStamped, "room", ROOM, wired.room, latched_too=True)
+        if self.config.room_source == "topic":
+            subs.add(PolygonStamped, "room", ROOM, wired.room, latched_too=True)
         if wired.robot_msg is not None:
             subs.add(wired.robot_msg, wired.robot_topic, ROBOT, wired.robot)
         else:  # robot_pose_source tf: the latest global_frame -> robot_base_frame
@@ -340,8 +347,8 @@ class SocialCostmapNode(LifecycleNode):
                  lambda m: Stamped(interactions_from_msg(m), "", 0))
         if wired.groups_msg is not None:
             subs.add(wired.groups_msg, wired.groups_topic, INTERACTIONS, wired.group)
-        if self.config.grid_mode == "map":
-            subs.add(OccupancyGrid, "map", "map", self._on_map, latched_too=True)
+        if self.config.grid_mode == "map" or self.config.room_source == "map":
+            subs.add(OccupancyGrid, self.config.map_topic, "map", self._on_map, latched_too=True)
         return subs
 
     def _person_errors(self, errors: list[FrameError]) -> None:
@@ -351,13 +358,20 @@ class SocialCostmapNode(LifecycleNode):
                 self._subs.reject(PEOPLE, f"frame_{err.reason}", str(err))
 
     def _on_map(self, msg: OccupancyGrid) -> None:
-        """grid_mode map: the static map's geometry becomes the grid (the map's frame only)."""
+        """The building map: its rooms (room_source map), and for grid_mode map its geometry
+        becomes the grid (the map's frame only)."""
         frame = normalize_frame(msg.header.frame_id)
         scene_frame = self.config.target_frame or self.inputs.frame_id
         if scene_frame and frame != scene_frame:
             raise FrameError(scene_frame, frame, "invalid",
-                             "grid_mode 'map' needs the map in global_frame (a StaticLayer "
-                             "applies no tf)")
+                             "grid_mode 'map' and room_source 'map' need the map in "
+                             "global_frame (a StaticLayer applies no tf)")
+        rooms = self._estimation.rooms if self._estimation is not None else None
+        if rooms is not None:
+            rooms.set_map(occupancy_grid_to_map(msg), frame)  # derived on the rooms' thread
+        if self.config.grid_mode != "map":
+            self.inputs.touch()
+            return
         grid = grid_of_map_info(msg.info)
         if grid.width * grid.height > MAX_CELLS:
             raise InputError("invalid", f"map of {grid.width} x {grid.height} cells is more than "
@@ -370,6 +384,14 @@ class SocialCostmapNode(LifecycleNode):
             self._publish_placeholder(grid, frame)  # Nav2 need not wait for people
             self._last_map = (grid, frame)
             self._cleared = True
+
+    def _room_derived(self, seconds: float, error: RoomError | None) -> None:
+        """room_source map: a derivation ended (its thread); the next map uses its room."""
+        if error is not None:
+            self._log("room/map", f"no room from the map: {error}")
+        else:
+            self.get_logger().debug(f"room derived from the map in {1e3 * seconds:.1f} ms")
+        self._on_input(ROOM)
 
     def _on_input(self, kind: str) -> None:
         self.stats.input_changed(time.monotonic())
@@ -439,13 +461,13 @@ class SocialCostmapNode(LifecycleNode):
             self._log("map/missing", f"no costmap yet: {exc}", level="info")
         else:
             self._log(f"map/{exc.kind}", f"costmap not updated: {exc}")
-        if exc.kind == "stale" and self._last_map is not None and not self._cleared:
+        if exc.kind in ("stale", "room") and self._last_map is not None and not self._cleared:
             grid, frame = self._last_map
             self._publish_placeholder(grid, frame)
             self._cleared = True
-            self.get_logger().warning(f"inputs are stale ({exc}): the last costmap was replaced "
-                                      "by one with no social cost (all 0) until fresh inputs "
-                                      "arrive")
+            why = "no room" if exc.kind == "room" else "inputs are stale"
+            self.get_logger().warning(f"{why} ({exc}): the last costmap was replaced by one "
+                                      "with no social cost (all 0) until fresh inputs arrive")
 
     def _publish_placeholder(self, grid: GridGeometry, frame: str) -> None:
         if self._state != "active" or not frame:
@@ -566,6 +588,9 @@ class SocialCostmapNode(LifecycleNode):
         used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
         model = self._estimation.describe() if self._estimation is not None else {}
         statuses = assess(now, self._state, cfg, self.stats, ages, rejected, model, used)
+        rooms = self._estimation.rooms if self._estimation is not None else None
+        if rooms is not None:  # room_source map: the derived room, or why there is none
+            next(st for st in statuses if st.name == "inputs").values.update(rooms.describe())
         if self.transformer is not None:  # transforms into global_frame: how many fell back
             tf = self.transformer.counts()
             inputs = next(st for st in statuses if st.name == "inputs")
