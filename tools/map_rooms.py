@@ -1,0 +1,95 @@
+"""Rooms from a building map (sngnn_ros.core.map_room): time per derivation, and the house.
+
+    .venv/bin/python tools/map_rooms.py [--maps DIR] [--picture PNG]
+
+Prints the time of one derivation (median of 5) on the house map of
+../shared/maps (aws_small_house, from a position in each room marked in
+test/data/aws_small_house_rooms.json) and on a synthetic 4000 x 4000 cell
+map (200 m of 10 m rooms at 0.05 m, a door in every wall). With
+--picture, draws the house with each room derived from it (needs pillow).
+A command of its own (not `sngnn`): docs/rooms.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sngnn_ros.core.costmap import GridGeometry
+from sngnn_ros.core.map_room import OccupancyMap, derive_room
+from sngnn_ros.offline.building_map import load_map
+
+ROOT = Path(__file__).resolve().parents[1]
+MARKED = ROOT / "test" / "data" / "aws_small_house_rooms.json"
+
+
+def timed(occ: OccupancyMap, x: float, y: float, repeats: int = 5) -> tuple[float, object]:
+    times, room = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        room = derive_room(occ, x, y)
+        times.append(1e3 * (time.perf_counter() - t))
+    return statistics.median(times), room
+
+
+def synthetic(n: int = 4000) -> OccupancyMap:
+    cells = np.zeros((n, n), np.int8)
+    cells[::200, :] = 100
+    cells[:, ::200] = 100
+    for k in range(100, n, 200):
+        cells[k - 8:k + 8, ::200] = 0
+        cells[::200, k - 8:k + 8] = 0
+    return OccupancyMap(GridGeometry(0.0, 0.0, 0.05, n, n), cells)
+
+
+def picture(house: OccupancyMap, rooms: list, path: Path) -> None:
+    from PIL import Image
+
+    grey = np.where(house.cells == 100, 0, np.where(house.cells == 0, 255, 205)).astype(np.uint8)
+    rgb = np.stack([grey] * 3, axis=-1)
+    colours = [(230, 80, 60), (60, 120, 230), (60, 170, 80), (200, 150, 40)]
+    g = house.grid
+    for room, colour in zip(rooms, colours, strict=False):
+        r0 = round((room.region.origin_y - g.origin_y) / g.resolution)
+        c0 = round((room.region.origin_x - g.origin_x) / g.resolution)
+        m = np.zeros(grey.shape, bool)
+        m[r0:r0 + room.region.height, c0:c0 + room.region.width] = room.inside
+        m &= house.cells != 100
+        rgb[m] = (0.45 * rgb[m] + 0.55 * np.array(colour)).astype(np.uint8)
+    ys, xs = np.nonzero(house.cells >= 0)
+    crop = rgb[ys.min() - 5:ys.max() + 6, xs.min() - 5:xs.max() + 6][::-1]
+    Image.fromarray(crop).resize((crop.shape[1] * 2, crop.shape[0] * 2), Image.NEAREST).save(path)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--maps", type=Path, default=ROOT.parent / "shared" / "maps")
+    p.add_argument("--picture", type=Path, default=None)
+    args = p.parse_args()
+    house = load_map(args.maps / "aws_small_house" / "map.yaml")
+    marked = json.loads(MARKED.read_text())["rooms"]
+    rooms = []
+    for name, spec in marked.items():
+        poly = np.array(spec["polygon"])
+        x, y = (float(v) for v in poly.mean(axis=0))
+        ms, room = timed(house, x, y)
+        rooms.append(room)
+        print(f"house {house.grid.width} x {house.grid.height}, robot in '{name}' ({x:.1f}, "
+              f"{y:.1f}): {ms:.1f} ms, {room.area_m2:.1f} m2, {len(room.polygon) - 1} corners")
+    big = synthetic()
+    ms, room = timed(big, 105.0, 105.0)
+    print(f"synthetic 4000 x 4000 (10 m rooms): {ms:.1f} ms, {room.area_m2:.1f} m2, window "
+          f"{room.region.width} x {room.region.height} cells")
+    if args.picture:
+        picture(house, rooms, args.picture)
+        print(f"picture: {args.picture}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
