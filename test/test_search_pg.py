@@ -30,7 +30,12 @@ optuna = pytest.importorskip("optuna", reason="needs Optuna (the `search` extra)
 
 from optuna.trial import TrialState  # noqa: E402
 
-from sngnn_ros.offline.search.study import open_storage, study_name  # noqa: E402
+from sngnn_ros.offline.search.study import (  # noqa: E402
+    SearchConfig,
+    open_storage,
+    open_study,
+    study_name,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("pg_scratch", REPO / "tools" / "pg_scratch.py")
@@ -166,3 +171,27 @@ def test_a_storage_outlives_the_servers_dropping_its_connections(pg):
     assert dropped >= 1  # the storage's pooled connection is gone
     assert "dropped" in [s.study_name for s in optuna.get_all_study_summaries(storage)]
     optuna.delete_study(study_name="dropped", storage=storage)
+
+
+def test_a_trial_whose_worker_died_before_its_first_heartbeat_is_run_again(pg, fixture_path):
+    """A worker that dies between Optuna's pop and the trial's first heartbeat leaves a
+    RUNNING trial with no heartbeat to go stale. The next worker fails it once it has run
+    for the grace period without naming a worker, and runs its k: the study completes."""
+    storage = open_storage(pg.url, grace=2)
+    # the study as `_worker` makes it (--transform 2 --epochs 15 --pruner none, defaults)
+    study = open_study(storage, study_name("unstarted", "gcn", 2), "gcn", 2,
+                       SearchConfig(epochs=15), "paired", "none", 2)
+    popped = study.ask()  # what a worker does first; then it dies, before any heartbeat
+    assert popped.user_attrs["k"] == 0
+    time.sleep(2.5)  # past the grace period
+    worker = _worker(pg.url, fixture_path, "unstarted", "--arch", "gcn", "--trials", "2",
+                     "--grace", "2")
+    out = worker.communicate(timeout=180)[0]
+    assert worker.returncode == 0, out
+    trials = {t.number: t for t in _trials(storage, "unstarted", "gcn")}
+    lost = trials[popped.number]
+    assert lost.state == TrialState.FAIL and "before the trial's first heartbeat" in \
+        lost.user_attrs["lost"], lost
+    complete = [t for t in trials.values() if t.state == TrialState.COMPLETE]
+    assert sorted(t.user_attrs["k"] for t in complete) == [0, 1], trials
+    assert not [t for t in trials.values() if t.state == TrialState.RUNNING]

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import datetime
 import os
 import socket
 import sys
@@ -247,7 +248,7 @@ def _covered(trial: optuna.trial.FrozenTrial) -> bool:
 
 def open_study(
     storage: optuna.storages.BaseStorage, name: str, arch: str, transform: int,
-    search: SearchConfig, sampler: str, pruner: str, trials: int,
+    search: SearchConfig, sampler: str, pruner: str, trials: int, grace: int = GRACE_S,
 ) -> optuna.Study:
     """Create or load the study of one (arch, transform) and queue its paired trials 0..trials-1.
 
@@ -281,9 +282,37 @@ def open_study(
     if theirs != settings:
         raise ValueError(f"study {name!r} was made with other settings: {theirs}, these are "
                          f"{settings}; use the same options or another --study")
-    optuna.storages.fail_stale_trials(study)
+    fail_lost_trials(study, grace)
     _queue(study, search, sampler, trials)
     return study
+
+
+def fail_lost_trials(study: optuna.Study, grace: int = GRACE_S) -> list[int]:
+    """Fail the running trials whose worker is gone; the numbers of those failed.
+
+    Optuna fails a trial whose heartbeat went silent for the grace period. A
+    worker that died between Optuna's pop and the trial's first heartbeat (and
+    before the objective named it, its first act) left a trial with no
+    heartbeat to go stale: it is failed here once it has been running for the
+    grace period (`grace` s) without a worker, so that `_queue` can queue its k again.
+    """
+    optuna.storages.fail_stale_trials(study)
+    storage = study._storage  # the study's own: Optuna offers no public handle
+    now = datetime.datetime.now()
+    failed = []
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        started = t.datetime_start
+        if "worker" in t.user_attrs or started is None \
+                or (now - started).total_seconds() < grace:
+            continue
+        try:
+            storage.set_trial_user_attr(t._trial_id, "lost",
+                                        "its worker died before the trial's first heartbeat")
+            if storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL):
+                failed.append(t.number)
+        except optuna.exceptions.UpdateFinishedTrialError:
+            continue  # another worker failed it first (or it ended after all)
+    return failed
 
 
 def _queue(study: optuna.Study, search: SearchConfig, sampler: str, trials: int) -> None:
@@ -326,9 +355,11 @@ class _Cell:
                    and (sampler != "paired" or t.user_attrs.get("k", -1) < trials)
                    for t in self.study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)))
 
-    def requeue_lost(self, search: SearchConfig, sampler: str, trials: int) -> None:
-        """Fail the running trials whose worker fell silent, and queue their k again."""
-        optuna.storages.fail_stale_trials(self.study)
+    def requeue_lost(self, search: SearchConfig, sampler: str, trials: int,
+                     grace: int) -> None:
+        """Fail the running trials whose worker fell silent or died before its first
+        heartbeat (`fail_lost_trials`), and queue their k again."""
+        fail_lost_trials(self.study, grace)
         _queue(self.study, search, sampler, trials)
 
 
@@ -367,7 +398,7 @@ def run_search(
     quiet_optuna()
     rdb = open_storage(storage, grace=grace)
     cells = [_Cell(a, t, open_study(rdb, study_name(study, a, t), a, t, search, sampler, pruner,
-                                    trials))
+                                    trials, grace))
              for t in transforms for a in archs]
     total = trials * len(cells)
     done = sum(c.n_trials() for c in cells) if sampler == "tpe" else \
@@ -376,54 +407,78 @@ def run_search(
           f"{hide_password(storage)}, "
           f"{total - done} to run (budget {minutes if minutes else '∞'} min; sampler {sampler}, "
           f"pruner {pruner})", file=log, flush=True)
-    t0 = time.monotonic()
-    finished: list[optuna.trial.FrozenTrial] = []
     quiet_cm = open(os.devnull, "w") if train_log is None else contextlib.nullcontext(train_log)
-    waiting, next_check = False, 0.0  # said so already; when to look for lost trials next
     with quiet_cm as quiet:
+        worker = _Worker(cells, search, sampler, trials, grace, log, time.monotonic())
+        return worker.run(minutes, lambda cell, cap: _Objective(
+            cell.arch, cell.transform, search, sampler, trials, cap, train_scenes, dev_scenes,
+            command, quiet))
+
+
+class _Worker:
+    """`run_search`'s loop: the next queued trial of any cell, or a wait for other workers'."""
+
+    def __init__(self, cells: list[_Cell], search: SearchConfig, sampler: str, trials: int,
+                 grace: int, log: TextIO, t0: float) -> None:
+        self.cells, self.search, self.sampler, self.trials = cells, search, sampler, trials
+        self.grace, self.log, self.t0 = grace, log, t0
+        self.finished: list[optuna.trial.FrozenTrial] = []
+        self._waiting, self._next_check = False, 0.0  # said so already; next look for lost
+
+    def run(self, minutes: float | None,
+            objective: Any) -> list[optuna.trial.FrozenTrial]:
+        """Trials until none is left to start or run, or `minutes` are up; the finished ones.
+
+        ``objective(cell, cap_minutes)`` makes the objective of a trial of `cell`.
+        """
         while True:
-            elapsed = (time.monotonic() - t0) / 60
-            cell = _next_cell(cells, trials, sampler)
-            running = 0 if cell is not None else sum(c.n_running(trials, sampler)
-                                                      for c in cells)
+            elapsed = (time.monotonic() - self.t0) / 60
+            cell = _next_cell(self.cells, self.trials, self.sampler)
+            running = 0 if cell is not None else sum(c.n_running(self.trials, self.sampler)
+                                                      for c in self.cells)
             if cell is None and not running:
-                break
+                return self.finished
             if minutes is not None and elapsed >= minutes:
                 print(f"search: budget of {minutes} min reached (rerun the same command to "
-                      "continue)", file=log, flush=True)
-                break
+                      "continue)", file=self.log, flush=True)
+                return self.finished
             if cell is None:  # the rest is running elsewhere: wait, take over what is lost
-                if not waiting:
-                    waiting = True
-                    print(f"search: nothing left to start; waiting for {running} trial(s) "
-                          f"running in other workers (one silent for {grace} s is rerun here)",
-                          file=log, flush=True)
-                time.sleep(min(WAIT_POLL_S, heartbeat_s(grace)))
-                if time.monotonic() >= next_check:  # heartbeats change no faster than this
-                    next_check = time.monotonic() + heartbeat_s(grace)
-                    for c in cells:
-                        c.requeue_lost(search, sampler, trials)
+                self._wait(running)
                 continue
-            waiting = False
-            cap = search.trial_minutes if minutes is None else min(search.trial_minutes,
-                                                                   minutes - elapsed)
-            ran: list[optuna.trial.FrozenTrial] = []
-            objective = _Objective(cell.arch, cell.transform, search, sampler, trials, cap,
-                                   train_scenes, dev_scenes, command, quiet)
-            cell.study.optimize(objective, n_trials=1, catch=(RuntimeError, ValueError,
-                                                              SkippedTrial),
-                                callbacks=[lambda _s, t, ran=ran: ran.append(t)])
-            for t in ran:
-                if "skipped" in t.user_attrs:
-                    continue
-                finished.append(t)
-                seconds = t.user_attrs.get("seconds", 0.0)
-                print(f"[{len(finished)}] {cell.arch} T{cell.transform} trial "
-                      f"{t.user_attrs.get('k')}: {_outcome(t)} ({seconds:.0f} s; "
-                      f"{(time.monotonic() - t0) / 60:.1f} min in all)", file=log, flush=True)
-            for c in cells:  # re-queue what a dead worker lost meanwhile
-                c.requeue_lost(search, sampler, trials)
-    return finished
+            self._waiting = False
+            cap = self.search.trial_minutes if minutes is None else min(
+                self.search.trial_minutes, minutes - elapsed)
+            self._run_one(cell, objective(cell, cap))
+            self._requeue_lost()  # what a dead worker lost meanwhile
+
+    def _wait(self, running: int) -> None:
+        if not self._waiting:
+            self._waiting = True
+            print(f"search: nothing left to start; waiting for {running} trial(s) running in "
+                  f"other workers (one silent for {self.grace} s is rerun here)",
+                  file=self.log, flush=True)
+        time.sleep(min(WAIT_POLL_S, heartbeat_s(self.grace)))
+        if time.monotonic() >= self._next_check:  # heartbeats change no faster than this
+            self._next_check = time.monotonic() + heartbeat_s(self.grace)
+            self._requeue_lost()
+
+    def _requeue_lost(self) -> None:
+        for c in self.cells:
+            c.requeue_lost(self.search, self.sampler, self.trials, self.grace)
+
+    def _run_one(self, cell: _Cell, objective: Any) -> None:
+        ran: list[optuna.trial.FrozenTrial] = []
+        cell.study.optimize(objective, n_trials=1, catch=(RuntimeError, ValueError, SkippedTrial),
+                            callbacks=[lambda _s, t: ran.append(t)])
+        for t in ran:
+            if "skipped" in t.user_attrs:
+                continue
+            self.finished.append(t)
+            seconds = t.user_attrs.get("seconds", 0.0)
+            print(f"[{len(self.finished)}] {cell.arch} T{cell.transform} trial "
+                  f"{t.user_attrs.get('k')}: {_outcome(t)} ({seconds:.0f} s; "
+                  f"{(time.monotonic() - self.t0) / 60:.1f} min in all)", file=self.log,
+                  flush=True)
 
 
 def _next_cell(cells: list[_Cell], trials: int, sampler: str) -> _Cell | None:
