@@ -114,3 +114,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 # test folder is not on sys.path by itself.
 if str(TEST_DATA.parent) not in sys.path:
     sys.path.insert(0, str(TEST_DATA.parent))
+
+
+# ============================================================ no process left behind
+# test/reaper.py: an interrupted run (SIGINT, SIGTERM) leaves no estimator, player,
+# worker or server running; its hooks are this conftest's.
+from reaper import pytest_configure, pytest_unconfigure  # noqa: E402, F401
