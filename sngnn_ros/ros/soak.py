@@ -56,6 +56,7 @@ import numpy as np
 
 ROOM_HALF = 6.0  # the room is a 12 m x 12 m square centred on the origin [m]
 BURST_AT = 0.5  # the burst is sent this far into the measured window
+RSS_SAMPLE_S = 30.0  # the estimator's RSS per process is sampled this often in the window [s]
 
 
 @dataclass
@@ -77,6 +78,9 @@ class SoakResult:
     rss_start_mib: float = math.nan
     rss_end_mib: float = math.nan
     rss_peak_mib: float = math.nan  # sum of the processes' peaks (VmHWM) at the end
+    # RSS [MiB] of (node, inference process) every RSS_SAMPLE_S of the window: [t s, node, inf]
+    rss_trace: list[list[float]] = field(default_factory=list)
+    rss_growth_mib: dict[str, float] = field(default_factory=dict)  # highest minus first
     steady_percent: float | None = None  # --still: maps equal to the previous one [%]
     big_request_ms: float | None = None
     big_request_result: str | None = None
@@ -119,16 +123,24 @@ def _cpu_split(pid: int) -> tuple[float, float]:
 
 def _rss_mib(pid: int, field: str = "VmRSS") -> float:
     """Resident memory [MiB] of `pid` and its descendants (`field` VmHWM: their peaks)."""
-    total = 0.0
+    return sum(_rss_split(pid, field))
+
+
+def _rss_split(pid: int, field: str = "VmRSS") -> tuple[float, float]:
+    """Resident memory [MiB] of `pid` itself and of its descendants (the inference process)."""
+    own = children = 0.0
     for p in _tree(pid):
         try:
             with open(f"/proc/{p}/status") as f:
-                for line in f:
-                    if line.startswith(field + ":"):
-                        total += int(line.split()[1]) / 1024.0
+                mib = next((int(line.split()[1]) / 1024.0 for line in f
+                            if line.startswith(field + ":")), 0.0)
         except OSError:
             continue
-    return total
+        if p == pid:
+            own += mib
+        else:
+            children += mib
+    return own, children
 
 
 def steadiness(digests: Sequence[bytes]) -> float:
@@ -655,6 +667,7 @@ class _Window:
     after: _Usage
     peak_mib: float
     big: tuple[float, str] | None
+    rss_trace: list[list[float]]  # [t since the window began s, node MiB, inference MiB]
 
 
 def _measure(args: argparse.Namespace, observer: _Observer, pid: int) -> _Window:
@@ -666,16 +679,23 @@ def _measure(args: argparse.Namespace, observer: _Observer, pid: int) -> _Window
     probes: list[_BigRequest | _ServiceLoad] = [big] if big else []
     if args.service_hz > 0:
         probes.append(_ServiceLoad(observer, args.frame, args.service_hz, warm_end))
-    before = None
+    before, trace = None, []
     while (now := time.monotonic()) < end:
         if now >= warm_end:
             before = before or _usage(pid, now)
+            if now >= warm_end + RSS_SAMPLE_S * len(trace):
+                trace.append([round(now - warm_end, 1), *map(_mib, _rss_split(pid))])
             for probe in probes:
                 probe(now, end)
         time.sleep(min(0.01, max(0.0, end - now)))
     before = before or _usage(pid)
+    trace.append([round(time.monotonic() - warm_end, 1), *map(_mib, _rss_split(pid))])
     return _Window(warm_end, end, before, _usage(pid), _rss_mib(pid, "VmHWM"),
-                   big.result if big else None)
+                   big.result if big else None, trace)
+
+
+def _mib(x: float) -> float:
+    return round(x, 2)
 
 
 # ---------------------------------------------------------------- report
@@ -704,6 +724,9 @@ def _report(args: argparse.Namespace, w: _Window, observer: _Observer,
         cpu_percent_inference=100.0 * (cpu1[1] - cpu0[1]) / dt,
         rss_start_mib=w.before.rss_mib,
         rss_end_mib=w.after.rss_mib,
+        rss_trace=w.rss_trace,
+        rss_growth_mib={name: round(max(r[col] for r in w.rss_trace) - w.rss_trace[0][col], 2)
+                        for col, name in ((1, "node"), (2, "inference"))},
         published={"people": int(load.counts[0]), "robot_pose": int(load.counts[1])},
         burst_recovery_ms=_burst_recovery(observer, load.burst_stamp.value) if args.burst
         else None,
@@ -783,6 +806,10 @@ def format_result(r: SoakResult) -> str:
                  f"{r.cpu_percent_node:.1f}, inference process {r.cpu_percent_inference:.1f}), "
                  f"RSS {r.rss_start_mib:.1f} -> {r.rss_end_mib:.1f} MiB")
     lines.append(f"  peak RSS      {r.rss_peak_mib:.1f} MiB (node + inference process)")
+    if r.rss_growth_mib:
+        lines.append("  RSS growth    " + ", ".join(
+            f"{k} +{v:.1f} MiB" for k, v in r.rss_growth_mib.items())
+            + f" (highest of {len(r.rss_trace)} samples every {RSS_SAMPLE_S:g} s, minus the first)")
     if r.big_request_ms is not None:
         lines.append(f"  big request   {c['big_request']} poses: {r.big_request_ms:.0f} ms, "
                      f"{r.big_request_result}")
