@@ -140,3 +140,22 @@ def test_past_the_limit_the_corners_that_shape_the_room_least_go_first():
     # a triangle with sides cut into pieces keeps its 3 corners, never fewer
     tri = np.array([(0.0, 0.0), (4.0, 0.0), (0.0, 3.0)])
     assert np.array_equal(room_as_learned(cut(tri, 30), 2, 10.0), tri)
+
+
+def test_a_traced_room_is_scored_as_learned_and_covers_the_cells_it_outlines(shipped):
+    """The map of a room traced on a grid covers exactly the traced cells (`outline`), where
+    the room as learned (its few corners, within 0.1 m) would cover others along slanted
+    walls, and its costs are those of the learned room."""
+    true = rotated(np.array([(-3.5, -2.5), (3.5, -2.5), (3.5, 2.5), (-3.5, 2.5)]), 20)
+    traced = stairs(true, 0.05)
+    learned = room_as_learned(traced, SOCNAV1_MAX_CORNERS, 0.1)
+    grid, pol = GridGeometry.centred(0.0, 0.0, 8, 8, 0.05), HeadingPolicy.fixed(0.3)
+    sc = Scene((), (), (), learned)
+    as_learned = compute_costmap(shipped, sc, grid, pol)
+    outlined = compute_costmap(shipped, sc, grid, pol, outline=traced)
+    want = grid.inside(traced).reshape(outlined.inside.shape)
+    assert np.array_equal(outlined.inside, want)
+    assert (as_learned.inside != want).sum() > 20  # the learned corners cut other cells
+    both = outlined.inside & as_learned.inside
+    assert np.array_equal(outlined.cost[both], as_learned.cost[both])
+    assert (outlined.cost[~outlined.inside] == -1).all()

@@ -1,12 +1,19 @@
 """Rooms from a building map (sngnn_ros.core.map_room): time per derivation, and the house.
 
     .venv/bin/python tools/map_rooms.py [--maps DIR] [--picture PNG]
+    .venv/bin/python tools/map_rooms.py --socnav ../shared/socnav1/socnav_dev.json
 
 Prints the time of one derivation (median of 5) on the house map of
 ../shared/maps (aws_small_house, from a position in each room marked in
 test/data/aws_small_house_rooms.json) and on a synthetic 4000 x 4000 cell
 map (200 m of 10 m rooms at 0.05 m, a door in every wall). With
 --picture, draws the house with each room derived from it (needs pillow).
+
+With --socnav FILE, the round trip of every scene's room instead: the polygon
+drawn into a 0.05 m map (walls occupied, outside unknown), the room derived
+back from it at the robot's position, and the node's default costmap (8 m at
+0.05 m around the robot, its yaw) and score at the robot made with each;
+prints the share of cells within 2 cost units and both MSEs against the labels.
 A command of its own (not `sngnn`): docs/rooms.md.
 """
 
@@ -66,11 +73,57 @@ def picture(house: OccupancyMap, rooms: list, path: Path) -> None:
     Image.fromarray(crop).resize((crop.shape[1] * 2, crop.shape[0] * 2), Image.NEAREST).save(path)
 
 
+def socnav_round_trip(path: Path) -> dict[str, float]:
+    """The room of each scene of `path` as given and as derived from its drawing (module doc)."""
+    from dataclasses import replace
+
+    from sngnn_ros.core.resources import default_model_path
+    from sngnn_ros.core.scene import read_socnav1
+    from sngnn_ros.estimator.bounds import Bounds, learned_room
+    from sngnn_ros.estimator.estimation import map_job
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.estimator.pipeline import grid_for
+    from sngnn_ros.estimator.scorer import make_scorer
+    from sngnn_ros.offline.building_map import draw_room
+
+    cfg = EstimatorConfig()
+    bounds, robot = Bounds.of(cfg), (0.0, 0.0, 0.0)
+    grid = grid_for(cfg, robot)
+    scorer = make_scorer(str(default_model_path()), cfg.chunk, cfg.threads or None,
+                         in_process=True, nearest=cfg.nearest)
+    close = n_cells = worst = 0
+    errors: dict[str, list[float]] = {"polygon": [], "map": []}
+    try:
+        for k, ls in enumerate(read_socnav1(path)):
+            derived = derive_room(draw_room(ls.scene.room), *robot[:2]).polygon
+            costs = []
+            for name, room in (("polygon", ls.scene.room), ("map", derived)):
+                scene = replace(ls.scene, room=learned_room(room, bounds))
+                res = scorer.costmap(map_job((name, k), scene, grid, cfg, robot, room))
+                costs.append(res.costmap.capped(cfg.max_cost).cost.astype(np.int16))
+                errors[name].append((res.robot_score - ls.score) ** 2)
+            diff = np.abs(costs[0] - costs[1])
+            diff[(costs[0] < 0) != (costs[1] < 0)] = 100  # inside one room, outside the other
+            close += int((diff <= 2).sum())
+            n_cells += diff.size
+            worst = max(worst, int(diff.max()))
+    finally:
+        scorer.close()
+    mse = {k: float(np.mean(v)) for k, v in errors.items()}
+    return {"scenes": len(errors["map"]), "cells_within_2_percent": 100.0 * close / n_cells,
+            "worst_cell": worst, "mse_polygon": mse["polygon"], "mse_map": mse["map"],
+            "mse_difference": mse["map"] - mse["polygon"]}
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=Path, default=ROOT.parent / "shared" / "maps")
     p.add_argument("--picture", type=Path, default=None)
+    p.add_argument("--socnav", type=Path, default=None, metavar="FILE")
     args = p.parse_args()
+    if args.socnav:
+        print(json.dumps(socnav_round_trip(args.socnav), indent=1))
+        return 0
     house = load_map(args.maps / "aws_small_house" / "map.yaml")
     marked = json.loads(MARKED.read_text())["rooms"]
     rooms = []

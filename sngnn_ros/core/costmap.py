@@ -202,6 +202,7 @@ def compute_costmap(
     evaluation: Evaluation = "exact",
     adaptive: AdaptiveSettings | None = None,
     should_stop: Callable[[], bool] | None = None,
+    outline: NDArray[np.float64] | None = None,
 ) -> Costmap:
     """Evaluate the GAT at the cell centres of `grid` that lie inside the room.
 
@@ -216,13 +217,17 @@ def compute_costmap(
         adaptive: the adaptive evaluation's settings (default `AdaptiveSettings()`).
         should_stop: adaptive only: polled between refinement passes; when it
             returns True, `EvaluationCancelled` is raised (drop an obsolete map).
+        outline: the polygon whose cells the map covers, when it is not the scene's
+            room: a room traced on a map is given to the network as it learned rooms
+            (few corners, `sngnn_ros.core.room.room_as_learned`) but covers the cells
+            the trace outlines (default: ``scene.room``).
     """
     if not -1 <= outside <= 100:
         raise ValueError(f"outside cost must be in -1..100, got {outside}")
     if evaluation not in EVALUATIONS:
         raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {evaluation!r}")
     plan = plan if plan is not None else estimator.plan(scene)
-    inside = grid.inside(scene.room)
+    inside = grid.inside(scene.room if outline is None else outline)
     shape = (grid.height, grid.width)
     scored = None
     if evaluation == "adaptive":

@@ -60,6 +60,7 @@ class _Prepared:
     key: tuple[int, int, Region]  # (inputs version, config generation, region)
     scored: Scene  # what the network scores: `scene` with its walkers' predicted positions
     moving: int  # people treated as moving (core.motion)
+    outline: NDArray[np.float64] | None  # the room as given, when the scene's is cut
 
 
 @dataclass(frozen=True)
@@ -78,10 +79,13 @@ def grid_region(grid: GridGeometry) -> Region:
 
 
 def map_job(key: Hashable, scene: Scene, grid: GridGeometry, cfg: EstimatorConfig,
-            robot: tuple[float, float, float] | None) -> MapJob:
-    """The costmap job of `scene` on `grid` as the configuration asks for it."""
+            robot: tuple[float, float, float] | None,
+            outline: NDArray[np.float64] | None = None) -> MapJob:
+    """The costmap job of `scene` on `grid` as the configuration asks for it; `outline`:
+    the room as given, when ``scene.room`` is it as the network learned rooms."""
     return MapJob(key, scene, grid, headings_for(cfg, robot), cfg.outside_room_cost, robot,
-                  cfg.evaluation, AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance))
+                  cfg.evaluation, AdaptiveSettings.for_tolerance(cfg.adaptive_tolerance),
+                  outline)
 
 
 class Estimation:
@@ -173,8 +177,9 @@ class Estimation:
         for w in warnings:
             self._warn("interactions/range", w)
         motion = cfg.motion
+        outline = snap.room if bounded.room is not snap.room else None  # cut for the network
         prepared = _Prepared(scene, key, with_predictions(scene, motion),
-                             len(movers(scene, motion)))
+                             len(movers(scene, motion)), outline)
         with self._lock:
             if generation == self._generation:
                 self._prepared = prepared
@@ -219,7 +224,7 @@ class Estimation:
         grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
         self.stats.scene_people(len(prep.scene.humans), prep.moving)
-        job = map_job(prep.key, prep.scored, grid, cfg, snap.robot)
+        job = map_job(prep.key, prep.scored, grid, cfg, snap.robot, prep.outline)
         return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
                        grid)
 

@@ -108,6 +108,7 @@ class MapJob:
     robot: tuple[float, float, float] | None = None
     evaluation: str = "exact"  # or "adaptive" (sngnn_ros.core.adaptive)
     adaptive: AdaptiveSettings | None = None
+    outline: Any = None  # the room as given, when the scene's is it as learned (compute_costmap)
 
 
 @dataclass(frozen=True)
@@ -177,7 +178,8 @@ def _make_map(est: ComplianceEstimator, plans: _PlanCache, job: MapJob,
     try:
         cm = compute_costmap(scorer, job.scene, job.grid, job.headings, outside=job.outside,
                              plan=plan, evaluation=job.evaluation,  # type: ignore[arg-type]
-                             adaptive=job.adaptive, should_stop=should_stop)
+                             adaptive=job.adaptive, should_stop=should_stop,
+                             outline=job.outline)
     except EvaluationCancelled as exc:
         raise Cancelled() from exc
     robot_score = None

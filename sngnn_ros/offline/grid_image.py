@@ -44,15 +44,16 @@ def published_costmap(scene_path: str | Path, index: int = 0, model: str | None 
     from ..core.resources import default_model_path
 
     cfg = config if config is not None else EstimatorConfig()
-    scene = read_scene_line(scene_path, index).scene
+    given = read_scene_line(scene_path, index).scene
     # the room as the node gives it to the network (a polygon traced on a map: docs/rooms.md)
-    scene = replace(scene, room=learned_room(scene.room, Bounds.of(cfg)))
+    scene = replace(given, room=learned_room(given.room, Bounds.of(cfg)))
     robot = (0.0, 0.0, 0.0)
     grid = grid_for(cfg, robot)
     scorer = make_scorer(model or str(default_model_path()), cfg.chunk, cfg.threads or None,
                          in_process=True, nearest=cfg.nearest)
     try:
-        result = scorer.costmap(map_job(("picture", index), scene, grid, cfg, robot))
+        result = scorer.costmap(map_job(("picture", index), scene, grid, cfg, robot,
+                                        given.room if scene.room is not given.room else None))
     finally:
         scorer.close()
     return result.costmap.capped(cfg.max_cost)
