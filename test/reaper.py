@@ -51,7 +51,8 @@ def descendants(pid: int) -> list[int]:
     return out
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
+    """The process `pid` runs (exists and is not a zombie)."""
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except (OSError, IndexError):
@@ -74,7 +75,7 @@ def stop_descendants(grace_s: float = GRACE_S) -> list[int]:
     """SIGTERM to every process under this one, SIGKILL to those left after `grace_s`;
     the pids that were running."""
     me = os.getpid()
-    running = [p for p in descendants(me) if _alive(p)]
+    running = [p for p in descendants(me) if alive(p)]
     for sig in (signal.SIGTERM, signal.SIGKILL):
         for pid in running:
             try:
@@ -84,10 +85,10 @@ def stop_descendants(grace_s: float = GRACE_S) -> list[int]:
         deadline = time.monotonic() + (grace_s if sig == signal.SIGTERM else 1.0)
         while time.monotonic() < deadline:
             _reap()
-            if not any(_alive(p) for p in descendants(me)):
+            if not any(alive(p) for p in descendants(me)):
                 break
             time.sleep(0.05)
-        running = [p for p in descendants(me) if _alive(p)]
+        running = [p for p in descendants(me) if alive(p)]
         if not running:
             break
     _reap()

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from harness import wait_for
-from reaper import descendants
+from reaper import alive, descendants
 
 HERE = Path(__file__).resolve().parent
 
@@ -34,14 +34,6 @@ def test_waits_with_children():
     os.rename("{pids}.tmp", "{pids}")
     time.sleep(300)
 '''
-
-
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state != "Z"
 
 
 @pytest.mark.parametrize("workers", [0, 2])
@@ -65,15 +57,15 @@ def test_an_interrupted_run_leaves_no_process(tmp_path: Path, workers: int, sig:
         worker, own = map(int, pids.read_text().split())
         daemon = int(Path(f"{pids}.daemon").read_text())
         started = [worker, own, daemon] + descendants(run.pid)
-        assert all(_alive(p) for p in (own, daemon))
+        assert all(alive(p) for p in (own, daemon))
         run.send_signal(sig)  # to the run's first process only, as `kill PID` does
         out = run.communicate(timeout=60)[0]
     finally:
         if run.poll() is None:
             os.killpg(run.pid, signal.SIGKILL)
     deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(_alive(p) for p in started if p != run.pid):
+    while time.monotonic() < deadline and any(alive(p) for p in started if p != run.pid):
         time.sleep(0.1)
-    left = [p for p in set(started) if p != run.pid and _alive(p)]
+    left = [p for p in set(started) if p != run.pid and alive(p)]
     assert not left, (left, out)
     assert run.returncode != 0  # interrupted, not passed
