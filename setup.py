@@ -65,6 +65,8 @@ setup(
         # PostgreSQL driver the pinned SQLAlchemy uses for postgresql:// and
         # postgresql+psycopg:// storage URLs (workers on several machines)
         "search": ["optuna", "psycopg[binary]"],
+        # sngnn navigate (the closed-loop crowd benchmark's planner), never the node
+        "bench": ["scikit-image"],
     },
     tests_require=["pytest"],
     maintainer="sngnn_ros maintainers",
