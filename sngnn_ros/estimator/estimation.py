@@ -98,6 +98,9 @@ class Estimation:
         log_error: an unthrottled error line (the inference process died / restarted).
         abort: True once the node is shutting down: a start-up or a call waiting for
             the inference process ends at once (`ScorerError`).
+        scorer_factory: makes the scorer from the configuration in place of
+            `make_scorer` (another model behind the same scenes and maps: the
+            proxemics baseline of `sngnn navigate`); None = the network of `model_path`.
 
     Raises:
         ScorerError: the model cannot be loaded.
@@ -106,7 +109,8 @@ class Estimation:
     def __init__(self, model_path: str, inputs: SceneInputs, stats: MapStats,
                  config: Callable[[], EstimatorConfig], now_ns: Callable[[], int],
                  warn: Callable[[str, str], None], log_error: Callable[[str], None],
-                 abort: Callable[[], bool] | None = None) -> None:
+                 abort: Callable[[], bool] | None = None,
+                 scorer_factory: Callable[[EstimatorConfig], Scorer] | None = None) -> None:
         self.model_path = model_path
         self.inputs = inputs
         self.stats = stats
@@ -115,6 +119,7 @@ class Estimation:
         self._warn = warn
         self._log_error = log_error
         self._abort = abort
+        self._scorer_factory = scorer_factory
         self._lock = threading.Lock()  # guards _prepared, _generation, _restart_at, _scorer
         self._prepared: _Prepared | None = None
         self._generation = 0
@@ -125,6 +130,8 @@ class Estimation:
 
     def _new_scorer(self) -> Scorer:
         cfg = self._config()
+        if self._scorer_factory is not None:
+            return self._scorer_factory(cfg)
         return make_scorer(self.model_path, cfg.chunk, cfg.threads or None,
                            in_process=not cfg.inference_process, abort=self._abort,
                            nearest=cfg.nearest)

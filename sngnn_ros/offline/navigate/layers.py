@@ -1,0 +1,147 @@
+"""The social layers a robot of `sngnn navigate` plans on, each map made as the node makes it.
+
+A `Layer` is one of:
+
+- ``none``: no social layer (only people's bodies are obstacles, in the planner);
+- ``gat``: the shipped network (or ``PATH.pt``, any checkpoint);
+- ``proxemics``: the fitted Gaussian personal spaces (`sngnn_ros.core.proxemics`),
+  what users of Gaussian people layers get;
+
+each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
+default 1.2 s) or without it (horizon 0). `SocialMap` makes the map of one
+layer with the estimator's own code, without ROS: `SceneInputs` given the
+tracked people (with their velocities, as people_msgs carries them), the
+room and the robot's pose, then `Estimation.make_map` with an in-process
+scorer and the node's `EstimatorConfig` defaults (an 8 m × 8 m grid at 0.05 m
+centred on the robot, the robot's yaw at every cell, the adaptive
+evaluation, inferred interactions, the nearest 20 people), capped at
+``max_cost`` as the node publishes it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Hashable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...core.costmap import GridGeometry, compute_costmap
+from ...core.proxemics import ProxemicsModel
+from ...core.scene import Entity, Scene
+from ...estimator.estimation import Estimation
+from ...estimator.health import MapStats
+from ...estimator.node_config import EstimatorConfig
+from ...estimator.pipeline import PEOPLE, ROBOT, ROOM, SceneInputs, Stamped
+from ...estimator.scorer import MapJob, MapResult
+
+__all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap"]
+
+DEFAULT_LAYERS = ("none", "proxemics+motion", "gat", "gat+motion")
+MOTION = "+motion"
+FRAME = "map"
+
+
+@dataclass(frozen=True)
+class Layer:
+    """A layer as named on the command line (see the module docstring)."""
+
+    name: str
+    model: str  # 'none', 'proxemics', 'gat' (the shipped file) or a checkpoint path
+    motion: bool
+
+    @classmethod
+    def parse(cls, spec: str) -> Layer:
+        model = spec[:-len(MOTION)] if spec.endswith(MOTION) else spec
+        if not model:
+            raise ValueError(f"layer {spec!r}: name a model (none, proxemics, gat or a .pt)")
+        if model == "none" and model != spec:
+            raise ValueError("layer 'none+motion': no social layer has no motion to predict")
+        if model not in ("none", "proxemics", "gat") and not model.endswith(".pt"):
+            raise ValueError(f"layer {spec!r}: none, proxemics, gat or a checkpoint .pt, "
+                             "each with +motion or without")
+        return cls(spec, model, spec.endswith(MOTION))
+
+
+class ProxemicsScorer:
+    """The estimator's `Scorer` protocol over `ProxemicsModel`, in this process: its maps go
+    through `compute_costmap` as the network's do (same grid, evaluation, room)."""
+
+    def __init__(self, model: ProxemicsModel | None = None) -> None:
+        self._model = model if model is not None else ProxemicsModel.load_default()
+
+    def plan(self, scene: Scene) -> Scene:  # compute_costmap's estimator: no planning
+        return scene
+
+    def score_plan(self, plan: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:
+        return self._model.score(plan, poses)
+
+    def costmap(self, job: MapJob, should_stop: Any = None) -> MapResult:
+        t0 = time.perf_counter()
+        cm = compute_costmap(self, job.scene, job.grid, job.headings,  # type: ignore[arg-type]
+                             outside=job.outside, evaluation=job.evaluation,  # type: ignore
+                             adaptive=job.adaptive, should_stop=should_stop,
+                             outline=job.outline)
+        at = None if job.robot is None else float(self._model.score(job.scene,
+                                                                    np.asarray([job.robot]))[0])
+        return MapResult(cm, at, time.perf_counter() - t0)
+
+    def score(self, key: Hashable, scene: Scene,
+              poses: NDArray[np.float64]) -> NDArray[np.float32]:
+        return self._model.score(scene, poses)
+
+    def set_chunk(self, chunk: int) -> None:
+        pass
+
+    def describe(self) -> dict[str, Any]:
+        return {"model": "proxemics", "process": "in-process", "alive": True}
+
+    def close(self) -> None:
+        pass
+
+
+def _config(layer: Layer, base: EstimatorConfig) -> EstimatorConfig:
+    horizon = base.motion_horizon_s if layer.motion else 0.0
+    return replace(base, inference_process=False, motion_horizon_s=horizon)
+
+
+class SocialMap:
+    """One layer's costmaps through the estimator's code (see the module docstring)."""
+
+    def __init__(self, layer: Layer, config: EstimatorConfig | None = None) -> None:
+        from ...core.resources import default_model_path
+
+        self.layer = layer
+        self.config = _config(layer, config if config is not None else EstimatorConfig(threads=1))
+        self.inputs = SceneInputs(FRAME)
+        self._est: Estimation | None = None
+        if layer.model != "none":
+            path = str(default_model_path()) if layer.model in ("gat", "proxemics") \
+                else layer.model
+            factory = (lambda cfg: ProxemicsScorer()) if layer.model == "proxemics" else None
+            self._est = Estimation(path, self.inputs, MapStats(), lambda: self.config,
+                                   lambda: 0, lambda key, msg: None, lambda msg: None,
+                                   scorer_factory=factory)
+
+    def start(self, room: NDArray[np.float64]) -> None:
+        """A new episode in `room` (M, 2) [m]."""
+        self.inputs.put(ROOM, Stamped(np.asarray(room, np.float64), FRAME, 0), now_ns=0)
+
+    def costs(self, people: NDArray[np.float64], robot: tuple[float, float, float]
+              ) -> tuple[GridGeometry, NDArray[np.int8]] | None:
+        """The published map (grid, costs -1..max_cost) for `people` (M, 5: x, y, vx, vy,
+        yaw) and the robot pose; None for no social layer."""
+        if self._est is None:
+            return None
+        tracked = tuple(Entity(0, float(p[0]), float(p[1]), float(p[4]), float(p[2]),
+                               float(p[3])) for p in people)
+        self.inputs.put(PEOPLE, Stamped(tracked, FRAME, 0), now_ns=0)
+        self.inputs.put(ROBOT, Stamped(tuple(map(float, robot)), FRAME, 0), now_ns=0)
+        made = self._est.make_map()
+        return made.grid, made.result.costmap.capped(self.config.max_cost).cost
+
+    def close(self) -> None:
+        if self._est is not None:
+            self._est.close()

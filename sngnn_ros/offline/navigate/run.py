@@ -1,0 +1,147 @@
+"""`sngnn navigate`'s run: load the sequences, drive every episode with every layer at every
+cost factor, summarise per sequence and overall with bootstrap intervals, format the table.
+
+Three pieces (set up, loop, report): `load`, `run_benchmark`, `summarise` / `format_table`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..walkers import OBSMAT, folders, read_obsmat
+from .episodes import Crowd, Episode, EpisodeRule, crowd_of, episodes, read_groups
+from .layers import Layer, SocialMap
+from .metrics import METRICS, bootstrap_mean, episode_metrics
+from .planner import PlannerSettings
+from .simulate import SimSettings, simulate, walker_trajectory
+
+__all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
+           "pick", "run_benchmark", "summarise"]
+
+DEFAULT_FACTORS = (1.0, 3.0, 8.0, 20.0)
+WALKER = "walker"  # the human row: the replaced walker's own walk
+
+
+@dataclass(frozen=True)
+class BenchSettings:
+    rule: EpisodeRule = field(default_factory=EpisodeRule)
+    sim: SimSettings = field(default_factory=SimSettings)
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    episodes: int = 0  # at most this many episodes, spread over the sequences (0 = all)
+
+
+def load(data: str | Path, rule: EpisodeRule) -> tuple[dict[str, Crowd], list[Episode]]:
+    """Each sequence folder's crowd (by name) and all their episodes, sequence by sequence."""
+    crowds: dict[str, Crowd] = {}
+    eps: list[Episode] = []
+    for folder in folders(data):
+        crowd = crowd_of(read_obsmat(folder / OBSMAT), read_groups(folder / "groups.txt"),
+                         rule.annotation_s)
+        crowds[folder.name] = crowd
+        eps.extend(episodes(crowd, rule, folder.name))
+    return crowds, eps
+
+
+def pick(eps: Sequence[Episode], cap: int) -> list[Episode]:
+    """At most `cap` episodes evenly spaced through `eps` (every sequence in proportion)."""
+    if cap <= 0 or cap >= len(eps):
+        return list(eps)
+    return [eps[int(i)] for i in np.unique(np.linspace(0, len(eps) - 1, cap).round())]
+
+
+def _episode(ep: Episode, crowd: Crowd, maps: Sequence[SocialMap], factors: Sequence[float],
+             settings: BenchSettings) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The records of one episode (the walker's first) and its paths (key 'LAYER@W')."""
+    key = {"folder": ep.folder, "person": ep.person, "start": ep.start}
+    walk = walker_trajectory(ep, crowd, settings.sim)
+    records = [key | {"layer": WALKER, "factor": None} | episode_metrics(walk, ep, crowd)]
+    paths = {WALKER: walk.xy.tolist()}
+    for social in maps:
+        for w in factors:
+            traj = simulate(ep, crowd, social, replace(settings.planner, factor=w), settings.sim)
+            records.append(key | {"layer": social.layer.name, "factor": w}
+                           | episode_metrics(traj, ep, crowd))
+            paths[f"{social.layer.name}@{w:g}"] = traj.xy.tolist()
+    return records, {"episode": asdict(ep), "paths": paths}
+
+
+def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[float],
+                  settings: BenchSettings = BenchSettings(),
+                  progress: Callable[[int, int, list[dict[str, Any]]], None] | None = None,
+                  keep: int = 0) -> dict[str, Any]:
+    """One record per (episode, layer, factor) and one per episode for the walker; the paths
+    of episode number `keep` (for `figure.draw_episode`). `progress(done, total, records)`
+    after each episode."""
+    crowds, all_eps = load(data, settings.rule)
+    eps = pick(all_eps, settings.episodes)
+    maps = [SocialMap(layer) for layer in layers]
+    records: list[dict[str, Any]] = []
+    kept: dict[str, Any] = {}
+    t0 = time.monotonic()
+    try:
+        for n, ep in enumerate(eps):
+            mine, paths = _episode(ep, crowds[ep.folder], maps, factors, settings)
+            records.extend(mine)
+            kept = paths if n == keep else kept
+            if progress is not None:
+                progress(n + 1, len(eps), records)
+    finally:
+        for social in maps:
+            social.close()
+    return {"data": str(data), "settings": asdict(settings), "episodes_available": len(all_eps),
+            "episodes": len(eps), "layers": [layer.name for layer in layers],
+            "factors": list(factors), "seconds": time.monotonic() - t0, "records": records,
+            "kept": kept}
+
+
+def _rows(records: Sequence[dict[str, Any]]) -> list[tuple[str, float | None]]:
+    seen: dict[tuple[str, float | None], None] = {}
+    for r in records:
+        seen.setdefault((r["layer"], r["factor"]), None)
+    return [k for k in seen if k[0] != WALKER] + [k for k in seen if k[0] == WALKER]
+
+
+def summarise(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (layer, factor), per sequence and overall ('all'): n and each metric's
+    (mean, low, high) over episodes (`bootstrap_mean`)."""
+    out = []
+    for layer, factor in _rows(records):
+        mine = [r for r in records if r["layer"] == layer and r["factor"] == factor]
+        for folder in [*sorted({r["folder"] for r in mine}), "all"]:
+            sel = [r for r in mine if folder in ("all", r["folder"])]
+            out.append({"layer": layer, "factor": factor, "folder": folder, "n": len(sel),
+                        **{m: bootstrap_mean([r[m] for r in sel]) for m in METRICS}})
+    return out
+
+
+COLUMNS = (("success", "success %", 100.0), ("time_to_goal", "time s", 1.0),
+           ("spl", "SPL", 1.0), ("stalled_s", "stalled s", 1.0),
+           ("min_dist", "min dist m", 1.0), ("within_0.5", "<0.5 m %", 100.0),
+           ("within_1.2", "<1.2 m %", 100.0), ("group_passes", "group passes", 1.0),
+           ("jerk", "jerk m/s3", 1.0))
+
+
+def _cell(value: tuple[float, float, float], scale: float) -> str:
+    mean, lo, hi = (scale * v for v in value)
+    digits = 1 if scale == 100.0 or abs(mean) >= 10 else 2
+    return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def format_table(summary: Sequence[dict[str, Any]], folder: str = "all") -> str:
+    """A Markdown table of `summary`'s rows for one sequence (or 'all'): mean [95 % CI]."""
+    head = ["layer", "factor", "n", *[c[1] for c in COLUMNS]]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for row in summary:
+        if row["folder"] != folder:
+            continue
+        factor = "—" if row["factor"] is None else f"{row['factor']:g}"
+        cells = [row["layer"], factor, str(row["n"]),
+                 *[_cell(row[key], scale) for key, _, scale in COLUMNS]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,107 @@
+"""One closed-loop episode of `sngnn navigate`: map, plan, drive, at the node's rate.
+
+At every period ``1 / rate_hz`` (the node's default rate, 5 Hz: 0.2 s) the
+crowd is read at that instant (`Crowd.at`, the walker left out), the layer's
+map is made around the robot (`SocialMap.costs`), the planner plans on it from
+where the robot is (`planner`), and the robot drives for one period
+(`robot.drive`). The episode ends when the robot is within `goal_tolerance`
+of the goal (success) or when `timeout_factor` times the walker's own time
+has passed (timeout). The pedestrians do not react to the robot.
+
+The room is a square of side `room_m`, axis-aligned and centred on the
+midpoint of start and goal: the planning grid, and the room the network is
+given (the sequences annotate none; docs/navigation.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...core.costmap import GridGeometry
+from .episodes import Crowd, Episode
+from .layers import SocialMap
+from .planner import PlannerSettings, cell_costs, plan_path, social_layer
+from .robot import RobotLimits, RobotState, drive
+
+__all__ = ["SimSettings", "Trajectory", "room_of", "simulate", "walker_trajectory"]
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    rate_hz: float = 5.0  # [Hz] map, plan and control rate (the node's rate_hz)
+    timeout_factor: float = 2.0  # the episode times out after this times the walker's time
+    goal_tolerance: float = 0.25  # [m] Nav2's xy_goal_tolerance
+    room_m: float = 16.0  # [m] side of the square room (the planning grid)
+    resolution: float = 0.05  # [m/cell] the planning grid's (the node's map's)
+    max_accel: float = 1.0  # [m/s^2]
+    min_speed: float = 0.5  # [m/s] the robot's top speed is the walker's, at least this
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Where the robot (or the walker) was: times [s] (T,), positions [m] (T, 2)."""
+
+    times: NDArray[np.float64]
+    xy: NDArray[np.float64]
+    reached: bool
+
+
+def room_of(ep: Episode, sim: SimSettings) -> tuple[GridGeometry, NDArray[np.float64]]:
+    """The planning grid (cells on multiples of the resolution, as the node's map's) and the
+    room polygon (4, 2) [m] of an episode."""
+    res = float(np.float32(sim.resolution))  # as grid_for rounds it
+    n = int(round(sim.room_m / res))
+    cx, cy = 0.5 * (ep.start_xy[0] + ep.goal_xy[0]), 0.5 * (ep.start_xy[1] + ep.goal_xy[1])
+    ox = math.floor((cx - 0.5 * n * res) / res + 0.5) * res
+    oy = math.floor((cy - 0.5 * n * res) / res + 0.5) * res
+    x1, y1 = ox + n * res, oy + n * res
+    return GridGeometry(ox, oy, res, n, n), np.array([(ox, oy), (x1, oy), (x1, y1), (ox, y1)])
+
+
+def simulate(ep: Episode, crowd: Crowd, social: SocialMap, planner: PlannerSettings,
+             sim: SimSettings = SimSettings()) -> Trajectory:
+    """The robot's run of episode `ep` on `social`'s maps (module docstring)."""
+    grid, room = room_of(ep, sim)
+    social.start(room)
+    dt, t = sim.dt, ep.start * crowd.dt
+    limits = RobotLimits(max(ep.speed, sim.min_speed), sim.max_accel)
+    gx, gy = ep.goal_xy
+    sx, sy = ep.start_xy
+    state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
+    times, xy = [t], [(sx, sy)]
+    periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / dt))
+    reached = False
+    for _ in range(periods):
+        _, people = crowd.at(t, without=ep.walker)
+        made = social.costs(people, state.pose)
+        layer = social_layer(grid, *(made if made is not None else (None, None)))
+        path = plan_path(grid, cell_costs(grid, layer, people, planner), (state.x, state.y),
+                         ep.goal_xy)
+        state = drive(state, path, ep.goal_xy, limits, dt)
+        t += dt
+        times.append(t)
+        xy.append((state.x, state.y))
+        if math.dist((state.x, state.y), ep.goal_xy) <= sim.goal_tolerance:
+            reached = True
+            break
+    return Trajectory(np.array(times), np.array(xy), reached)
+
+
+def walker_trajectory(ep: Episode, crowd: Crowd, sim: SimSettings = SimSettings()
+                      ) -> Trajectory:
+    """The walker's own walk from start to goal, read at the robot's rate (the human row)."""
+    dt, t0 = sim.dt, ep.start * crowd.dt
+    n = int(round(ep.steps * crowd.dt / dt))
+    times = t0 + dt * np.arange(n + 1)
+    walk = ep.walk(crowd)
+    k = (times - t0) / crowd.dt
+    xy = np.column_stack([np.interp(k, np.arange(len(walk)), walk[:, i]) for i in (0, 1)])
+    return Trajectory(times, xy, True)
