@@ -73,7 +73,7 @@ def test_soak_gets_every_argument_after_its_name(monkeypatch):
 
 def test_help_imports_neither_torch_nor_ros(tmp_path):
     """Building the parser and every command's --help, in a fresh interpreter, leave torch,
-    rclpy, any message package and Optuna unimported (`sngnn --help` stays fast)."""
+    rclpy, any message package, Optuna and scikit-image unimported (`sngnn --help` stays fast)."""
     code = (
         "import contextlib, io, json, sys\n"
         "from sngnn_ros.cli import COMMANDS, build_parser, main\n"
@@ -81,7 +81,7 @@ def test_help_imports_neither_torch_nor_ros(tmp_path):
         "for argv in (['--help'], *([c, '--help'] for c in COMMANDS)):\n"
         "    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
         "        main(list(argv))\n"
-        "heavy = ('torch', 'rclpy', 'optuna', 'sngnn_interfaces')\n"
+        "heavy = ('torch', 'rclpy', 'optuna', 'sngnn_interfaces', 'skimage')\n"
         "tops = {m.split('.')[0] for m in sys.modules}\n"
         "print(json.dumps(sorted(t for t in tops if t in heavy or t.endswith('_msgs'))))\n"
     )

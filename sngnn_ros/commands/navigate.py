@@ -1,0 +1,97 @@
+"""`sngnn navigate`: a robot driven through real crowds on each social layer, closed loop
+(issue 34; docs/navigation.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+HELP = ("closed-loop crowd benchmark: a robot replaces a real walker (obsmat.txt), plans on "
+        "each social layer's map at several cost factors; success, clearance, group passes "
+        "(issue 34)")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ..offline.navigate.layers import DEFAULT_LAYERS
+    from ..offline.navigate.run import DEFAULT_FACTORS
+
+    p.add_argument("--data", required=True, help="a sequence folder with obsmat.txt (and "
+                   "groups.txt), or a folder of them")
+    p.add_argument("--layer", nargs="+", default=list(DEFAULT_LAYERS),
+                   help="layers side by side: none, proxemics, gat or a checkpoint .pt, each "
+                   "with or without +motion (default: " + " ".join(DEFAULT_LAYERS) + ")")
+    p.add_argument("--factors", type=float, nargs="+", default=list(DEFAULT_FACTORS),
+                   help="the planner's social cost factors W: cell cost 1 + W * cost / 252 "
+                   "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
+    p.add_argument("--episodes", type=int, default=0,
+                   help="at most this many episodes, spread over the sequences (default 0: all)")
+    p.add_argument("--figure", help="draw one episode (the crowd, each layer's path at the "
+                   "first factor) to this PNG")
+    p.add_argument("--figure-episode", type=int, default=0,
+                   help="which of the run's episodes --figure draws (default 0: the first)")
+    p.add_argument("--out", help="write the JSON result (every episode's record) to this "
+                   "file, after every episode (partial: true until the run ends)")
+    p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..offline.navigate.planner import NEEDS_SKIMAGE
+
+    try:
+        import skimage.graph  # noqa: F401 - the planner's; a clear message when missing
+    except ModuleNotFoundError:
+        print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
+        return 2
+    from ..offline.navigate.layers import Layer
+    from ..offline.navigate.run import BenchSettings, format_table, run_benchmark, summarise
+
+    t0 = time.monotonic()
+    try:
+        layers = [Layer.parse(s) for s in args.layer]
+        if args.episodes < 0 or not args.factors or min(args.factors) < 0:
+            raise ValueError("--episodes must be >= 0 and --factors >= 0")
+        settings = BenchSettings(episodes=args.episodes)
+        result = run_benchmark(args.data, layers, args.factors, settings,
+                               lambda done, total, records: _progress(args, done, total, records),
+                               keep=args.figure_episode)
+        summary = summarise(result["records"])
+        if args.figure:
+            _draw(args, settings, result)
+    except (OSError, ValueError, RuntimeError) as exc:
+        print(f"sngnn navigate: {exc}", file=sys.stderr)
+        return 2
+    result["summary"] = summary
+    print(f"{result['episodes']} of {result['episodes_available']} episodes of {args.data} "
+          f"in {time.monotonic() - t0:.0f} s; mean [bootstrap 95 % interval] over episodes:")
+    for folder in dict.fromkeys(row["folder"] for row in summary):
+        print(f"\n{folder}:\n" + format_table(summary, folder))
+    result["partial"] = False
+    text = json.dumps(result)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            f.write(text + "\n")
+    if args.json:
+        print(text)
+    return 0
+
+
+def _progress(args: argparse.Namespace, done: int, total: int, records: list) -> None:
+    print(f"episode {done}/{total}", file=sys.stderr, flush=True)
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as f:
+            f.write(json.dumps({"partial": True, "episodes": done, "records": records}) + "\n")
+
+
+def _draw(args: argparse.Namespace, settings, result: dict) -> None:
+    from ..offline.navigate.figure import draw_episode
+    from ..offline.navigate.run import load
+
+    if not result["kept"]:
+        raise ValueError(f"--figure-episode {args.figure_episode}: the run has "
+                         f"{result['episodes']} episodes")
+    crowds, _ = load(args.data, settings.rule)
+    kept = result["kept"]
+    draw_episode(kept, crowds[kept["episode"]["folder"]], args.factors[0], args.figure)
+    print(f"wrote {args.figure}")

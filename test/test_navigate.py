@@ -1,0 +1,223 @@
+"""`sngnn navigate` (sngnn_ros.offline.navigate): the episode rule, Nav2's reading of the map,
+the metrics against hand-computed values, and the closed loop on a tiny synthetic crowd.
+
+Every test makes its own data in tmp_path (no ../shared); the closed-loop tests skip
+without scikit-image (the ``bench`` extra).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sngnn_ros.offline.navigate.episodes import EpisodeRule, crowd_of, episodes, read_groups
+from sngnn_ros.offline.navigate.metrics import bootstrap_mean, episode_metrics, segments_cross
+from sngnn_ros.offline.navigate.planner import nav2_cost
+from sngnn_ros.offline.navigate.simulate import Trajectory
+from sngnn_ros.offline.walkers import read_obsmat
+
+needs_skimage = pytest.mark.skipif(importlib.util.find_spec("skimage") is None,
+                                   reason="scikit-image (the bench extra) is not installed")
+STEP = 10  # frames between annotations (0.4 s)
+
+
+def write_sequence(folder: Path, tracks: dict[int, list[tuple[float, float]]],
+                   first: dict[int, int] | None = None, groups: tuple[tuple[int, ...], ...] = ()
+                   ) -> Path:
+    """An obsmat.txt of `tracks` (id -> positions, one per annotation from step first[id]),
+    velocities the position difference to the next annotation / 0.4 s (as UCY's)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = []
+    for pid, pts in tracks.items():
+        k0 = (first or {}).get(pid, 0)
+        xy = np.asarray(pts, dtype=np.float64)
+        vel = np.vstack([np.diff(xy, axis=0) / 0.4, np.zeros((1, 2))]) if len(xy) > 1 \
+            else np.zeros((1, 2))
+        for k, ((x, y), (vx, vy)) in enumerate(zip(xy, vel, strict=True)):
+            lines.append(f"{(k0 + k) * STEP + 1} {pid} {x} 0 {y} {vx} 0 {vy}")
+    (folder / "obsmat.txt").write_text("\n".join(lines) + "\n")
+    (folder / "groups.txt").write_text("".join(" ".join(map(str, g)) + "\n" for g in groups))
+    return folder
+
+
+def walk(x0: float, y0: float, vx: float, vy: float, n: int = 25) -> list[tuple[float, float]]:
+    return [(x0 + vx * 0.4 * k, y0 + vy * 0.4 * k) for k in range(n)]
+
+
+def gap_crowd(folder: Path) -> Path:
+    """Two walkers through a 1.6 m gap between two people standing at x = 3 (a group): one
+    along +x, then, after the first one's episode has timed out, one along -x."""
+    return write_sequence(folder, {
+        1: walk(0.0, 0.0, 1.25, 0.0, n=13),  # 6 m in 12 steps (4.8 s), through the gap
+        2: walk(6.0, 0.1, -1.25, 0.0, n=13),  # from step 26 (10.4 s) on
+        3: [(3.0, 0.8)] * 40, 4: [(3.0, -0.8)] * 40,
+    }, first={2: 26}, groups=((3, 4),))
+
+
+# ------------------------------------------------------------------ Nav2 and the episode rule
+def test_nav2_reads_the_map_as_the_static_layer_does():
+    """StaticLayer::interpretValue with trinary_costmap false: v * 254 / 100 truncated, 100
+    lethal, unknown free (track_unknown_space false)."""
+    got = nav2_cost(np.array([-1, 0, 1, 50, 99, 100], np.int8))
+    assert got.tolist() == [0, 0, 2, 127, 251, 254]
+
+
+def test_episode_rule_picks_walkers_with_people_near_them(tmp_path):
+    folder = write_sequence(tmp_path / "seq", {
+        1: walk(0.0, 0.0, 1.0, 0.0),  # 4.8 m with 2 and 3 near: an episode
+        2: walk(0.0, 1.5, 1.0, 0.0),  # its companion: 1.5 m away all along, 3 too: an episode
+        3: [(2.0, -1.0)] * 25,  # stands: not a walker
+        4: walk(0.0, 40.0, 1.0, 0.0),  # walks alone: nobody near
+        5: walk(0.0, 0.5, 1.0, 0.0, n=6),  # leaves before 12 steps
+        6: walk(0.0, -0.5, 0.2, 0.0),  # 0.96 m in 12 steps: too short a walk
+    }, first={4: 3})
+    crowd = crowd_of(read_obsmat(folder / "obsmat.txt"), read_groups(folder / "groups.txt"))
+    eps = episodes(crowd, EpisodeRule(), "seq")
+    assert [e.person for e in eps] == [1, 2]
+    first = eps[0]
+    assert first.start == 0 and first.steps == 12
+    assert first.start_xy == (0.0, 0.0)
+    assert first.goal_xy == pytest.approx((4.8, 0.0))
+    assert first.speed == pytest.approx(1.0)
+    # 6 qualifies once a shorter walk does; 1 has four people near it (2, 3, 5, 6), 2 two
+    assert [e.person for e in episodes(crowd, EpisodeRule(min_distance=0.5), "seq")] == [1, 2, 6]
+    assert [e.person for e in episodes(crowd, EpisodeRule(min_near=3), "seq")] == [1]
+    assert [e.person for e in episodes(crowd, EpisodeRule(min_near=5), "seq")] == []
+
+
+def test_crowd_is_read_between_annotations(tmp_path):
+    folder = write_sequence(tmp_path / "seq", {1: walk(0.0, 0.0, 1.0, 0.5, n=3),
+                                               2: [(5.0, 5.0)] * 2}, first={2: 1})
+    crowd = crowd_of(read_obsmat(folder / "obsmat.txt"))
+    rows, state = crowd.at(0.2)  # half way between annotations 0 and 1; 2 not there yet
+    assert rows.tolist() == [0]
+    np.testing.assert_allclose(state[0, :4], [0.2, 0.1, 1.0, 0.5])
+    assert state[0, 4] == pytest.approx(math.atan2(0.5, 1.0))
+    rows, _ = crowd.at(0.6, without=0)
+    assert rows.tolist() == [1]
+    assert crowd.at(5.0)[0].tolist() == []  # after the last annotation nobody is there
+
+
+# ------------------------------------------------------------------ metrics by hand
+def _straight(folder: Path) -> tuple:
+    crowd = crowd_of(read_obsmat(gap_crowd(folder) / "obsmat.txt"),
+                     read_groups(folder / "groups.txt"))
+    ep = episodes(crowd, EpisodeRule(), "seq")[0]
+    return crowd, ep
+
+
+def test_metrics_of_a_hand_made_path_equal_hand_computed_values(tmp_path):
+    crowd, ep = _straight(tmp_path / "seq")
+    # straight along y = 0 from (0, 0) at 1 m/s for 4 s, then 1 s standing still, reaching
+    # (4, 0) only: a timeout; the standers are at (3, +-0.8)
+    times = 0.2 * np.arange(26)
+    x = np.minimum(times, 4.0)
+    traj = Trajectory(times, np.column_stack([x, np.zeros_like(x)]), reached=False)
+    m = episode_metrics(traj, ep, crowd)
+    assert m["success"] == 0.0 and m["timeout"] == 1.0 and math.isnan(m["time_to_goal"])
+    assert m["path_length"] == pytest.approx(4.0)
+    assert m["spl"] == 0.0
+    assert m["stalled_s"] == pytest.approx(1.0)
+    # the nearest people are the standers at (3, +-0.8) (the other walker comes later)
+    near = [math.hypot(xr - 3.0, 0.8) for xr in x]
+    assert min(near) == 0.8
+    assert m["min_dist"] == pytest.approx(min(near), abs=1e-9)
+    assert m["within_0.5"] == 0.0
+    # within 1.2 m while |x - 3| < sqrt(1.2^2 - 0.8^2) = 0.894: x = 2.2, 2.4, ..., 3.8
+    assert m["within_1.2"] == pytest.approx(9 / 26)
+    assert m["within_1.2"] == pytest.approx(np.mean(np.array(near) < 1.2))
+    assert m["group_passes"] == 1.0  # between 3 and 4, once
+    assert m["heading_changes"] == pytest.approx(0.0)
+    done = Trajectory(times[:21], np.column_stack([x[:21] * 1.5, np.zeros(21)]), reached=True)
+    ok = episode_metrics(done, ep, crowd)
+    assert ok["time_to_goal"] == pytest.approx(4.0)
+    assert ok["spl"] == pytest.approx(6.0 / 6.0)  # 6 m travelled, 6 m straight
+
+
+def test_a_pass_is_a_crossing_of_the_line_between_members():
+    a0, a1 = np.array([0.0, 0.0]), np.array([4.0, 0.0])
+    b0 = np.array([[2.0, -1.0], [2.0, 0.5], [5.0, -1.0]])
+    b1 = np.array([[2.0, 1.0], [2.0, 2.0], [5.0, 1.0]])
+    assert segments_cross(a0, a1, b0, b1).tolist() == [True, False, False]
+
+
+def test_bootstrap_interval_brackets_the_mean():
+    assert bootstrap_mean([2.0] * 10) == (2.0, 2.0, 2.0)
+    mean, lo, hi = bootstrap_mean([0.0, 1.0] * 20)
+    assert mean == 0.5 and lo < 0.5 < hi and hi - lo < 0.5
+    assert bootstrap_mean([1.0, math.nan, 3.0])[0] == 2.0  # failures carry no time
+    assert all(math.isnan(v) for v in bootstrap_mean([math.nan]))
+
+
+# ------------------------------------------------------------------ the closed loop
+@pytest.fixture(scope="module")
+def gap_run(tmp_path_factory):
+    from sngnn_ros.offline.navigate.layers import Layer
+    from sngnn_ros.offline.navigate.run import run_benchmark
+
+    folder = gap_crowd(tmp_path_factory.mktemp("crowd") / "seq")
+    layers = [Layer.parse(s) for s in ("none", "proxemics", "gat")]
+    return run_benchmark(folder, layers, [20.0], keep=0)
+
+
+def _record(run: dict, layer: str, person: int = 1) -> dict:
+    return next(r for r in run["records"] if r["layer"] == layer and r["person"] == person)
+
+
+@needs_skimage
+def test_without_a_social_layer_the_robot_goes_straight_through_the_gap(gap_run):
+    path = np.asarray(gap_run["kept"]["paths"]["none@20"])
+    assert np.abs(path[:, 1]).max() < 0.1  # along y = 0, between the two at (3, +-0.8)
+    rec = _record(gap_run, "none")
+    assert rec["success"] == 1.0 and rec["group_passes"] == 1.0
+    assert rec["path_length"] == pytest.approx(6.0, abs=0.3)
+
+
+@needs_skimage
+@pytest.mark.parametrize("layer", ["proxemics", "gat"])
+def test_a_social_layer_at_a_high_factor_keeps_the_robot_further_from_people(gap_run, layer):
+    plain, social = _record(gap_run, "none"), _record(gap_run, layer)
+    assert social["success"] == 1.0
+    assert social["min_dist"] > plain["min_dist"] + 0.2
+    assert social["within_1.2"] < plain["within_1.2"]
+    assert social["group_passes"] == 0.0  # around the pair, not between them
+    assert social["path_length"] > plain["path_length"]
+
+
+@needs_skimage
+def test_cli_runs_on_a_tiny_folder(tmp_path):
+    from sngnn_ros.cli import main
+
+    gap_crowd(tmp_path / "data" / "seq")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        rc = main(["navigate", "--data", str(tmp_path / "data"), "--episodes", "2",
+                   "--layer", "none", "proxemics+motion", "--factors", "3", "--json",
+                   "--figure", str(tmp_path / "ep.png")])
+    assert rc == 0
+    result = json.loads(out.getvalue().strip().splitlines()[-1])
+    assert result["episodes"] == 2 and result["partial"] is False
+    rows = {(r["layer"], r["folder"]) for r in result["summary"]}
+    assert rows == {(layer, folder) for layer in ("none", "proxemics+motion", "walker")
+                    for folder in ("seq", "all")}
+    assert (tmp_path / "ep.png").stat().st_size > 0
+    assert "| none | 3 | 2 |" in out.getvalue()
+
+
+def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
+    from sngnn_ros.cli import main
+
+    gap_crowd(tmp_path / "seq")
+    if importlib.util.find_spec("skimage") is None:
+        assert main(["navigate", "--data", str(tmp_path / "seq")]) == 2
+        assert "scikit-image" in capsys.readouterr().err
+        return
+    assert main(["navigate", "--data", str(tmp_path / "seq"), "--layer", "gaussian"]) == 2
+    assert "none, proxemics, gat" in capsys.readouterr().err
