@@ -200,7 +200,7 @@ def test_cli_runs_on_a_tiny_folder(tmp_path):
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
         rc = main(["navigate", "--data", str(tmp_path / "data"), "--episodes", "2",
                    "--layer", "none", "proxemics+motion", "--factors", "3", "--json",
-                   "--figure", str(tmp_path / "ep.png")])
+                   "--figure", str(tmp_path / "ep.png"), "--out", str(tmp_path / "r.json")])
     assert rc == 0
     result = json.loads(out.getvalue().strip().splitlines()[-1])
     assert result["episodes"] == 2 and result["partial"] is False
@@ -209,6 +209,13 @@ def test_cli_runs_on_a_tiny_folder(tmp_path):
                     for folder in ("seq", "all")}
     assert (tmp_path / "ep.png").stat().st_size > 0
     assert "| none | 3 | 2 |" in out.getvalue()
+    again = io.StringIO()  # the saved result reported again, without running
+    with contextlib.redirect_stdout(again):
+        assert main(["navigate", "--from", str(tmp_path / "r.json"), "--json",
+                     "--curves", str(tmp_path / "curves.png")]) == 0
+    reported = json.loads(again.getvalue().strip().splitlines()[-1])
+    assert json.dumps(reported["summary"]) == json.dumps(result["summary"])  # NaN == NaN
+    assert (tmp_path / "curves.png").stat().st_size > 0
 
 
 def test_cli_refuses_an_unknown_layer(tmp_path, capsys):

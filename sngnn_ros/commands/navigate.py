@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
-import time
 
 HELP = ("closed-loop crowd benchmark: a robot replaces a real walker (obsmat.txt), plans on "
         "each social layer's map at several cost factors; success, clearance, group passes "
@@ -17,8 +17,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..offline.navigate.layers import DEFAULT_LAYERS
     from ..offline.navigate.run import DEFAULT_FACTORS
 
-    p.add_argument("--data", required=True, help="a sequence folder with obsmat.txt (and "
-                   "groups.txt), or a folder of them")
+    p.add_argument("--data", help="a sequence folder with obsmat.txt (and groups.txt), or a "
+                   "folder of them")
     p.add_argument("--layer", nargs="+", default=list(DEFAULT_LAYERS),
                    help="layers side by side: none, proxemics, gat or a checkpoint .pt, each "
                    "with or without +motion (default: " + " ".join(DEFAULT_LAYERS) + ")")
@@ -33,43 +33,39 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="which of the run's episodes --figure draws (default 0: the first)")
     p.add_argument("--out", help="write the JSON result (every episode's record) to this "
                    "file, after every episode (partial: true until the run ends)")
+    p.add_argument("--curves", help="draw the trade-off curves (SPL against the time near "
+                   "people, each layer through its factors) to this PNG")
+    p.add_argument("--from", dest="from_file", help="report a result saved by --out (partial "
+                   "or whole) instead of running: tables, --curves, --figure")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..offline.navigate.planner import NEEDS_SKIMAGE
+    from ..offline.navigate.run import format_table, summarise
 
     try:
-        import skimage.graph  # noqa: F401 - the planner's; a clear message when missing
-    except ModuleNotFoundError:
-        print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
-        return 2
-    from ..offline.navigate.layers import Layer
-    from ..offline.navigate.run import BenchSettings, format_table, run_benchmark, summarise
-
-    t0 = time.monotonic()
-    try:
-        layers = [Layer.parse(s) for s in args.layer]
-        if args.episodes < 0 or not args.factors or min(args.factors) < 0:
-            raise ValueError("--episodes must be >= 0 and --factors >= 0")
-        settings = BenchSettings(episodes=args.episodes)
-        result = run_benchmark(args.data, layers, args.factors, settings,
-                               lambda done, total, records: _progress(args, done, total, records),
-                               keep=args.figure_episode)
+        result = _load(args.from_file) if args.from_file else _simulate(args)
+        if result is None:
+            return 2
         summary = summarise(result["records"])
         if args.figure:
-            _draw(args, settings, result)
-    except (OSError, ValueError, RuntimeError) as exc:
+            _draw(args, result)
+        if args.curves:
+            from ..offline.navigate.figure import draw_curves
+
+            print(f"wrote {draw_curves(summary, args.curves)}")
+    except (OSError, ValueError, RuntimeError, KeyError) as exc:
         print(f"sngnn navigate: {exc}", file=sys.stderr)
         return 2
     result["summary"] = summary
-    print(f"{result['episodes']} of {result['episodes_available']} episodes of {args.data} "
-          f"in {time.monotonic() - t0:.0f} s; mean [bootstrap 95 % interval] over episodes:")
+    done = "partial: " if result.get("partial") else ""
+    print(f"{done}{result['episodes']} episodes of {result.get('data', '?')} in "
+          f"{result.get('seconds', math.nan):.0f} s; mean [bootstrap 95 % interval] over "
+          "episodes:")
     for folder in dict.fromkeys(row["folder"] for row in summary):
         print(f"\n{folder}:\n" + format_table(summary, folder))
-    result["partial"] = False
     text = json.dumps(result)
-    if args.out:
+    if args.out and not args.from_file:
         with open(args.out, "w", encoding="utf-8") as f:
             f.write(text + "\n")
     if args.json:
@@ -77,21 +73,56 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> dict | None:
+    """Run the benchmark the flags ask for (None: scikit-image is missing, said why)."""
+    from ..offline.navigate.planner import NEEDS_SKIMAGE
+
+    try:
+        import skimage.graph  # noqa: F401 - the planner's; a clear message when missing
+    except ModuleNotFoundError:
+        print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
+        return None
+    from ..offline.navigate.layers import Layer
+    from ..offline.navigate.run import BenchSettings, run_benchmark
+
+    if not args.data:
+        raise ValueError("--data is needed (or --from a saved result)")
+    layers = [Layer.parse(s) for s in args.layer]
+    if args.episodes < 0 or not args.factors or min(args.factors) < 0:
+        raise ValueError("--episodes must be >= 0 and --factors >= 0")
+    result = run_benchmark(args.data, layers, args.factors, BenchSettings(episodes=args.episodes),
+                           lambda done, total, records: _progress(args, done, total, records),
+                           keep=args.figure_episode)
+    result["partial"] = False
+    return result
+
+
+def _load(path: str) -> dict:
+    with open(path, encoding="utf-8") as f:
+        result = json.load(f)
+    if not isinstance(result, dict) or not isinstance(result.get("records"), list):
+        raise ValueError(f"{path}: not a result of sngnn navigate --out")
+    return result
+
+
 def _progress(args: argparse.Namespace, done: int, total: int, records: list) -> None:
     print(f"episode {done}/{total}", file=sys.stderr, flush=True)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
-            f.write(json.dumps({"partial": True, "episodes": done, "records": records}) + "\n")
+            f.write(json.dumps({"partial": True, "data": args.data, "episodes": done,
+                                "records": records}) + "\n")
 
 
-def _draw(args: argparse.Namespace, settings, result: dict) -> None:
+def _draw(args: argparse.Namespace, result: dict) -> None:
+    from ..offline.navigate.episodes import EpisodeRule
     from ..offline.navigate.figure import draw_episode
     from ..offline.navigate.run import load
 
-    if not result["kept"]:
-        raise ValueError(f"--figure-episode {args.figure_episode}: the run has "
-                         f"{result['episodes']} episodes")
-    crowds, _ = load(args.data, settings.rule)
-    kept = result["kept"]
-    draw_episode(kept, crowds[kept["episode"]["folder"]], args.factors[0], args.figure)
+    kept = result.get("kept")
+    if not kept:
+        raise ValueError("--figure: the result keeps no episode's paths (a partial one, or "
+                         f"--figure-episode past its {result['episodes']} episodes)")
+    rule = EpisodeRule(**result["settings"]["rule"])
+    crowds, _ = load(args.data or result["data"], rule)
+    draw_episode(kept, crowds[kept["episode"]["folder"]], result["factors"][0], args.figure)
     print(f"wrote {args.figure}")

@@ -18,7 +18,7 @@ import numpy as np
 from .episodes import Crowd
 from .run import WALKER
 
-__all__ = ["draw_episode"]
+__all__ = ["draw_curves", "draw_episode"]
 
 COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
 
@@ -75,6 +75,43 @@ def draw_episode(kept: dict[str, Any], crowd: Crowd, factor: float, output: str 
     ax.set_title(f"{ep['folder']}, person {ep['person']}: others' tracks over "
                  f"{2 * ep['steps'] * crowd.dt:.1f} s (dot: start, ring: end)", fontsize=9)
     ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    out = Path(output)
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def draw_curves(summary: list[dict[str, Any]], output: str | Path, folder: str = "all",
+                *, dpi: int = 120) -> Path:
+    """The trade-off curves of `run.summarise`'s rows for one sequence (or 'all'): SPL against
+    the time within 1.2 m and within 0.5 m of anyone, one line per layer through its cost
+    factors, the walker a point; bars: the bootstrap 95 % intervals."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = [r for r in summary if r["folder"] == folder]
+    layers = list(dict.fromkeys(r["layer"] for r in rows))
+    fig = Figure(figsize=(9.6, 4.2))
+    FigureCanvasAgg(fig)
+    for i, metric in enumerate(("within_1.2", "within_0.5")):
+        ax = fig.add_subplot(1, 2, i + 1)
+        for name, colour in zip(layers, ("k", *COLOURS), strict=False):
+            mine = [r for r in rows if r["layer"] == name]
+            x = np.array([r["spl"] for r in mine])
+            y = 100 * np.array([r[metric] for r in mine])
+            ax.errorbar(x[:, 0], y[:, 0], xerr=np.abs(x[:, 1:].T - x[:, 0]),
+                        yerr=np.abs(y[:, 1:].T - y[:, 0]), color=colour, marker="o", ms=4,
+                        lw=1.2, capsize=2, label=name if name != WALKER else "the walker")
+            for r, xi, yi in zip(mine, x[:, 0], y[:, 0], strict=True):
+                if r["factor"] is not None:
+                    ax.annotate(f"{r['factor']:g}", (xi, yi), fontsize=6,
+                                xytext=(3, 3), textcoords="offset points")
+        ax.set_xlabel("SPL (higher: reaches the goal on a shorter path)")
+        ax.set_ylabel(f"% of the time within {metric.split('_')[1]} m of anyone")
+        ax.grid(alpha=0.3)
+    fig.axes[0].legend(fontsize=7)
+    fig.suptitle(f"{folder}: each layer through its cost factors W (labels); mean and 95 % "
+                 "interval over episodes", fontsize=9)
     fig.tight_layout()
     out = Path(output)
     fig.savefig(out, dpi=dpi)
