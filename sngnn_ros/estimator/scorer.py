@@ -35,6 +35,7 @@ torch ("terminate called without an active exception", SIGABRT, issue #25).
 
 from __future__ import annotations
 
+import _thread
 import atexit
 import multiprocessing as mp
 import os
@@ -396,11 +397,15 @@ def _start_shielded(proc: Any) -> str | None:
         finally:
             done.set()
 
-    threading.Thread(target=start, name="sngnn-spawn", daemon=True).start()
+    # one C call, not threading.Thread.start, whose own wait for the thread an interrupt
+    # can cut short after the thread began: here the start has either not begun or runs
+    _thread.start_new_thread(start, ())
     interrupt: KeyboardInterrupt | None = None
-    while not done.is_set():
-        try:
-            done.wait(0.05)
+    while True:
+        try:  # the loop's test inside the try too: a signal's handler runs at any Python
+            while not done.is_set():  # call, done.is_set() included
+                done.wait(0.05)
+            break
         except KeyboardInterrupt as exc:  # a stop: finish the start first
             interrupt = exc
     if failure:
