@@ -228,3 +228,38 @@ def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
         return
     assert main(["navigate", "--data", str(tmp_path / "seq"), "--layer", "gaussian"]) == 2
     assert "none, proxemics, gat" in capsys.readouterr().err
+
+
+@needs_skimage
+def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
+    from sngnn_ros.cli import main
+
+    write_sequence(tmp_path / "data" / "seq", {  # three walkers abreast past two standing
+        1: walk(0.0, 0.0, 1.0, 0.0), 2: walk(0.0, 1.5, 1.0, 0.0), 3: walk(0.0, -1.5, 1.0, 0.0),
+        4: [(2.0, 0.8)] * 25, 5: [(2.0, -0.8)] * 25})
+    common = ["navigate", "--data", str(tmp_path / "data"), "--layer", "none",
+              "--factors", "3", "--json"]
+
+    def run(*extra: str) -> dict:
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+            assert main([*extra]) == 0
+        return json.loads(out.getvalue().strip().splitlines()[-1])
+
+    whole = run(*common)
+    assert whole["episodes"] >= 3  # so that both shards hold episodes, one of them two
+    for k in (0, 1):
+        part = run(*common, "--shard", f"{k}/2", "--out", str(tmp_path / f"s{k}.json"))
+        assert part["episodes"] == len(range(k, whole["episodes"], 2))
+    joined = run("navigate", "--json", "--from", str(tmp_path / "s1.json"),
+                 str(tmp_path / "s0.json"))
+    assert joined["episodes"] == whole["episodes"]
+    assert json.dumps(joined["records"]) == json.dumps(whole["records"])  # order; NaN == NaN
+    assert json.dumps(joined["summary"]) == json.dumps(whole["summary"])
+    with contextlib.redirect_stderr(io.StringIO()) as err:  # one shard twice: refused
+        assert main(["navigate", "--from", str(tmp_path / "s0.json"),
+                     str(tmp_path / "s0.json")]) == 2
+    assert "shards 0/2 .. 1/2" in err.getvalue()
+    with contextlib.redirect_stderr(io.StringIO()) as err:
+        assert main([*common, "--shard", "2/2"]) == 2
+    assert "0 <= K < N" in err.getvalue()

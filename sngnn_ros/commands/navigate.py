@@ -27,6 +27,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
     p.add_argument("--episodes", type=int, default=0,
                    help="at most this many episodes, spread over the sequences (default 0: all)")
+    p.add_argument("--shard", default="0/1", metavar="K/N",
+                   help="run only the K-th of N interleaved parts of the episodes (0-based; "
+                   "default 0/1: all), to split a run over processes; join the parts' --out "
+                   "files with --from A.json B.json ...")
     p.add_argument("--figure", help="draw one episode (the crowd, each layer's path at the "
                    "first factor) to this PNG")
     p.add_argument("--figure-episode", type=int, default=0,
@@ -35,8 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "file, after every episode (partial: true until the run ends)")
     p.add_argument("--curves", help="draw the trade-off curves (SPL against the time near "
                    "people, each layer through its factors) to this PNG")
-    p.add_argument("--from", dest="from_file", help="report a result saved by --out (partial "
-                   "or whole) instead of running: tables, --curves, --figure")
+    p.add_argument("--from", dest="from_file", nargs="+", help="report results saved by --out "
+                   "(partial or whole; several: the shards of one run, joined) instead of "
+                   "running: tables, --curves, --figure")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
 
 
@@ -90,27 +95,52 @@ def _simulate(args: argparse.Namespace) -> dict | None:
     layers = [Layer.parse(s) for s in args.layer]
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
-    result = run_benchmark(args.data, layers, args.factors, BenchSettings(episodes=args.episodes),
-                           lambda done, total, records: _progress(args, done, total, records),
+    shard = parse_shard(args.shard)
+    names = [layer.name for layer in layers]
+    result = run_benchmark(args.data, layers, args.factors,
+                           BenchSettings(episodes=args.episodes, shard=shard),
+                           lambda done, total, records: _progress(args, names, shard, done,
+                                                                  total, records),
                            keep=args.figure_episode)
     result["partial"] = False
     return result
 
 
-def _load(path: str) -> dict:
-    with open(path, encoding="utf-8") as f:
-        result = json.load(f)
-    if not isinstance(result, dict) or not isinstance(result.get("records"), list):
-        raise ValueError(f"{path}: not a result of sngnn navigate --out")
-    return result
+def parse_shard(text: str) -> tuple[int, int]:
+    """'K/N' as (K, N), 0 <= K < N."""
+    try:
+        k, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise ValueError(f"--shard {text!r}: expected K/N, e.g. 0/2") from None
+    if not 0 <= k < n:
+        raise ValueError(f"--shard {text!r}: needs 0 <= K < N")
+    return k, n
 
 
-def _progress(args: argparse.Namespace, done: int, total: int, records: list) -> None:
+def _load(paths: list[str]) -> dict:
+    """One saved result, or the shards of one run joined (their records, in episode order)."""
+    parts = []
+    for path in paths:
+        with open(path, encoding="utf-8") as f:
+            part = json.load(f)
+        if not isinstance(part, dict) or not isinstance(part.get("records"), list):
+            raise ValueError(f"{path}: not a result of sngnn navigate --out")
+        parts.append(part)
+    if len(parts) == 1:
+        return parts[0]
+    from ..offline.navigate.run import join_shards
+
+    return join_shards(parts)
+
+
+def _progress(args: argparse.Namespace, names: list[str], shard: tuple[int, int], done: int,
+              total: int, records: list) -> None:
     print(f"episode {done}/{total}", file=sys.stderr, flush=True)
     if args.out:
         with open(args.out, "w", encoding="utf-8") as f:
             f.write(json.dumps({"partial": True, "data": args.data, "episodes": done,
-                                "records": records}) + "\n")
+                                "layers": names, "factors": args.factors,
+                                "shard": list(shard), "records": records}) + "\n")
 
 
 def _draw(args: argparse.Namespace, result: dict) -> None:

@@ -6,6 +6,7 @@ Three pieces (set up, loop, report): `load`, `run_benchmark`, `summarise` / `for
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -22,7 +23,7 @@ from .planner import PlannerSettings
 from .simulate import SimSettings, simulate, walker_trajectory
 
 __all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
-           "pick", "run_benchmark", "summarise"]
+           "join_shards", "pick", "run_benchmark", "summarise"]
 
 DEFAULT_FACTORS = (1.0, 3.0, 8.0, 20.0)
 WALKER = "walker"  # the human row: the replaced walker's own walk
@@ -34,6 +35,7 @@ class BenchSettings:
     sim: SimSettings = field(default_factory=SimSettings)
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     episodes: int = 0  # at most this many episodes, spread over the sequences (0 = all)
+    shard: tuple[int, int] = (0, 1)  # (k, n): only episodes k, k + n, k + 2n, ... of those
 
 
 def load(data: str | Path, rule: EpisodeRule) -> tuple[dict[str, Crowd], list[Episode]]:
@@ -79,7 +81,8 @@ def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[f
     of episode number `keep` (for `figure.draw_episode`). `progress(done, total, records)`
     after each episode."""
     crowds, all_eps = load(data, settings.rule)
-    eps = pick(all_eps, settings.episodes)
+    k, n_shards = settings.shard
+    eps = pick(all_eps, settings.episodes)[k::n_shards]
     maps = [SocialMap(layer) for layer in layers]
     records: list[dict[str, Any]] = []
     kept: dict[str, Any] = {}
@@ -96,8 +99,46 @@ def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[f
             social.close()
     return {"data": str(data), "settings": asdict(settings), "episodes_available": len(all_eps),
             "episodes": len(eps), "layers": [layer.name for layer in layers],
-            "factors": list(factors), "seconds": time.monotonic() - t0, "records": records,
+            "factors": list(factors), "shard": list(settings.shard),
+            "seconds": time.monotonic() - t0, "records": records,
             "kept": kept}
+
+
+def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The `run_benchmark` results (or partial ones) of one run's shards, shard k of n holding
+    episodes k, k + n, ... of the run's list, as one result in the list's order."""
+    first = parts[0]
+    for part in parts[1:]:
+        if any(part.get(key) != first.get(key) for key in ("data", "layers", "factors")):
+            raise ValueError("--from: the shards are of different runs (data, layers, factors)")
+    shards = sorted(tuple(p.get("shard", (0, 1))) for p in parts)
+    n = shards[0][1]
+    if shards != [(k, n) for k in range(n)]:
+        raise ValueError(f"--from: expected the shards 0/{n} .. {n - 1}/{n} once each, "
+                         f"got {', '.join(f'{k}/{m}' for k, m in shards)}")
+    by_shard = {tuple(p.get("shard", (0, 1)))[0]: _by_episode(p["records"]) for p in parts}
+    records: list[dict[str, Any]] = []
+    for i in range(max(len(eps) for eps in by_shard.values())):
+        for k in range(n):  # episode i * n + k of the run
+            if i < len(by_shard[k]):
+                records.extend(by_shard[k][i])
+    return first | {"records": records, "episodes": sum(p["episodes"] for p in parts),
+                    "seconds": max(p.get("seconds", math.nan) for p in parts),
+                    "partial": any(p.get("partial", False) for p in parts), "shard": [0, 1],
+                    "kept": next((p["kept"] for p in parts if p.get("kept")), {})}
+
+
+def _by_episode(records: Sequence[dict[str, Any]]) -> list[list[dict[str, Any]]]:
+    """Records grouped by episode, in order (an episode's records are consecutive)."""
+    groups: list[list[dict[str, Any]]] = []
+    last = None
+    for r in records:
+        key = (r["folder"], r["person"], r["start"])
+        if key != last:
+            groups.append([])
+            last = key
+        groups[-1].append(r)
+    return groups
 
 
 def _rows(records: Sequence[dict[str, Any]]) -> list[tuple[str, float | None]]:
