@@ -13,7 +13,10 @@ With --socnav FILE, the round trip of every scene's room instead: the polygon
 drawn into a 0.05 m map (walls occupied, outside unknown), the room derived
 back from it at the robot's position, and the node's default costmap (8 m at
 0.05 m around the robot, its yaw) and score at the robot made with each;
-prints the share of cells within 2 cost units and both MSEs against the labels.
+prints the share of cells within 2 cost units and both MSEs against the labels,
+and the scenes whose derived room leaves out some of the polygon's cells; with
+--picture, draws those scenes (the derived room green, the rest of the
+polygon's free space white, outside grey).
 A command of its own (not `sngnn`): docs/rooms.md.
 """
 
@@ -73,7 +76,7 @@ def picture(house: OccupancyMap, rooms: list, path: Path) -> None:
     Image.fromarray(crop).resize((crop.shape[1] * 2, crop.shape[0] * 2), Image.NEAREST).save(path)
 
 
-def socnav_round_trip(path: Path) -> dict[str, float]:
+def socnav_round_trip(path: Path, picture_path: Path | None = None) -> dict[str, object]:
     """The room of each scene of `path` as given and as derived from its drawing (module doc)."""
     from dataclasses import replace
 
@@ -93,9 +96,14 @@ def socnav_round_trip(path: Path) -> dict[str, float]:
                          in_process=True, nearest=cfg.nearest)
     close = n_cells = worst = 0
     errors: dict[str, list[float]] = {"polygon": [], "map": []}
+    cut: list[tuple[int, object, object]] = []  # (scene, its drawing, the derived room)
     try:
         for k, ls in enumerate(read_socnav1(path)):
-            derived = derive_room(draw_room(ls.scene.room), *robot[:2]).polygon
+            drawn = draw_room(ls.scene.room)
+            got = derive_room(drawn, *robot[:2])
+            derived = got.polygon
+            if _left_out(drawn, got):
+                cut.append((k, drawn, got))
             costs = []
             for name, room in (("polygon", ls.scene.room), ("map", derived)):
                 scene = replace(ls.scene, room=learned_room(room, bounds))
@@ -110,9 +118,50 @@ def socnav_round_trip(path: Path) -> dict[str, float]:
     finally:
         scorer.close()
     mse = {k: float(np.mean(v)) for k, v in errors.items()}
+    if picture_path is not None:
+        cut_picture(cut, picture_path)
     return {"scenes": len(errors["map"]), "cells_within_2_percent": 100.0 * close / n_cells,
             "worst_cell": worst, "mse_polygon": mse["polygon"], "mse_map": mse["map"],
-            "mse_difference": mse["map"] - mse["polygon"]}
+            "mse_difference": mse["map"] - mse["polygon"],
+            "scenes_cut": {str(k): round(100.0 * _left_out(d, g) / int((d.cells == 0).sum()), 1)
+                           for k, d, g in cut}}
+
+
+def _in_window(occ: OccupancyMap, room) -> np.ndarray:  # noqa: ANN001 (a DerivedRoom)
+    """The cells of `occ` under the derived room's window."""
+    g, reg = occ.grid, room.region
+    r0 = round((reg.origin_y - g.origin_y) / g.resolution)
+    c0 = round((reg.origin_x - g.origin_x) / g.resolution)
+    return occ.cells[r0:r0 + reg.height, c0:c0 + reg.width]
+
+
+def _left_out(occ: OccupancyMap, room) -> int:  # noqa: ANN001 (a DerivedRoom)
+    """Free cells of the drawing that the derived room leaves out."""
+    return int(((_in_window(occ, room) == 0) & ~room.inside).sum())
+
+
+def cut_picture(cut: list, path: Path, size: int = 200) -> None:
+    """The scenes of `cut` side by side, 4 a row: derived room green, the rest of the
+    polygon white, walls black, outside grey (needs pillow)."""
+    from PIL import Image
+
+    tiles = []
+    for _, occ, room in cut:
+        cells = _in_window(occ, room)
+        rgb = np.full(cells.shape + (3,), 150, np.uint8)
+        rgb[cells == 0] = 255
+        rgb[room.inside & (cells == 0)] = (120, 210, 120)
+        rgb[cells >= 65] = 0
+        img = Image.fromarray(rgb[::-1])
+        img.thumbnail((size, size), Image.NEAREST)
+        tile = Image.new("RGB", (size, size), (255, 255, 255))
+        tile.paste(img, ((size - img.width) // 2, (size - img.height) // 2))
+        tiles.append(tile)
+    cols = 4
+    sheet = Image.new("RGB", (cols * size, -(-len(tiles) // cols) * size), (255, 255, 255))
+    for i, tile in enumerate(tiles):
+        sheet.paste(tile, ((i % cols) * size, (i // cols) * size))
+    sheet.save(path)
 
 
 def main() -> int:
@@ -122,7 +171,7 @@ def main() -> int:
     p.add_argument("--socnav", type=Path, default=None, metavar="FILE")
     args = p.parse_args()
     if args.socnav:
-        print(json.dumps(socnav_round_trip(args.socnav), indent=1))
+        print(json.dumps(socnav_round_trip(args.socnav, args.picture), indent=1))
         return 0
     house = load_map(args.maps / "aws_small_house" / "map.yaml")
     marked = json.loads(MARKED.read_text())["rooms"]
