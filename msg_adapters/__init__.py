@@ -22,6 +22,7 @@ from .occupancy_grid import (
     costmap_to_occupancy_grid,
     occupancy_grid_to_cost,
     occupancy_grid_to_map,
+    occupancy_grid_update_to_update,
 )
 from .service import fill_response, pose_stamps_from_request, poses_from_request
 
@@ -38,6 +39,7 @@ __all__ = [
     "ns_to_stamp",
     "occupancy_grid_to_cost",
     "occupancy_grid_to_map",
+    "occupancy_grid_update_to_update",
     "polygon_to_room",
     "pose_array_to_entities",
     "pose_stamps_from_request",

@@ -5,11 +5,14 @@ row-major ``data[row * width + col]``, row 0 at the lowest y; ``info.origin``
 is the pose of the corner of cell (0, 0) (identity orientation: the grid is
 axis-aligned with the frame), so the centre of cell (row, col) is at
 origin + ((col + 0.5), (row + 0.5)) * resolution; values 0..100 and -1 unknown.
+A map_msgs/OccupancyGridUpdate has the same layout for a ``width x height``
+patch whose cell (0, 0) is cell (``x`` column, ``y`` row) of the map.
 """
 
 from __future__ import annotations
 
 import array
+from typing import Any
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose, Quaternion
@@ -18,11 +21,13 @@ from numpy.typing import NDArray
 
 from sngnn_ros.core.costmap import Costmap, GridGeometry
 from sngnn_ros.core.map_room import OccupancyMap
+from sngnn_ros.estimator.frames import normalize_frame
+from sngnn_ros.estimator.map_patch import MapUpdate
 
-from .common import AdapterError, make_header, ns_to_stamp
+from .common import AdapterError, header_of, make_header, ns_to_stamp
 
 __all__ = ["costmap_to_occupancy_grid", "grid_of_map_info", "occupancy_grid_to_cost",
-           "occupancy_grid_to_map"]
+           "occupancy_grid_to_map", "occupancy_grid_update_to_update"]
 
 
 def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) -> OccupancyGrid:
@@ -97,3 +102,26 @@ def grid_of_map_info(info: MapMetaData) -> GridGeometry:
                             float(info.resolution), int(info.width), int(info.height))
     except ValueError as exc:  # SceneError: zero cells, bad resolution
         raise AdapterError(f"map info: {exc}") from exc
+
+
+def occupancy_grid_update_to_update(msg: Any) -> MapUpdate:
+    """A map_msgs/OccupancyGridUpdate (``<map_topic>_updates``) as plain data; whether it
+    fits the map is `sngnn_ros.estimator.map_patch.apply_update`'s to check.
+
+    The message type is not imported here (map_msgs is optional): any object with its
+    fields (header, x, y, width, height, data) will do.
+
+    Raises:
+        AdapterError: an empty frame, or data that are not a sequence of numbers.
+    """
+    frame, stamp_ns = header_of(msg.header, "map update")
+    data = msg.data
+    if isinstance(data, array.array) and data.typecode == "b":  # rclpy's int8[]: no copy
+        cells: np.ndarray = np.frombuffer(data, dtype=np.int8) if len(data) \
+            else np.zeros(0, np.int8)
+    else:
+        cells = np.asarray(data)
+        if cells.dtype == object or cells.ndim > 1:
+            raise AdapterError("map update: data is not a sequence of numbers")
+    return MapUpdate(normalize_frame(frame), stamp_ns, int(msg.x), int(msg.y), int(msg.width),
+                     int(msg.height), cells)

@@ -31,7 +31,8 @@ Objects accept ``pose_array`` and ``detection3d``. Robot pose sources
 ``pose_with_covariance`` (geometry_msgs/PoseWithCovarianceStamped, e.g.
 ``amcl_pose``), ``odometry`` (nav_msgs/Odometry, e.g. ``odom`` or
 ``odometry/filtered``), ``tf`` (no topic: ``global_frame -> robot_base_frame``
-through tf2, as Nav2 does; `robot_pose_from_tf`).
+through tf2, as Nav2 does; `robot_pose_from_tf`). ``map_subscribe_updates``:
+map_msgs/OccupancyGridUpdate (map_msgs), `map_update_type`.
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ __all__ = [
     "observations_in_frame",
     "people_input",
     "robot_pose_from_tf",
+    "map_update_type",
     "robot_pose_source",
 ]
 
@@ -73,6 +75,7 @@ INSTALL_HINTS = {
                    "(https://github.com/wg-perception/people, branch ros2) in your workspace",
     "hri_msgs": "apt install ros-jazzy-hri-msgs",
     "vision_msgs": "apt install ros-jazzy-vision-msgs",
+    "map_msgs": "apt install ros-jazzy-map-msgs",
 }
 
 
@@ -168,6 +171,13 @@ OBJECT_TYPES: dict[str, InputType] = {k: PEOPLE_TYPES[k] for k in ("pose_array",
 GROUPS_TYPE = InputType("hri_groups", "hri_msgs", "hri_msgs.msg", "Group",
                         lambda m, o: group_to_members(m),
                         default_topic="/humans/interactions/groups")
+
+
+def map_update_type() -> type:
+    """map_msgs/OccupancyGridUpdate (``map_subscribe_updates``), imported now;
+    `MessagePackageMissing` names the package."""
+    return _import("map_msgs", "map_msgs.msg", "OccupancyGridUpdate",
+                   "map_subscribe_updates (partial map updates)")
 
 
 def _choose(table: dict[str, Any], name: str, param: str) -> Any:

@@ -9,6 +9,8 @@ helper taking pytest's ``monkeypatch``:
 - ``hri_msgs`` (IdsList, Group): ROS4HRI, REP 155.
 - ``vision_msgs`` (Detection3DArray, Detection3D, ObjectHypothesisWithPose,
   ObjectHypothesis, BoundingBox3D): ros-perception/vision_msgs 4.x (Jazzy).
+- ``map_msgs`` (OccupancyGridUpdate): ros-planning/navigation_msgs, ``map_msgs/msg``
+  (what a Nav2 StaticLayer with ``subscribe_to_updates`` reads).
 - ``tf2_ros`` (Buffer, TransformListener, the exceptions): tf2_ros's Python API.
 
 Field lists (from the .msg files):
@@ -23,10 +25,15 @@ Field lists (from the .msg files):
   Detection3D: std_msgs/Header header, ObjectHypothesisWithPose[] results,
                BoundingBox3D bbox, string id
   Detection3DArray: std_msgs/Header header, Detection3D[] detections
+  OccupancyGridUpdate: std_msgs/Header header, int32 x, int32 y, uint32 width,
+                       uint32 height, int8[] data
+  (rclpy gives an ``int8[]`` field as ``array.array('b')`` and turns a list assigned to
+  it into one, refusing values outside -128..127; the stand-in does the same.)
 """
 
 from __future__ import annotations
 
+import array
 import math
 import types
 from dataclasses import dataclass, field
@@ -106,6 +113,24 @@ class Detection3DArray:
     detections: list[Detection3D] = field(default_factory=list)
 
 
+# ------------------------------------------------------------------ map_msgs
+
+
+@dataclass
+class OccupancyGridUpdate:
+    header: Header = field(default_factory=Header)
+    x: int = 0
+    y: int = 0
+    width: int = 0
+    height: int = 0
+    data: array.array = field(default_factory=lambda: array.array("b"))
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "data" and not (isinstance(value, array.array) and value.typecode == "b"):
+            value = array.array("b", value)  # as rclpy does (OverflowError out of int8)
+        super().__setattr__(name, value)
+
+
 def _package(monkeypatch: pytest.MonkeyPatch, name: str, **classes: type) -> types.ModuleType:
     pkg = types.ModuleType(name)
     msg = types.ModuleType(f"{name}.msg")
@@ -129,6 +154,10 @@ def install_vision_msgs(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
     return _package(monkeypatch, "vision_msgs", Detection3DArray=Detection3DArray,
                     Detection3D=Detection3D, ObjectHypothesisWithPose=ObjectHypothesisWithPose,
                     ObjectHypothesis=ObjectHypothesis, BoundingBox3D=BoundingBox3D)
+
+
+def install_map_msgs(monkeypatch: pytest.MonkeyPatch) -> types.ModuleType:
+    return _package(monkeypatch, "map_msgs", OccupancyGridUpdate=OccupancyGridUpdate)
 
 
 def hide_module(monkeypatch: pytest.MonkeyPatch, name: str) -> None:

@@ -20,6 +20,20 @@ map cycle asks `room_for(robot)`:
 
 At most one derivation runs at a time; requests that arrive meanwhile
 collapse into the newest one.
+
+Partial updates (`update`, from ``<map_topic>_updates`` with
+``map_subscribe_updates``) patch the stored map (`sngnn_ros.estimator.map_patch`;
+a refused one keeps the map and says why). An update that changes cells:
+
+- drops the kept rooms whose window it touches (their derivation read those
+  cells); the others stay, so an update far away derives nothing;
+- when it touches the window around the robot (``window_m``), or the current
+  room's, the robot's room is derived again. Until that ends, the current room
+  is still given while the robot is in it (maps go on, as with a Nav2 static
+  layer that applies the patch at its next update); a robot that left it gets
+  no room, as always;
+- a derivation running on cells that the update changed in its window is
+  thrown away and run again on the new map.
 """
 
 from __future__ import annotations
@@ -32,6 +46,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.map_room import DerivedRoom, OccupancyMap, RoomError, RoomSettings, derive_room
+from .map_patch import (
+    Extent,
+    MapUpdate,
+    MapUpdateError,
+    apply_update,
+    overlaps,
+    region_extent,
+    window_extent,
+)
 from .pipeline import ROOM, InputError, SceneInputs, Stamped
 
 __all__ = ["MapRooms"]
@@ -55,30 +78,69 @@ class MapRooms:
         self._now_ns = now_ns
         self._derived = derived
         self._cond = threading.Condition()
+        self._writing = threading.Lock()  # one map change (a map, an update) at a time
         self._map: OccupancyMap | None = None
         self._frame = ""
         self._map_version = 0
         self._rooms: list[DerivedRoom] = []  # of the current map, newest first
         self._current: DerivedRoom | None = None
+        self._held: DerivedRoom | None = None  # the current room, touched by an update
         self._error: tuple[int, tuple[int, int], RoomError] | None = None
         self._request: tuple[int, float, float] | None = None
-        self._busy = False
+        self._running: tuple[float, float] | None = None  # where the derivation in progress is
+        self._running_stale = False  # an update changed cells in its window
         self._stopped = False
         self.derivations = 0
         self.last_ms = 0.0
+        self.updates_applied = 0
+        self.updates_refused = 0
+        self._refusal = ""
         self._thread = threading.Thread(target=self._run, name="sngnn-rooms", daemon=True)
         self._thread.start()
 
     # ------------------------------------------------------------ any thread
     def set_map(self, occupancy: OccupancyMap, frame_id: str) -> None:
         """A new map (the ``map`` topic): its rooms are derived afresh when next asked."""
-        with self._cond:
+        with self._writing, self._cond:
             self._map, self._frame = occupancy, frame_id
             self._map_version += 1
-            self._rooms, self._current, self._error = [], None, None
+            self._rooms, self._current, self._held, self._error = [], None, None, None
         robot = self._inputs.latest("robot_pose")
         if robot is not None:
             self._ask(float(robot[0]), float(robot[1]))
+
+    def update(self, update: MapUpdate) -> bool:
+        """A partial update of the current map (module doc); True when it re-derives the
+        robot's room.
+
+        Raises:
+            MapUpdateError: refused (no map yet, another frame, outside the map, bad
+                data): the map is kept.
+        """
+        with self._writing:
+            with self._cond:
+                base, frame = self._map, self._frame
+            try:  # outside the lock: a large map's copy does not hold up room_for
+                occupancy, changed = apply_update(base, frame, update)
+            except MapUpdateError as exc:
+                self.refused(str(exc))
+                raise
+            robot = self._inputs.latest("robot_pose")
+            with self._cond:
+                self.updates_applied += 1
+                if changed is None:
+                    return False
+                self._map = occupancy
+                near = self._invalidate(changed.extent(occupancy.grid), robot)
+        if near and robot is not None:
+            self._ask(float(robot[0]), float(robot[1]))
+        return near
+
+    def refused(self, reason: str) -> None:
+        """An update that was not applied (here or by its adapter): counted, reason kept."""
+        with self._cond:
+            self.updates_refused += 1
+            self._refusal = reason
 
     def room_for(self, robot: tuple[float, float, float] | None) -> NDArray[np.float64]:
         """The polygon of the room the robot is in (module doc).
@@ -99,6 +161,12 @@ class MapRooms:
                         self._current = room
                         self._publish(room)
                     return room.polygon
+            held = self._held
+            if held is not None and held.contains(x, y):  # re-derived after an update
+                if self._request is None and self._running is None:
+                    self._request = (self._map_version, x, y)
+                    self._cond.notify_all()
+                return held.polygon
             err = self._error
             if err is not None and err[0] == self._map_version and err[1] == self._cell(x, y):
                 raise InputError("room", f"no room from the map: {err[2]}")
@@ -111,7 +179,8 @@ class MapRooms:
             return self._current
 
     def describe(self) -> dict[str, str]:
-        """For the diagnostics: the current room, the last derivation's time, the error."""
+        """For the diagnostics: the current room, the last derivation's time, the error,
+        the map updates applied and refused (with the latest refusal's reason)."""
         with self._cond:
             room, err = self._current, self._error
             out = {"room source": "map", "room derivations": str(self.derivations),
@@ -122,9 +191,15 @@ class MapRooms:
                 out["room"] = f"none: {err[2]}"
             elif room is not None:
                 out["room"] = (f"{len(room.polygon) - 1} corners, {room.area_m2:.1f} m2 "
-                               "(from the map)")
+                               "(from the map" + ("; being derived again after a map "
+                                                  "update)" if room is self._held else ")"))
             else:
                 out["room"] = "being derived"
+            if self.updates_applied or self.updates_refused:
+                out["map updates"] = (f"{self.updates_applied} applied, "
+                                      f"{self.updates_refused} refused")
+            if self._refusal:
+                out["map update refused (latest)"] = self._refusal
         return out
 
     def close(self) -> None:
@@ -139,6 +214,29 @@ class MapRooms:
         g = self._map.grid
         return int((x - g.origin_x) // g.resolution), int((y - g.origin_y) // g.resolution)
 
+    def _invalidate(self, box: Extent, robot: tuple[float, float, float] | None) -> bool:
+        """Cells in `box` changed (under the lock): drop the rooms whose window it touches,
+        mark a derivation reading it stale; whether the robot's room must be derived again."""
+        assert self._map is not None
+        res = self._map.grid.resolution
+        eps, window = 0.5 * res, self._settings.window_m
+
+        def touched(extent: Extent) -> bool:
+            return overlaps(box, extent, eps)
+
+        self._rooms = [r for r in self._rooms if not touched(region_extent(r.region))]
+        current = self._current
+        current_touched = current is not None and touched(region_extent(current.region))
+        if current_touched:
+            self._held = current  # still given while re-derived (module doc)
+        if self._running is not None and touched(window_extent(*self._running, window, res)):
+            self._running_stale = True
+        near = current_touched or (robot is not None and touched(
+            window_extent(float(robot[0]), float(robot[1]), window, res)))
+        if near:
+            self._error = None  # the reason may be gone with the change
+        return near
+
     def _ask(self, x: float, y: float) -> None:
         with self._cond:
             self._request = (self._map_version, x, y)
@@ -152,13 +250,14 @@ class MapRooms:
         except InputError:
             self._inputs.touch()
 
-    def _run(self) -> None:
-        while True:
-            with self._cond:
+    def _next(self) -> tuple[int, float, float, OccupancyMap] | None:
+        """The next request to derive (waits for one); None when stopped."""
+        with self._cond:
+            while True:
                 while self._request is None and not self._stopped:
                     self._cond.wait()
                 if self._stopped:
-                    return
+                    return None
                 version, x, y = self._request  # type: ignore[misc]
                 self._request = None
                 occupancy = self._map
@@ -166,6 +265,12 @@ class MapRooms:
                     continue
                 if any(r.contains(x, y) for r in self._rooms):
                     continue  # derived meanwhile
+                self._running, self._running_stale = (x, y), False
+                return version, x, y, occupancy
+
+    def _run(self) -> None:
+        while (job := self._next()) is not None:
+            version, x, y, occupancy = job
             t = time.perf_counter()
             error: RoomError | None = None
             try:
@@ -173,22 +278,36 @@ class MapRooms:
             except RoomError as exc:
                 room, error = None, exc
             seconds = time.perf_counter() - t
-            with self._cond:
-                self.derivations += 1
-                self.last_ms = 1e3 * seconds
-                if version != self._map_version:
-                    continue  # a newer map arrived: its own request follows
-                if room is None:
-                    assert error is not None
-                    self._error = (version, self._cell(x, y), error)
-                    self._current = None
-                else:
-                    self._error = None
-                    self._rooms = [room] + self._rooms[:KEEP - 1]
-                    self._current = room
+            if not self._store(version, x, y, room, error, seconds):
+                continue
             if room is not None:
                 self._publish(room)
             else:
                 self._inputs.touch()  # the next map reports the reason
             if self._derived is not None:
                 self._derived(seconds, error)
+
+    def _store(self, version: int, x: float, y: float, room: DerivedRoom | None,
+               error: RoomError | None, seconds: float) -> bool:
+        """Keep a derivation's result; False when it is out of date (a newer map, or an
+        update in its window: then it runs again on the new cells)."""
+        with self._cond:
+            self.derivations += 1
+            self.last_ms = 1e3 * seconds
+            stale, self._running, self._running_stale = self._running_stale, None, False
+            if version != self._map_version:
+                return False  # a newer map arrived: its own request follows
+            if stale:
+                if self._request is None:
+                    self._request = (version, x, y)
+                return False
+            self._held = None
+            if room is None:
+                assert error is not None
+                self._error = (version, self._cell(x, y), error)
+                self._current = None
+            else:
+                self._error = None
+                self._rooms = [room] + self._rooms[:KEEP - 1]
+                self._current = room
+        return True
