@@ -48,6 +48,7 @@ sngnn_estimator:
     # --- the room from the building map (docs/rooms.md "Rooms from the robot's map") ---
     room_source: "topic"      # topic: room_polygon, replaced by `room` messages | map: the room the robot is in, from map_topic
     map_topic: "map"          # nav_msgs/OccupancyGrid, transient local (map_server); also grid_mode map's
+    map_subscribe_updates: false  # room_source map: also apply map_msgs/OccupancyGridUpdate on <map_topic>_updates (StaticLayer's subscribe_to_updates)
     room_door_width_m: 1.2    # [m] room_source map: passages up to this wide are doorways
     room_wall_gap_m: 3.5      # [m] room_source map: a gap up to this wide in one straight wall separates rooms
     room_window_m: 24.0       # [m] room_source map: side of the square around the robot searched (bounds the work)

@@ -5,17 +5,26 @@ A map (two rooms joined by a door, test_map_room.two_rooms) published latched on
 the room the robot is in; the robot walks through the door and the room changes; bad
 maps are refused with the reason and the node keeps making maps. The rig (an estimator
 and a client node spun in a thread) is test_node_robot's.
+
+Partial updates (`map_subscribe_updates`, map_msgs/OccupancyGridUpdate on `map_updates`):
+map_msgs is not on PyPI, so its stand-in (test/standins.py) is fed to the node's own
+callback for the topic, as test_node_robot does for the other optional packages; the map
+itself still comes over DDS.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+import time
 
 import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
+import standins  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseArray, PoseStamped  # noqa: E402
 from harness import wait_for  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
@@ -27,9 +36,11 @@ from sngnn_ros.msg_adapters import (  # noqa: E402
 )
 from std_msgs.msg import Header  # noqa: E402
 from test_map_room import two_rooms  # noqa: E402
-from test_node_robot import odom_source, rig, ros  # noqa: E402, F401
+from test_map_updates import padded  # noqa: E402
+from test_node_robot import SMALL, odom_source, rig, ros, standin_subscriptions  # noqa: E402, F401
 
 from sngnn_ros.core.scene import Entity  # noqa: E402
+from sngnn_ros.ros.node import SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.ros.qos import LATCHED_INPUT_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -113,3 +124,109 @@ def test_bad_maps_are_refused_with_the_reason_and_maps_go_on(rig):  # noqa: F811
     people.publish(entities_to_pose_array((Entity(0, 2.0, 1.5, math.pi),), "map", r.now()))
     wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 5.0) < 0.11, what="the left room")
     assert r.node.lifecycle_state == "active"
+
+
+# ------------------------------------------------------- map updates (map_msgs stand-in)
+UPDATES = MAP_ROOM + [Parameter("map_subscribe_updates", value=True)]
+
+
+def patch(occ, x: float, y: float, w: int, h: int, value: int, frame: str = "map"):
+    """A stand-in OccupancyGridUpdate: w x h cells of `value` from the cell at (x, y) [m]."""
+    g = occ.grid
+    col, row = round((x - g.origin_x) / g.resolution), round((y - g.origin_y) / g.resolution)
+    return standins.OccupancyGridUpdate(header=Header(frame_id=frame), x=col, y=row, width=w,
+                                        height=h, data=[value] * (w * h))
+
+
+def inputs_status(msgs: list, node) -> dict[str, str] | None:
+    name = f"{node.get_fully_qualified_name().lstrip('/')}: inputs"
+    for m in reversed(list(msgs)):
+        for st in m.status:
+            if st.name == name:
+                return {kv.key: kv.value for kv in st.values}
+    return None
+
+
+def test_map_updates_near_the_robot_change_the_costmaps_room_far_ones_derive_nothing(
+        rig, monkeypatch, standin_subscriptions):  # noqa: F811
+    standins.install_map_msgs(monkeypatch)
+    r = rig(UPDATES, source=odom_source())
+    occ = padded(two_rooms(0.8), 40.0)  # 40 m wide: the two rooms at its west end
+    latched = r.client.create_publisher(OccupancyGrid, "map", LATCHED_INPUT_QOS)
+    latched.publish(grid_msg(occ.cells, (occ.grid.origin_x, occ.grid.origin_y)))
+    updates = r.node._subs.callbacks["map_updates"]  # the node's subscription callback
+    people, robot = r.pub(PoseArray, "people"), r.pub(PoseStamped, "robot_pose")
+    robot.publish(xyyaw_to_pose_stamped(4.0, 2.0, 0.0, "map", r.now()))
+    people.publish(entities_to_pose_array((Entity(0, 3.0, 2.5, math.pi),), "map", r.now()))
+    wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 5.0) < 0.11, what="the left room")
+    rooms = r.node._estimation.rooms
+    n = rooms.derivations
+    updates(patch(occ, 5.0, 0.0, 2, 80, 0))  # the wall between the rooms opens
+    wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 10.1) < 0.11, what="the joined room")
+    grid, cost = occupancy_grid_to_cost(r.maps[-1])
+    xs = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    assert (cost[:, xs > 5.2] >= 0).all()  # east of the old wall: in the room now
+    assert rooms.derivations == n + 1
+    updates(patch(occ, 5.0, 0.0, 2, 80, 100))  # closed again, the door too
+    wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 5.0) < 0.11, what="the left room again")
+    time.sleep(0.3)  # the map of that room published
+    n, room, maps = rooms.derivations, rooms.current, len(r.maps)
+    updates(patch(occ, 30.0, 1.0, 10, 10, 100))  # 26 m east: outside the 24 m window
+    time.sleep(0.5)
+    assert rooms.derivations == n and rooms.current is room and len(r.maps) == maps
+    assert r.node._subs.accepted["map_updates"] == 3
+
+
+def test_bad_map_updates_are_refused_with_the_reason_and_maps_go_on(
+        rig, monkeypatch, standin_subscriptions):  # noqa: F811
+    standins.install_map_msgs(monkeypatch)
+    r = rig(UPDATES, source=odom_source())
+    msgs: list = []
+    r.client.create_subscription(DiagnosticArray, "/diagnostics", msgs.append, 10)
+    updates = r.node._subs.callbacks["map_updates"]
+    occ = two_rooms(0.8)
+    updates(patch(occ, 1.0, 1.0, 2, 2, 100))  # before any map
+    assert r.node.rejected[("map_updates", "no_map")] == 1
+    latched = r.client.create_publisher(OccupancyGrid, "map", LATCHED_INPUT_QOS)
+    latched.publish(house_msg())
+    people, robot = r.pub(PoseArray, "people"), r.pub(PoseStamped, "robot_pose")
+    robot.publish(xyyaw_to_pose_stamped(4.0, 2.0, 0.0, "map", r.now()))
+    people.publish(entities_to_pose_array((Entity(0, 3.0, 2.5, math.pi),), "map", r.now()))
+    wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 5.0) < 0.11, what="the left room")
+    short = patch(occ, 5.0, 0.0, 2, 80, 0)
+    short.data = short.data[:-1]
+    empty_frame = patch(occ, 5.0, 0.0, 2, 80, 0, frame="")
+    for bad, reason in ((patch(occ, 5.0, 0.0, 2, 80, 0, frame="odom"), "frame"),
+                        (patch(occ, 11.0, 0.0, 20, 20, 0), "outside"),
+                        (short, "size"), (patch(occ, 5.0, 0.0, 2, 80, 101), "values"),
+                        (empty_frame, "invalid")):
+        updates(bad)  # each would open the wall
+        assert r.node.rejected[("map_updates", reason)] == 1, reason
+    values = wait_for(lambda: (v := inputs_status(msgs, r.node)) and "map updates" in v
+                      and v["map updates"].endswith("6 refused") and v, what="the diagnostics")
+    assert values["map updates"] == "0 applied, 6 refused"
+    assert "frame_id is empty" in values["map update refused (latest)"]
+    assert values["rejected map_updates (outside)"] == "1"
+    maps = len(r.maps)
+    robot.publish(xyyaw_to_pose_stamped(3.8, 2.0, 0.0, "map", r.now()))
+    wait_for(lambda: len(r.maps) > maps, what="a map after the bad updates")
+    assert abs(room_x(r)[1] - 5.0) < 0.11  # the wall is still there
+    assert r.node.lifecycle_state == "active"
+
+
+def test_without_map_subscribe_updates_map_msgs_is_never_imported(rig, monkeypatch):  # noqa: F811
+    standins.hide_module(monkeypatch, "map_msgs")  # importing it would fail
+    r = rig(MAP_ROOM, source=odom_source())
+    assert r.node.lifecycle_state == "active"
+    assert "map_updates" not in r.node._subs.callbacks
+    topic = f"{r.node.get_namespace()}/map_updates"
+    assert r.node.get_subscriptions_info_by_topic(topic) == []
+    assert sys.modules["map_msgs"] is None
+
+
+def test_map_subscribe_updates_without_map_msgs_is_a_startup_error_naming_it(
+        ros, monkeypatch):  # noqa: F811
+    standins.hide_module(monkeypatch, "map_msgs")
+    with pytest.raises(StartupError, match="map_msgs.*apt install ros-jazzy-map-msgs"):
+        SocialCostmapNode(context=ros, namespace="/map_updates_missing", transform_source=None,
+                          parameter_overrides=SMALL + UPDATES)

@@ -137,6 +137,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("map_topic", "map", "the building map (nav_msgs/OccupancyGrid, transient local as "
               "map_server publishes it), for room_source 'map' and grid_mode 'map'",
               read_only=True),
+    ParamSpec("map_subscribe_updates", False, "room_source map: also apply the partial updates "
+              "on <map_topic>_updates (map_msgs/OccupancyGridUpdate, as a Nav2 StaticLayer with "
+              "subscribe_to_updates); needs the map_msgs package", read_only=True),
     ParamSpec("room_door_width_m", _ROOMS.door_width_m, "room_source map: passages up to this "
               "wide [m] between walls are doorways that separate rooms", (0.0, 10.0)),
     ParamSpec("room_wall_gap_m", _ROOMS.wall_gap_m, "room_source map: a gap up to this wide "
@@ -244,6 +247,7 @@ class EstimatorConfig:
     room_tolerance_m: float = ROOM_TOLERANCE_M
     room_source: str = "topic"
     map_topic: str = "map"
+    map_subscribe_updates: bool = False
     room_door_width_m: float = _ROOMS.door_width_m
     room_wall_gap_m: float = _ROOMS.wall_gap_m
     room_window_m: float = _ROOMS.window_m

@@ -16,6 +16,7 @@ from typing import Any
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 
 from sngnn_ros.msg_adapters import AdapterError
 
@@ -62,8 +63,9 @@ class InputSubscriptions:
         self.callbacks: dict[str, Callable[[Any], None]] = {}  # topic -> message callback
 
     def add(self, msg_type: Any, topic: str, kind: str, adapt: Callable[[Any], Any],
-            latched_too: bool = False) -> None:
-        """Subscribe to `topic`; `adapt(msg)` returns a `Stamped` value of input `kind`.
+            latched_too: bool = False, qos: QoSProfile = INPUT_QOS) -> None:
+        """Subscribe to `topic` with `qos`; `adapt(msg)` returns a `Stamped` value of input
+        `kind`.
 
         An `adapt` that stores the message's content itself returns None.
 
@@ -75,7 +77,7 @@ class InputSubscriptions:
 
         self.callbacks[topic] = callback
 
-        self._subs.append(self._node.create_subscription(msg_type, topic, callback, INPUT_QOS))
+        self._subs.append(self._node.create_subscription(msg_type, topic, callback, qos))
         if latched_too:  # silent about the (expected) mismatch with volatile publishers
             quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
             self._subs.append(self._node.create_subscription(

@@ -58,8 +58,12 @@ from sngnn_ros.msg_adapters import (
 )
 from sngnn_ros.msg_adapters.diagnostics import statuses_to_diagnostic_array
 from sngnn_ros.msg_adapters.markers import scene_markers
-from sngnn_ros.msg_adapters.occupancy_grid import grid_of_map_info, occupancy_grid_to_map
-from sngnn_ros.msg_adapters.registry import MessagePackageMissing
+from sngnn_ros.msg_adapters.occupancy_grid import (
+    grid_of_map_info,
+    occupancy_grid_to_map,
+    occupancy_grid_update_to_update,
+)
+from sngnn_ros.msg_adapters.registry import MessagePackageMissing, map_update_type
 
 from ..core.costmap import FREE, Costmap, GridGeometry
 from ..core.map_room import RoomError
@@ -69,6 +73,7 @@ from ..estimator.clock import JUMP_AHEAD_S, JUMP_BACK_S, ClockJumps
 from ..estimator.estimation import Estimation
 from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
 from ..estimator.health import InputTally, MapStats, assess
+from ..estimator.map_patch import MapUpdateError
 from ..estimator.map_rooms import MapRooms
 from ..estimator.node_config import MAX_CELLS, EstimatorConfig
 from ..estimator.pipeline import (
@@ -86,7 +91,7 @@ from ..estimator.scorer import Cancelled, ScorerError
 from .entry import init_ros, run_node
 from .inputs import InputSubscriptions
 from .params import NodeParameters, ParameterError
-from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS
+from .qos import COMPLIANCE_QOS, INPUT_QOS, LATCHED_INPUT_QOS, MAP_QOS, MAP_UPDATES_QOS
 from .tf_source import Tf2Unavailable, open_transform_source
 from .throttle import ThrottledLog
 from .wiring import RobotInputs
@@ -98,6 +103,7 @@ NODE_NAME = "sngnn_estimator"
 STATS_PERIOD_S = 10.0  # period of the timing summary in the log [s]
 DIAGNOSTICS_PERIOD_S = 1.0
 ROBOT_TF_PERIOD_S = 0.05  # robot_pose_source 'tf': how often the pose is looked up [s]
+MAP_UPDATES = "map_updates"  # the input kind of <map_topic>_updates (map_subscribe_updates)
 _OPEN_TF2 = object()  # default of `transform_source`: tf2_ros when it can be imported
 
 
@@ -144,6 +150,7 @@ class SocialCostmapNode(LifecycleNode):
         self.robot_inputs: RobotInputs | None = None
         self.transformer: FrameTransformer | None = None
         self._robot_timer: Any = None
+        self._map_update_msg: Any = None  # map_msgs/OccupancyGridUpdate when configured
         self._publishers_made: list[Any] = []  # made by configure
         self._service: Any = None
         self.model_path = ""
@@ -203,6 +210,9 @@ class SocialCostmapNode(LifecycleNode):
             self.robot_inputs = RobotInputs(cfg, self.transformer, self.inputs,
                                             lambda: self.get_clock().now().nanoseconds,
                                             lambda: self.config)
+            # map_msgs is imported only when updates are asked for (an optional package)
+            self._map_update_msg = map_update_type() \
+                if cfg.room_source == "map" and cfg.map_subscribe_updates else None
         except (Tf2Unavailable, MessagePackageMissing, ValueError) as exc:
             return self._fail_configure(str(exc), model=False)
         map_pub = self.create_lifecycle_publisher(OccupancyGrid, "social_costmap", MAP_QOS)
@@ -361,6 +371,9 @@ class SocialCostmapNode(LifecycleNode):
             subs.add(wired.groups_msg, wired.groups_topic, INTERACTIONS, wired.group)
         if self.config.grid_mode == "map" or self.config.room_source == "map":
             subs.add(OccupancyGrid, self.config.map_topic, "map", self._on_map, latched_too=True)
+        if self._map_update_msg is not None:  # Nav2 StaticLayer's topic for them
+            subs.add(self._map_update_msg, self.config.map_topic + "_updates", MAP_UPDATES,
+                     self._on_map_update, qos=MAP_UPDATES_QOS)
         return subs
 
     def _person_errors(self, errors: list[FrameError]) -> None:
@@ -397,6 +410,26 @@ class SocialCostmapNode(LifecycleNode):
             self._last_map = (grid, frame)
             self._cleared = True
 
+    def _on_map_update(self, msg: Any) -> None:
+        """A partial map update (map_subscribe_updates): patches the rooms' map, which
+        derives the robot's room again when the update is near it (`MapRooms.update`).
+
+        Raises:
+            AdapterError: an unreadable message; InputError: refused (kind: why).
+        """
+        rooms = self._estimation.rooms if self._estimation is not None else None
+        if rooms is None:
+            return
+        try:
+            update = occupancy_grid_update_to_update(msg)
+        except AdapterError as exc:
+            rooms.refused(str(exc))
+            raise
+        try:
+            rooms.update(update)
+        except MapUpdateError as exc:  # counted as rejected map_updates (kind)
+            raise InputError(exc.kind, str(exc)) from exc
+
     def _room_derived(self, seconds: float, error: RoomError | None) -> None:
         """room_source map: a derivation ended (its thread); the next map uses its room."""
         if error is not None:
@@ -408,6 +441,8 @@ class SocialCostmapNode(LifecycleNode):
         self._on_input(ROOM)
 
     def _on_input(self, kind: str) -> None:
+        if kind == MAP_UPDATES:
+            return  # no input of a map by itself: a re-derivation's room is (_room_derived)
         self.stats.input_changed(time.monotonic())
         scheduler = self._scheduler
         if scheduler is not None:

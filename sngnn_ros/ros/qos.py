@@ -11,7 +11,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["COMPLIANCE_QOS", "INPUT_QOS", "LATCHED_INPUT_QOS", "LATCHED_QOS", "MAP_QOS",
-           "STREAM_QOS"]
+           "MAP_UPDATES_QOS", "STREAM_QOS"]
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -32,3 +32,9 @@ LATCHED_INPUT_QOS = LATCHED_QOS
 MAP_QOS = LATCHED_QOS
 #: The score at the robot pose: a plain reliable stream.
 COMPLIANCE_QOS = STREAM_QOS
+#: Partial map updates (``<map_topic>_updates``): each patches the map, so none may be
+#: lost or replaced by the next: reliable, volatile, a queue of 10 (what a Nav2
+#: StaticLayer subscribes them with).
+MAP_UPDATES_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
