@@ -219,8 +219,9 @@ def test_without_map_subscribe_updates_map_msgs_is_never_imported(rig, monkeypat
     r = rig(MAP_ROOM, source=odom_source())
     assert r.node.lifecycle_state == "active"
     assert "map_updates" not in r.node._subs.callbacks
-    topic = f"{r.node.get_namespace()}/map_updates"
-    assert r.node.get_subscriptions_info_by_topic(topic) == []
+    ns = r.node.get_namespace()
+    assert r.node.get_subscriptions_info_by_topic(f"{ns}/map")  # the query does see the map's
+    assert r.node.get_subscriptions_info_by_topic(f"{ns}/map_updates") == []
     assert sys.modules["map_msgs"] is None
 
 
