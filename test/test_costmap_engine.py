@@ -11,6 +11,7 @@ import torch
 from sngnn_ros.core import engine
 from sngnn_ros.core.costmap import (
     UNKNOWN,
+    Costmap,
     GridGeometry,
     HeadingPolicy,
     compliance_to_cost,
@@ -100,6 +101,21 @@ def test_bad_grid_rejected(kw):
 def test_compliance_to_cost():
     assert compliance_to_cost(np.array([1.0, 0.0, 0.5, 1.7, -0.2, 0.994])).tolist() == [
         0, 100, 50, 0, 100, 1]
+
+
+def test_a_cost_exponent_keeps_the_high_costs_and_lowers_the_low_ones():
+    grid = GridGeometry(0.0, 0.0, 1.0, 4, 1)
+    comp = np.array([[0.0, 0.5, 0.9, np.nan]], np.float32)
+    inside = np.array([[True, True, True, False]])
+    cm = Costmap(grid, comp, np.array([[100, 50, 10, -1]], np.int8), inside)
+    assert cm.shaped(1.0) is cm
+    assert cm.shaped(2.0).cost.tolist() == [[100, 25, 1, -1]]  # outside kept
+    assert cm.shaped(0.5).cost.tolist() == [[100, 71, 32, -1]]
+    assert cm.shaped(2.0).capped(99).cost.tolist() == [[99, 25, 1, -1]]
+    assert cm.shaped(2.0).compliance is cm.compliance  # the scores are the network's
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="exponent"):
+            cm.shaped(bad)
 
 
 def test_headings():

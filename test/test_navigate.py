@@ -218,6 +218,20 @@ def test_cli_runs_on_a_tiny_folder(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 0
 
 
+def test_layer_names_give_model_motion_and_cost_exponent():
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.offline.navigate.layers import Layer, _config
+
+    layer = Layer.parse("gat+motion^2")
+    assert (layer.model, layer.motion, layer.exponent) == ("gat", True, 2.0)
+    cfg = _config(layer, EstimatorConfig())
+    assert cfg.cost_exponent == 2.0 and cfg.motion_horizon_s > 0
+    assert Layer.parse("proxemics").exponent == 1.0
+    for bad in ("none^2", "gat^0", "gat^x", "gat^9", "^2"):
+        with pytest.raises(ValueError):
+            Layer.parse(bad)
+
+
 def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
     from sngnn_ros.cli import main
 

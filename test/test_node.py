@@ -660,6 +660,19 @@ def test_costs_are_capped_below_lethal_unless_asked(make, oracle) -> None:
             np.testing.assert_array_equal(cost, expected.cost)
 
 
+def test_the_cost_exponent_shapes_the_published_costs(make, oracle) -> None:
+    near = (Entity(0, 0.6, 0.0, math.pi),)
+    h = make([Parameter("cost_exponent", value=2.0)])
+    h.publish(people=near)
+    grid, cost = occupancy_grid_to_cost(h.next_map())
+    expected = compute_costmap(oracle, core_scene(near), grid, HeadingPolicy.fixed(0.0))
+    linear = expected.capped(99).cost
+    np.testing.assert_array_equal(cost, expected.shaped(2.0).capped(99).cost)
+    mid = (linear > 10) & (linear < 90)
+    assert mid.any() and (cost[mid] < linear[mid]).all()  # lower away from the person
+    assert cost.max() >= linear.max() - 2  # and as high beside them
+
+
 def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) -> None:
     h = make([Parameter("frame_id", value="map"), Parameter("max_input_age_s", value=1.0)])
     first = h.next_map(0)  # published at activation, before any input

@@ -83,7 +83,7 @@ def socnav_round_trip(path: Path, picture_path: Path | None = None) -> dict[str,
     from sngnn_ros.core.resources import default_model_path
     from sngnn_ros.core.scene import read_socnav1
     from sngnn_ros.estimator.bounds import Bounds, learned_room
-    from sngnn_ros.estimator.estimation import map_job
+    from sngnn_ros.estimator.estimation import map_job, published
     from sngnn_ros.estimator.node_config import EstimatorConfig
     from sngnn_ros.estimator.pipeline import grid_for
     from sngnn_ros.estimator.scorer import make_scorer
@@ -108,7 +108,7 @@ def socnav_round_trip(path: Path, picture_path: Path | None = None) -> dict[str,
             for name, room in (("polygon", ls.scene.room), ("map", derived)):
                 scene = replace(ls.scene, room=learned_room(room, bounds))
                 res = scorer.costmap(map_job((name, k), scene, grid, cfg, robot, room))
-                costs.append(res.costmap.capped(cfg.max_cost).cost.astype(np.int16))
+                costs.append(published(res.costmap, cfg).cost.astype(np.int16))
                 errors[name].append((res.robot_score - ls.score) ** 2)
             diff = np.abs(costs[0] - costs[1])
             diff[(costs[0] < 0) != (costs[1] < 0)] = 100  # inside one room, outside the other

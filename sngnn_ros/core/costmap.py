@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
@@ -139,10 +139,11 @@ class HeadingPolicy:
             raise ValueError(f"aggregate must be 'min' or 'mean', got {self.aggregate!r}")
 
 
-def compliance_to_cost(compliance: NDArray[np.floating]) -> NDArray[np.int8]:
-    """Cost 0..100 = round(100 * (1 - compliance)), compliance clipped to 0..1."""
+def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0
+                       ) -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * (1 - compliance) ** exponent), compliance clipped to 0..1."""
     c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
-    return np.rint(100.0 * (1.0 - c)).astype(np.int8)
+    return np.rint(100.0 * (1.0 - c) ** exponent).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -177,6 +178,18 @@ class Costmap:
         shape = (grid.height, grid.width)
         return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
                    np.zeros(shape, np.bool_))
+
+    def shaped(self, exponent: float) -> Costmap:
+        """This map with the cost of every evaluated cell made from its compliance as
+        ``100 * (1 - compliance) ** exponent`` (1: the map as computed). An exponent above
+        1 keeps the costs beside people and lowers the low ones far from them."""
+        if not (math.isfinite(exponent) and exponent > 0):
+            raise ValueError(f"exponent must be finite and > 0, got {exponent}")
+        if exponent == 1.0 or not self.inside.any():
+            return self
+        cost = self.cost.copy()
+        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent)
+        return replace(self, cost=cost)
 
     def capped(self, max_cost: int) -> Costmap:
         """This map with the social cost of every evaluated cell limited to `max_cost` (0..100).

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.adaptive import AdaptiveSettings
-from ..core.costmap import GridGeometry
+from ..core.costmap import Costmap, GridGeometry
 from ..core.motion import movers, with_predictions
 from ..core.scene import Scene
 from .bounds import Bounds, Region, bound_snapshot
@@ -47,7 +47,7 @@ from .pipeline import (
 )
 from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
 
-__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S", "map_job"]
+__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S", "map_job", "published"]
 
 RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
 
@@ -71,6 +71,12 @@ class MadeMap:
     snapshot: Snapshot
     scene: Scene
     grid: GridGeometry
+
+
+def published(costmap: Costmap, cfg: EstimatorConfig) -> Costmap:
+    """The map as the node publishes it: costs shaped by ``cost_exponent``, then limited to
+    ``max_cost``."""
+    return costmap.shaped(cfg.cost_exponent).capped(cfg.max_cost)
 
 
 def grid_region(grid: GridGeometry) -> Region:

@@ -91,6 +91,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("n_headings", 8, "headings per cell for heading_mode min/mean", (1, 64)),
     ParamSpec("max_cost", 99, "highest social cost published (0..100); 99 keeps every cell "
               "below Nav2's LETHAL (100 -> 254), 100 allows lethal social costs", (0, 100)),
+    ParamSpec("cost_exponent", 1.0, "the published cost is 100 * (1 - compliance) ** "
+              "cost_exponent: 1 is linear; 2 keeps the cost beside people and lowers the "
+              "low costs far from them (docs/navigation.md)", (0.25, 4.0)),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -228,6 +231,7 @@ class EstimatorConfig:
     heading_mode: str = "robot"
     n_headings: int = 8
     max_cost: int = 99
+    cost_exponent: float = 1.0
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from ..core.costmap import Costmap
 from ..estimator.bounds import Bounds, learned_room
-from ..estimator.estimation import map_job
+from ..estimator.estimation import map_job, published
 from ..estimator.node_config import EstimatorConfig
 from ..estimator.pipeline import grid_for
 from ..estimator.scorer import make_scorer
@@ -56,7 +56,7 @@ def published_costmap(scene_path: str | Path, index: int = 0, model: str | None 
                                         given.room if scene.room is not given.room else None))
     finally:
         scorer.close()
-    return result.costmap.capped(cfg.max_cost)
+    return published(result.costmap, cfg)
 
 
 def grid_rgb(cost: NDArray[np.int8]) -> NDArray[np.float32]:

@@ -70,7 +70,7 @@ from ..core.map_room import RoomError
 from ..core.resources import ResourceError, default_model_path
 from ..core.scene import SceneError
 from ..estimator.clock import JUMP_AHEAD_S, JUMP_BACK_S, ClockJumps
-from ..estimator.estimation import Estimation
+from ..estimator.estimation import Estimation, published
 from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
 from ..estimator.health import InputTally, MapStats, assess
 from ..estimator.map_patch import MapUpdateError
@@ -488,7 +488,7 @@ class SocialCostmapNode(LifecycleNode):
             return True
         try:
             self._map_pub.publish(costmap_to_occupancy_grid(
-                result.costmap.capped(self.config.max_cost), snap.frame_id, stamp_ns))
+                published(result.costmap, self.config), snap.frame_id, stamp_ns))
             if self.config.markers:
                 self._markers_pub.publish(scene_markers(
                     made.scene, snap.frame_id, stamp_ns, snap.interactions is not None,

@@ -8,7 +8,9 @@ A `Layer` is one of:
   what users of Gaussian people layers get;
 
 each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
-default 1.2 s) or without it (horizon 0). `SocialMap` makes the map of one
+default 1.2 s) or without it (horizon 0), and with ``^K`` for the node's
+``cost_exponent`` K (cost ``100 (1 - compliance) ** K``; default 1), e.g.
+``gat+motion^2``. `SocialMap` makes the map of one
 layer with the estimator's own code, without ROS: `SceneInputs` given the
 tracked people (with their velocities, as people_msgs carries them), the
 room and the robot's pose, then `Estimation.make_map` with an in-process
@@ -20,6 +22,7 @@ evaluation, inferred interactions, the nearest 20 people), capped at
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass, replace
@@ -31,7 +34,7 @@ from numpy.typing import NDArray
 from ...core.costmap import GridGeometry, compute_costmap
 from ...core.proxemics import ProxemicsModel
 from ...core.scene import Entity, Scene
-from ...estimator.estimation import Estimation
+from ...estimator.estimation import Estimation, published
 from ...estimator.health import MapStats
 from ...estimator.node_config import EstimatorConfig
 from ...estimator.pipeline import PEOPLE, ROBOT, ROOM, SceneInputs, Stamped
@@ -51,10 +54,15 @@ class Layer:
     name: str
     model: str  # 'none', 'proxemics', 'gat' (the shipped file) or a checkpoint path
     motion: bool
+    exponent: float = 1.0  # the node's cost_exponent
 
     @classmethod
     def parse(cls, spec: str) -> Layer:
-        model = spec[:-len(MOTION)] if spec.endswith(MOTION) else spec
+        base, _, power = spec.partition("^")
+        exponent = _exponent(spec, power) if power else 1.0
+        if power and base == "none":
+            raise ValueError("layer 'none^K': no social layer has no cost to shape")
+        model = base[:-len(MOTION)] if base.endswith(MOTION) else base
         if not model:
             raise ValueError(f"layer {spec!r}: name a model (none, proxemics, gat or a .pt)")
         if model == "none" and model != spec:
@@ -62,7 +70,17 @@ class Layer:
         if model not in ("none", "proxemics", "gat") and not model.endswith(".pt"):
             raise ValueError(f"layer {spec!r}: none, proxemics, gat or a checkpoint .pt, "
                              "each with +motion or without")
-        return cls(spec, model, spec.endswith(MOTION))
+        return cls(spec, model, base.endswith(MOTION), exponent)
+
+
+def _exponent(spec: str, text: str) -> float:
+    try:
+        k = float(text)
+    except ValueError:
+        k = math.nan
+    if not 0.25 <= k <= 4.0:  # the node's cost_exponent range
+        raise ValueError(f"layer {spec!r}: ^K needs a cost exponent K in 0.25 .. 4")
+    return k
 
 
 class ProxemicsScorer:
@@ -104,7 +122,8 @@ class ProxemicsScorer:
 
 def _config(layer: Layer, base: EstimatorConfig) -> EstimatorConfig:
     horizon = base.motion_horizon_s if layer.motion else 0.0
-    return replace(base, inference_process=False, motion_horizon_s=horizon)
+    return replace(base, inference_process=False, motion_horizon_s=horizon,
+                   cost_exponent=layer.exponent)
 
 
 class SocialMap:
@@ -140,7 +159,7 @@ class SocialMap:
         self.inputs.put(PEOPLE, Stamped(tracked, FRAME, 0), now_ns=0)
         self.inputs.put(ROBOT, Stamped(tuple(map(float, robot)), FRAME, 0), now_ns=0)
         made = self._est.make_map()
-        return made.grid, made.result.costmap.capped(self.config.max_cost).cost
+        return made.grid, published(made.result.costmap, self.config).cost
 
     def close(self) -> None:
         if self._est is not None:
