@@ -277,3 +277,36 @@ def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()) as err:
         assert main([*common, "--shard", "2/2"]) == 2
     assert "0 <= K < N" in err.getvalue()
+
+
+# ------------------------------------------------------------------ curves at equal SPL
+def _curve_records(rng, n: int, shift: float) -> list[dict]:
+    """Records of two layers over n episodes: for each, SPL falls and time near people
+    falls with the factor; layer 'b' spends `shift` more of the time near people than 'a'
+    at the same SPL, episode by episode, with a wide spread between episodes."""
+    out = []
+    for e in range(n):
+        crowd = rng.uniform(0.1, 0.5)  # this episode's own density: common to both layers
+        for layer, extra in (("a", 0.0), ("b", shift)):
+            for w, spl in ((1.0, 0.95), (3.0, 0.85), (8.0, 0.7), (20.0, 0.55)):
+                spl_e = spl + rng.normal(0, 0.02)
+                out.append({"folder": "s", "person": e, "start": 0, "layer": layer,
+                            "factor": w, "spl": spl_e,
+                            "within_1.2": crowd * spl_e + extra + rng.normal(0, 0.005)})
+    return out
+
+
+def test_curves_are_compared_at_equal_spl_paired_over_episodes():
+    from sngnn_ros.offline.navigate.curves import compare_curves, curve_at
+
+    assert curve_at(np.array([0.9, 0.5]), np.array([0.3, 0.1]), 0.7) == pytest.approx(0.2)
+    assert math.isnan(curve_at(np.array([0.9, 0.5]), np.array([0.3, 0.1]), 0.95))
+    rng = np.random.default_rng(3)
+    worse = compare_curves(_curve_records(rng, 40, 0.02), "b", "a", "within_1.2")
+    assert [d.level for d in worse] == [0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9]
+    for d in worse:  # 2 points more near people, resolved although episodes spread by 40
+        assert d.mean == pytest.approx(0.02, abs=0.005) and 0 < d.low < d.mean < d.high
+    same = compare_curves(_curve_records(rng, 40, 0.0), "a", "b", "within_1.2")
+    assert all(d.low < 0 < d.high for d in same)
+    with pytest.raises(ValueError, match="no records"):
+        compare_curves(_curve_records(rng, 3, 0.0), "a", "c", "within_1.2")

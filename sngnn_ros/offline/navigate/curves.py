@@ -1,0 +1,114 @@
+"""Trade-off curves of `sngnn navigate` compared at equal cost, paired over episodes.
+
+A layer's curve is its points through the planner's cost factors: the mean SPL
+(how short the way to the goal, successes only) against the mean of a
+clearance metric (e.g. the share of time within 1.2 m of anyone). Two layers
+are compared along the SPL axis: at each SPL level both curves reach, the
+difference of the metric read off each curve by linear interpolation between
+its points (``curve_at``). The interval is a *paired* bootstrap: every
+resample draws episodes, and both layers' curves are made from the same
+episodes, so what the episodes have in common (a dense crowd, a short walk)
+cancels and the difference is resolved far better than by comparing the two
+curves' own intervals.
+
+`compare_curves` says, for each SPL level, the mean difference and its 95 %
+interval; a layer *dominates* another on a metric where lower is better when
+every interval lies below zero.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["CurveDifference", "compare_curves", "curve_at", "paired_table"]
+
+AXIS = "spl"
+
+
+@dataclass(frozen=True)
+class CurveDifference:
+    """`metric` of layer `a` minus that of layer `b` at SPL `level`: mean, 95 % interval."""
+
+    a: str
+    b: str
+    metric: str
+    level: float
+    mean: float
+    low: float
+    high: float
+
+
+def paired_table(records: Sequence[dict[str, Any]], layer: str, metric: str
+                 ) -> tuple[list[tuple[str, int, float]], list[float], NDArray[np.float64],
+                            NDArray[np.float64]]:
+    """The episodes that `layer` ran (their keys), its factors, and (episodes × factors)
+    arrays of SPL and of `metric`."""
+    mine = [r for r in records if r["layer"] == layer]
+    if not mine:
+        raise ValueError(f"no records of layer {layer!r}")
+    keys = list(dict.fromkeys((r["folder"], r["person"], r["start"]) for r in mine))
+    factors = sorted({float(r["factor"]) for r in mine})
+    row = {k: i for i, k in enumerate(keys)}
+    col = {w: j for j, w in enumerate(factors)}
+    axis = np.full((len(keys), len(factors)), math.nan)
+    values = np.full_like(axis, math.nan)
+    for r in mine:
+        i, j = row[(r["folder"], r["person"], r["start"])], col[float(r["factor"])]
+        axis[i, j], values[i, j] = r[AXIS], r[metric]
+    return keys, factors, axis, values
+
+
+def curve_at(x: NDArray[np.float64], y: NDArray[np.float64], level: float) -> float:
+    """The curve through the points (x, y) read at x = `level` by linear interpolation
+    between its points in order of x (NaN outside their range)."""
+    order = np.argsort(x)
+    xs, ys = x[order], y[order]
+    if not xs[0] <= level <= xs[-1]:
+        return math.nan
+    return float(np.interp(level, xs, ys))
+
+
+def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: str,
+                   levels: Sequence[float] | None = None, samples: int = 1000, seed: int = 0
+                   ) -> list[CurveDifference]:
+    """`metric` of `a` minus `b` at equal SPL over the episodes both ran (module doc).
+
+    `levels`: the SPL levels (default: 0.05 apart, within the range both curves cover in
+    the full sample)."""
+    ka, _, xa, ya = paired_table(records, a, metric)
+    kb, _, xb, yb = paired_table(records, b, metric)
+    common = [k for k in ka if k in set(kb)]
+    if not common:
+        raise ValueError(f"layers {a!r} and {b!r} share no episode")
+    ia, ib = [ka.index(k) for k in common], [kb.index(k) for k in common]
+    xa, ya, xb, yb = xa[ia], ya[ia], xb[ib], yb[ib]
+
+    def curves(pick: NDArray[np.int64]) -> tuple[NDArray[np.float64], ...]:
+        return (np.nanmean(xa[pick], 0), np.nanmean(ya[pick], 0),
+                np.nanmean(xb[pick], 0), np.nanmean(yb[pick], 0))
+
+    full = curves(np.arange(len(common)))
+    if levels is None:
+        lo = max(full[0].min(), full[2].min())
+        hi = min(full[0].max(), full[2].max())
+        levels = [v for v in np.round(np.arange(0.0, 1.0001, 0.05), 2) if lo <= v <= hi]
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(common), size=(samples, len(common)))
+    out = []
+    for level in levels:
+        mean = curve_at(full[0], full[1], level) - curve_at(full[2], full[3], level)
+        boot = []
+        for pick in picks:
+            c = curves(pick)
+            boot.append(curve_at(c[0], c[1], level) - curve_at(c[2], c[3], level))
+        finite = np.asarray(boot)[np.isfinite(boot)]
+        low, high = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 0.95 * samples
+                     else (math.nan, math.nan))  # the level falls off too many resamples
+        out.append(CurveDifference(a, b, metric, float(level), mean, float(low), float(high)))
+    return out
