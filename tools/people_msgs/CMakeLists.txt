@@ -1,7 +1,7 @@
 # people_msgs/People and Person with the fields of wg-perception/people (ros2 branch),
-# for `sngnn soak --walking` in a venv without a ROS workspace: built by
-# tools/build_people_msgs into .venv. COLCON_IGNORE keeps colcon from building it
-# next to a real people_msgs.
+# for `sngnn navigate --ros` and `sngnn soak --walking` in a venv without a ROS workspace:
+# built by tools/build_people_msgs into build/people_msgs_install (never into .venv).
+# COLCON_IGNORE keeps colcon from building it next to a real people_msgs.
 cmake_minimum_required(VERSION 3.8)
 project(people_msgs)
 

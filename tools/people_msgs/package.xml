@@ -4,7 +4,7 @@
   <name>people_msgs</name>
   <version>0.0.0</version>
   <description>The People and Person messages of wg-perception/people (same fields), for
-    sngnn soak --walking in a venv; a ROS workspace builds the real package instead.</description>
+    sngnn navigate --ros and sngnn soak --walking in a venv; a ROS workspace builds the real package instead.</description>
   <maintainer email="sngnn-ros@example.com">sngnn_ros maintainers</maintainer>
   <license>BSD-3-Clause</license>
 
