@@ -27,7 +27,8 @@ from .layers import SocialMap
 from .planner import PlannerSettings, cell_costs, plan_path, social_layer
 from .robot import RobotLimits, RobotState, drive
 
-__all__ = ["SimSettings", "Trajectory", "room_of", "simulate", "walker_trajectory"]
+__all__ = ["EpisodeRun", "SimSettings", "Trajectory", "room_of", "simulate",
+           "walker_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -66,33 +67,58 @@ def room_of(ep: Episode, sim: SimSettings) -> tuple[GridGeometry, NDArray[np.flo
     return GridGeometry(ox, oy, res, n, n), np.array([(ox, oy), (x1, oy), (x1, y1), (ox, y1)])
 
 
+class EpisodeRun:
+    """One episode's robot, period by period: what the in-process loop (`simulate`) and the
+    loop through ROS (`sngnn_ros.ros.navigate_replay`) share. Each period: `people` (the
+    crowd now, the walker left out), then `step` with the map to plan on."""
+
+    def __init__(self, ep: Episode, crowd: Crowd, planner: PlannerSettings,
+                 sim: SimSettings) -> None:
+        self.ep, self.crowd, self.planner, self.dt = ep, crowd, planner, sim.dt
+        self.grid, self.room = room_of(ep, sim)
+        self.limits = RobotLimits(max(ep.speed, sim.min_speed), sim.max_accel)
+        self.goal_tolerance = sim.goal_tolerance
+        (sx, sy), (gx, gy) = ep.start_xy, ep.goal_xy
+        self.state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
+        self.t = ep.start * crowd.dt
+        self.times, self.xy = [self.t], [(sx, sy)]
+        #: the most periods the episode may last (the timeout)
+        self.periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / self.dt))
+        self.reached = False
+
+    def people(self) -> NDArray[np.float64]:
+        """The others now (M, 5: x, y, vx, vy, yaw)."""
+        return self.crowd.at(self.t, without=self.ep.walker)[1]
+
+    def step(self, made: tuple[GridGeometry, NDArray[np.int8]] | None,
+             people: NDArray[np.float64]) -> bool:
+        """Plan on `made` (the social map's grid and costs, None: no social layer) among
+        `people` from where the robot is, drive one period; True when the goal is reached."""
+        layer = social_layer(self.grid, *(made if made is not None else (None, None)))
+        path = plan_path(self.grid, cell_costs(self.grid, layer, people, self.planner),
+                         (self.state.x, self.state.y), self.ep.goal_xy)
+        self.state = drive(self.state, path, self.ep.goal_xy, self.limits, self.dt)
+        self.t += self.dt
+        self.times.append(self.t)
+        self.xy.append((self.state.x, self.state.y))
+        self.reached = math.dist((self.state.x, self.state.y),
+                                 self.ep.goal_xy) <= self.goal_tolerance
+        return self.reached
+
+    def trajectory(self) -> Trajectory:
+        return Trajectory(np.array(self.times), np.array(self.xy), self.reached)
+
+
 def simulate(ep: Episode, crowd: Crowd, social: SocialMap, planner: PlannerSettings,
              sim: SimSettings = SimSettings()) -> Trajectory:
-    """The robot's run of episode `ep` on `social`'s maps (module docstring)."""
-    grid, room = room_of(ep, sim)
-    social.start(room)
-    dt, t = sim.dt, ep.start * crowd.dt
-    limits = RobotLimits(max(ep.speed, sim.min_speed), sim.max_accel)
-    gx, gy = ep.goal_xy
-    sx, sy = ep.start_xy
-    state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
-    times, xy = [t], [(sx, sy)]
-    periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / dt))
-    reached = False
-    for _ in range(periods):
-        _, people = crowd.at(t, without=ep.walker)
-        made = social.costs(people, state.pose)
-        layer = social_layer(grid, *(made if made is not None else (None, None)))
-        path = plan_path(grid, cell_costs(grid, layer, people, planner), (state.x, state.y),
-                         ep.goal_xy)
-        state = drive(state, path, ep.goal_xy, limits, dt)
-        t += dt
-        times.append(t)
-        xy.append((state.x, state.y))
-        if math.dist((state.x, state.y), ep.goal_xy) <= sim.goal_tolerance:
-            reached = True
+    """The robot's run of episode `ep` on `social`'s maps, made at once (module docstring)."""
+    run = EpisodeRun(ep, crowd, planner, sim)
+    social.start(run.room)
+    for _ in range(run.periods):
+        people = run.people()
+        if run.step(social.costs(people, run.state.pose), people):
             break
-    return Trajectory(np.array(times), np.array(xy), reached)
+    return run.trajectory()
 
 
 def walker_trajectory(ep: Episode, crowd: Crowd, sim: SimSettings = SimSettings()
