@@ -10,7 +10,7 @@ import sys
 
 HELP = ("closed-loop crowd benchmark: a robot replaces a real walker (obsmat.txt), plans on "
         "each social layer's map at several cost factors; success, clearance, group passes "
-        "(issue 34)")
+        "(issue 34); --ros: the same through the installed estimator over DDS")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -43,13 +43,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(partial or whole; several: the shards of one run, joined) instead of "
                    "running: tables, --curves, --figure")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
+    p.add_argument("--ros", action="store_true", help="replay the episodes through the "
+                   "installed estimator over DDS in real time (people as people_msgs/People, "
+                   "the robot's pose; the robot plans on the latest costmap received) for the "
+                   "one --layer (gat or a .pt, with or without +motion), then run them in "
+                   "process at the same rate (--rate-hz); both side by side, whether they "
+                   "agree, and the map's latency")
+    p.add_argument("--rate-hz", type=float, default=None, help="the map, plan and control "
+                   "rate (default: 5, the node's; 10 with --ros)")
+    p.add_argument("--people-msgs", metavar="PREFIX", help="--ros: an install prefix holding "
+                   "people_msgs (bash tools/build_people_msgs prints one), put on the replay's "
+                   "and the estimator's paths; default: people_msgs importable as it is")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..offline.navigate.run import format_table, summarise
 
     try:
-        result = _load(args.from_file) if args.from_file else _simulate(args)
+        if args.from_file:
+            result = _load(args.from_file)
+        else:
+            result = _through_ros(args) if args.ros else _simulate(args)
         if result is None:
             return 2
         summary = summarise(result["records"])
@@ -69,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
           "episodes:")
     for folder in dict.fromkeys(row["folder"] for row in summary):
         print(f"\n{folder}:\n" + format_table(summary, folder))
+    if "ros" in result:
+        from .navigate_ros import report
+
+        print(report(result))
     text = json.dumps(result)
     if args.out and not args.from_file:
         with open(args.out, "w", encoding="utf-8") as f:
@@ -92,17 +110,45 @@ def _simulate(args: argparse.Namespace) -> dict | None:
 
     if not args.data:
         raise ValueError("--data is needed (or --from a saved result)")
+    from ..offline.navigate.simulate import SimSettings
+
     layers = [Layer.parse(s) for s in args.layer]
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
     shard = parse_shard(args.shard)
     names = [layer.name for layer in layers]
+    sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
     result = run_benchmark(args.data, layers, args.factors,
-                           BenchSettings(episodes=args.episodes, shard=shard),
+                           BenchSettings(sim=sim, episodes=args.episodes, shard=shard),
                            lambda done, total, records: _progress(args, names, shard, done,
                                                                   total, records),
                            keep=args.figure_episode)
     result["partial"] = False
+    return result
+
+
+def _through_ros(args: argparse.Namespace) -> dict | None:
+    """--ros: the replay through ROS, then the in-process run of the same episodes."""
+    from .navigate_ros import replay
+
+    if len(args.layer) != 1 or args.layer == ["none"]:
+        raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
+                         "without +motion")
+    args.rate_hz = args.rate_hz or 10.0
+    ros = replay(args)
+    if ros is None:
+        return None
+    out = args.out
+    args.out = None  # the in-process run's partial files would overwrite the whole
+    try:
+        result = _simulate(args)
+    finally:
+        args.out = out
+    if result is None:
+        return None
+    result["records"] += ros["records"]
+    result["layers"] += ros["layers"]
+    result["ros"] = {k: ros[k] for k in ("node_params", "replay", "seconds")}
     return result
 
 

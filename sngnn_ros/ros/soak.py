@@ -489,14 +489,19 @@ def _find_estimator() -> str:
 def _isolation(args: argparse.Namespace) -> tuple[str, dict[str, str]]:
     """The soak's namespace and its processes' environment: unless --attach, a namespace of
     its own and a random ROS domain limited to localhost (set for this process too)."""
-    env = dict(os.environ)
     if args.attach is not None:  # the running estimator's topics, in the root namespace
-        return "", env
-    namespace = f"/sngnn_soak_{os.getpid()}"
+        return "", dict(os.environ)
+    return isolation("sngnn_soak")
+
+
+def isolation(name: str) -> tuple[str, dict[str, str]]:
+    """A namespace of this process's own (``/NAME_<pid>``) and the environment for its child
+    processes: a random ROS domain, discovery limited to localhost (set for this process too)."""
+    env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(random.Random().randrange(102))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    return namespace, env
+    return f"/{name}_{os.getpid()}", env
 
 
 @contextlib.contextmanager
@@ -506,6 +511,17 @@ def _estimator(args: argparse.Namespace, namespace: str, env: dict[str, str]) ->
     if args.attach is not None:
         yield args.attach
         return
+    with estimator_process(args.param, namespace, env, args.estimator,
+                           verbose=args.verbose) as proc:
+        yield proc.pid
+
+
+@contextlib.contextmanager
+def estimator_process(params: Sequence[str], namespace: str, env: dict[str, str],
+                      executable: str | None = None, verbose: bool = False
+                      ) -> Iterator[Any]:
+    """The installed estimator (or `executable`) started in `namespace` with `params`
+    ('name:=value' each) and `env`, its Popen; stopped with SIGINT when the block ends."""
     import signal
     import subprocess
 
@@ -514,15 +530,15 @@ def _estimator(args: argparse.Namespace, namespace: str, env: dict[str, str]) ->
     # people_msgs trackers publish on an absolute name (its default topic, /people):
     # moved into the namespace too, where --walking's publisher sends its people
     tracked = people_input("people_msgs").default_topic
-    cmd = [args.estimator or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
+    cmd = [executable or _find_estimator(), "--ros-args", "--log-level", "warn", "-r",
            f"__ns:={namespace}", "-r", f"{tracked}:={namespace}{tracked}"]
-    for p in args.param:
+    for p in params:
         cmd += ["-p", p]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL if not args.verbose else None,
+                            stderr=subprocess.DEVNULL if not verbose else None,
                             start_new_session=True)
     try:
-        yield proc.pid
+        yield proc
     finally:
         proc.send_signal(signal.SIGINT)
         try:

@@ -37,7 +37,7 @@ from ...estimator.node_config import EstimatorConfig
 from ...estimator.pipeline import PEOPLE, ROBOT, ROOM, SceneInputs, Stamped
 from ...estimator.scorer import MapJob, MapResult
 
-__all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap"]
+__all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap", "layer_config"]
 
 DEFAULT_LAYERS = ("none", "proxemics+motion", "gat", "gat+motion")
 MOTION = "+motion"
@@ -102,7 +102,10 @@ class ProxemicsScorer:
         pass
 
 
-def _config(layer: Layer, base: EstimatorConfig) -> EstimatorConfig:
+def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> EstimatorConfig:
+    """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
+    thread) with the layer's motion horizon, the network in this process."""
+    base = base if base is not None else EstimatorConfig(threads=1)
     horizon = base.motion_horizon_s if layer.motion else 0.0
     return replace(base, inference_process=False, motion_horizon_s=horizon)
 
@@ -114,7 +117,7 @@ class SocialMap:
         from ...core.resources import default_model_path
 
         self.layer = layer
-        self.config = _config(layer, config if config is not None else EstimatorConfig(threads=1))
+        self.config = layer_config(layer, config)
         self.inputs = SceneInputs(FRAME)
         self._est: Estimation | None = None
         if layer.model != "none":

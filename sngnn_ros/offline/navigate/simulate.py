@@ -86,9 +86,13 @@ class EpisodeRun:
         self.periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / self.dt))
         self.reached = False
 
+    def present(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The others now: their rows of the crowd (M,) and state (M, 5: x, y, vx, vy, yaw)."""
+        return self.crowd.at(self.t, without=self.ep.walker)
+
     def people(self) -> NDArray[np.float64]:
-        """The others now (M, 5: x, y, vx, vy, yaw)."""
-        return self.crowd.at(self.t, without=self.ep.walker)[1]
+        """The others' state now (M, 5: x, y, vx, vy, yaw)."""
+        return self.present()[1]
 
     def step(self, made: tuple[GridGeometry, NDArray[np.int8]] | None,
              people: NDArray[np.float64]) -> bool:
