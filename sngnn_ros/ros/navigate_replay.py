@@ -22,7 +22,8 @@ Between runs (an episode at a factor) the node is reset by what a tracker does: 
 run's people have new names, the room is published again (latched), and the run starts
 only once a map arrives stamped after the previous run's tracks have timed out
 (``track_timeout_s``): during that pre-roll the run's first instant is published every
-period, so the robot starts, as in the in-process run, with a map of its start.
+period, so the robot starts, as in the in-process run, with a map of its start (one made
+from those messages: the node's placeholder map of its activation, all free, is not).
 
 Per run, besides the benchmark's metrics: the maps received, their latency (receipt
 minus ``header.stamp``, the stamp of the newest input they were made from: mean and p95,
@@ -187,14 +188,16 @@ def _publish_now(link: Link, run: EpisodeRun, tag: str) -> tuple[int, np.ndarray
 
 
 def _preroll(link: Link, run: EpisodeRun, tag: str, after_ns: int, timeout_s: float) -> None:
-    """Publish the run's first instant every period until a map stamped after `after_ns`
-    arrives (the previous run's tracks gone, this run's room in)."""
+    """Publish the run's first instant every period until a map made from it arrives:
+    stamped with one of those messages' stamps (not the node's placeholder map, stamped
+    with its own clock) and after `after_ns` (the previous run's tracks gone)."""
     link.send_room(run.room)
+    sent: set[int] = set()
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        _publish_now(link, run, tag)
+        sent.add(_publish_now(link, run, tag)[0])
         got = link.latest()
-        if got is not None and got.stamp_ns > after_ns:
+        if got is not None and got.stamp_ns in sent and got.stamp_ns > after_ns:
             return
         time.sleep(run.dt)
     raise RuntimeError(f"sngnn navigate --ros: no costmap from the estimator within "
