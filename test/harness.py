@@ -23,7 +23,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-__all__ = ["WAIT", "Collected", "installed_env", "ros_domain", "spinning_node", "wait_for"]
+__all__ = ["WAIT", "Collected", "installed_env", "people_msgs_prefix", "ros_domain",
+           "spinning_node", "wait_for"]
 
 WAIT = 20.0  # [s] generous: two cores, someone may be training
 
@@ -53,6 +54,18 @@ def installed_env() -> dict[str, str]:
              AMENT_PREFIX_PATH=sys.prefix, PYTHONUNBUFFERED="1",
              RCUTILS_LOGGING_BUFFERED_STREAM="1")
     return e
+
+
+def people_msgs_prefix() -> str:
+    """tools/build_people_msgs's install prefix of people_msgs (built the first time, then
+    cached by its stamp; never in this venv). Skips the test when it cannot be built here."""
+    import pytest
+
+    script = Path(__file__).resolve().parents[1] / "tools" / "build_people_msgs"
+    proc = subprocess.run(["bash", str(script)], capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        pytest.skip(f"people_msgs cannot be built here: {proc.stderr.strip()[-400:]}")
+    return proc.stdout.strip().splitlines()[-1]
 
 
 class Collected:

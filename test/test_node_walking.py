@@ -227,19 +227,21 @@ def test_detection3d_person_moving_between_messages(rig, monkeypatch) -> None:
 @pytest.mark.slow
 def test_sngnn_soak_walking_runs_standing_then_walking() -> None:
     """`sngnn soak --walking` end to end: both runs make maps; the ratio is reported (no
-    timing asserted). Needs people_msgs (a ROS workspace, or tools/build_people_msgs)."""
+    timing asserted). people_msgs from tools/build_people_msgs's prefix, on the paths of the
+    soak's processes only (the venv lacks it: the node's own tests check that path)."""
     import json
     import subprocess
     import sys
     from pathlib import Path
 
-    try:
-        import people_msgs.msg  # noqa: F401
-    except ImportError:
-        pytest.skip("people_msgs not installed (tools/build_people_msgs)")
+    from harness import people_msgs_prefix
+
+    from sngnn_ros.commands.navigate_ros import overlay_env
+
     sngnn = Path(sys.executable).parent / "sngnn"
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = overlay_env(people_msgs_prefix(), env)
     proc = subprocess.run(
         [str(sngnn), "soak", "--walking", "--rate", "20", "--duration", "2", "--warmup", "1",
          "--json", "-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0",
