@@ -263,3 +263,57 @@ def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()) as err:
         assert main([*common, "--shard", "2/2"]) == 2
     assert "0 <= K < N" in err.getvalue()
+
+
+# ------------------------------------------------------------------ --ros's pieces (no ROS here)
+def _rec(person: int, layer: str, **metrics: float) -> dict:
+    return {"folder": "seq", "person": person, "start": 0, "layer": layer, "factor": 3.0,
+            **metrics}
+
+
+def test_agreement_pairs_episodes_and_reads_each_mean_against_the_others_interval():
+    from sngnn_ros.offline.navigate.agreement import agreement, format_agreement
+
+    records = [_rec(p, "gat", min_dist=d, success=1.0) for p, d in enumerate([0.5, 0.7, 0.9])]
+    records += [_rec(p, "gat (ros)", min_dist=d + 0.01, success=float(p != 2))
+                for p, d in enumerate([0.5, 0.7, 0.9])]
+    records.append(_rec(9, "gat (ros)", min_dist=5.0, success=1.0))  # not in process: left out
+    rows = {r["metric"]: r for r in agreement(records, "gat", "gat (ros)", 3.0,
+                                               ("min_dist", "success"))}
+    assert rows["min_dist"]["n"] == 3 and rows["min_dist"]["agree"]
+    assert rows["min_dist"]["diff"][0] == pytest.approx(0.01)
+    assert rows["min_dist"]["offline"][0] == pytest.approx(0.7)
+    assert not rows["success"]["agree"]  # [1, 1] against a mean of 2/3
+    table = format_agreement(list(rows.values()), "gat", "gat (ros)")
+    assert "| success % | 3 | 100.0 [100.0, 100.0] |" in table and "| no |" in table
+
+
+def test_the_node_is_given_the_in_process_maps_configuration():
+    from sngnn_ros.offline.navigate.layers import Layer, layer_config
+    from sngnn_ros.ros.navigate_replay import node_params
+
+    params = dict(p.split(":=") for p in node_params(Layer.parse("gat+motion"), 10.0, 0.3))
+    cfg = layer_config(Layer.parse("gat+motion"))
+    assert params["motion_horizon_s"] == repr(cfg.motion_horizon_s) != "0.0"
+    assert params["resolution"] == "0.05" and params["grid_width_m"] == "8.0"
+    assert params["rate_hz"] == "10.0" and params["people_type"] == "people_msgs"
+    assert params["threads"] == "1" and params["infer_interactions"] == "true"
+    assert "model_path" not in params  # the shipped model, as in process
+    still = dict(p.split(":=") for p in node_params(Layer.parse("gat"), 10.0, 0.3))
+    assert still["motion_horizon_s"] == "0.0"
+    with pytest.raises(ValueError, match="not the estimator's network"):
+        node_params(Layer.parse("proxemics+motion"), 10.0, 0.3)
+
+
+def test_the_people_msgs_prefix_goes_first_on_the_childs_paths(tmp_path):
+    from sngnn_ros.commands.navigate_ros import overlay_env
+
+    site = tmp_path / "lib" / "python3.11" / "site-packages" / "people_msgs"
+    site.mkdir(parents=True)
+    env = overlay_env(str(tmp_path), {"LD_LIBRARY_PATH": "/venv/lib", "AMENT_PREFIX_PATH": "/v"})
+    assert env["LD_LIBRARY_PATH"] == f"{tmp_path}/lib:/venv/lib"
+    assert env["PYTHONPATH"] == str(site.parent)
+    assert env["AMENT_PREFIX_PATH"] == f"{tmp_path}:/v"
+    assert overlay_env(None, {"A": "1"}) == {"A": "1"}
+    with pytest.raises(ValueError, match="no people_msgs"):
+        overlay_env(str(tmp_path / "nowhere"), {})

@@ -134,7 +134,11 @@ def _through_ros(args: argparse.Namespace) -> dict | None:
     if len(args.layer) != 1 or args.layer == ["none"]:
         raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
                          "without +motion")
+    from ..offline.navigate.layers import Layer
+    from ..ros.navigate_replay import node_params
+
     args.rate_hz = args.rate_hz or 10.0
+    node_params(Layer.parse(args.layer[0]), args.rate_hz, 1.0)  # a layer the node has
     ros = replay(args)
     if ros is None:
         return None

@@ -251,6 +251,17 @@ def _episode(link: Link, ep: Episode, crowd: Crowd, layer: Layer, factors: Seque
     return records
 
 
+def _people_msgs_or_why() -> None:
+    """people_msgs imports here, or a RuntimeError saying how to get it."""
+    from ..msg_adapters.registry import MessagePackageMissing, people_input
+
+    try:
+        people_input("people_msgs").message_type("sngnn navigate --ros")
+    except MessagePackageMissing as exc:
+        raise RuntimeError(f"{exc}; or give --people-msgs PREFIX, an install prefix of it "
+                           "(bash tools/build_people_msgs builds one and prints it)") from None
+
+
 def run_replay(data: str, layer: Layer, factors: Sequence[float],
                settings: BenchSettings = AT_10_HZ,
                replay: ReplaySettings = ReplaySettings(),
@@ -263,6 +274,7 @@ def run_replay(data: str, layer: Layer, factors: Sequence[float],
     from .soak import estimator_process, isolation
 
     params = node_params(layer, settings.sim.rate_hz, replay.track_timeout_s)
+    _people_msgs_or_why()  # before the node starts
     crowds, all_eps = load(data, settings.rule)
     k, n_shards = settings.shard
     eps = pick(all_eps, settings.episodes)[k::n_shards]
