@@ -11,7 +11,6 @@ and plans on the latest costmap received; then the same episodes run in process 
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -22,9 +21,7 @@ import pytest
 from harness import installed_env, people_msgs_prefix
 from test_navigate import walk, write_sequence
 
-pytestmark = [pytest.mark.ros, pytest.mark.slow,
-              pytest.mark.skipif(importlib.util.find_spec("skimage") is None,
-                                 reason="scikit-image (the bench extra) is not installed")]
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 LAYER = "gat+motion"
 FACTOR = 8.0
