@@ -219,12 +219,11 @@ def test_cli_runs_on_a_tiny_folder(tmp_path):
 
 
 def test_layer_names_give_model_motion_and_cost_exponent():
-    from sngnn_ros.estimator.node_config import EstimatorConfig
-    from sngnn_ros.offline.navigate.layers import Layer, _config
+    from sngnn_ros.offline.navigate.layers import Layer, layer_config
 
     layer = Layer.parse("gat+motion^2")
     assert (layer.model, layer.motion, layer.exponent) == ("gat", True, 2.0)
-    cfg = _config(layer, EstimatorConfig())
+    cfg = layer_config(layer)
     assert cfg.cost_exponent == 2.0 and cfg.motion_horizon_s > 0
     assert Layer.parse("proxemics").exponent == 1.0
     for bad in ("none^2", "gat^0", "gat^x", "gat^9", "^2"):
@@ -345,6 +344,9 @@ def test_the_node_is_given_the_in_process_maps_configuration():
     assert params["resolution"] == "0.05" and params["grid_width_m"] == "8.0"
     assert params["rate_hz"] == "10.0" and params["people_type"] == "people_msgs"
     assert params["threads"] == "1" and params["infer_interactions"] == "true"
+    assert params["cost_exponent"] == "1.0"
+    assert dict(p.split(":=") for p in node_params(Layer.parse("gat+motion^2"), 10.0, 0.3)
+                )["cost_exponent"] == "2.0"
     assert "model_path" not in params  # the shipped model, as in process
     still = dict(p.split(":=") for p in node_params(Layer.parse("gat"), 10.0, 0.3))
     assert still["motion_horizon_s"] == "0.0"
