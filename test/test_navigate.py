@@ -366,3 +366,22 @@ def test_the_people_msgs_prefix_goes_first_on_the_childs_paths(tmp_path):
     assert overlay_env(None, {"A": "1"}) == {"A": "1"}
     with pytest.raises(ValueError, match="no people_msgs"):
         overlay_env(str(tmp_path / "nowhere"), {})
+
+
+def test_cli_compares_two_layers_of_a_saved_run(tmp_path, capsys):
+    from sngnn_ros.cli import main
+
+    rng = np.random.default_rng(5)
+    records = _curve_records(rng, 30, 0.03)
+    from sngnn_ros.offline.navigate.metrics import METRICS
+
+    for r in records:
+        r.update({m: 1.0 for m in METRICS if m not in r}, **{"within_0.5": 0.1 * r["within_1.2"]})
+    (tmp_path / "r.json").write_text(json.dumps({"records": records, "episodes": 30}))
+    assert main(["navigate", "--from", str(tmp_path / "r.json"), "--compare", "b", "a",
+                 "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "b minus a at equal SPL" in out and "| within_1.2 | >+" in out
+    rows = json.loads(out.strip().splitlines()[-1])["compare"]
+    assert {r["metric"] for r in rows} == {"within_0.5", "within_1.2"}
+    assert all(r["low"] > 0 for r in rows if r["metric"] == "within_1.2")

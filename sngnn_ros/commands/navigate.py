@@ -21,7 +21,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "folder of them")
     p.add_argument("--layer", nargs="+", default=list(DEFAULT_LAYERS),
                    help="layers side by side: none, proxemics, gat or a checkpoint .pt, each "
-                   "with or without +motion (default: " + " ".join(DEFAULT_LAYERS) + ")")
+                   "with or without +motion, and ^K for the node's cost_exponent K (e.g. "
+                   "gat+motion^2; default: " + " ".join(DEFAULT_LAYERS) + ")")
     p.add_argument("--factors", type=float, nargs="+", default=list(DEFAULT_FACTORS),
                    help="the planner's social cost factors W: cell cost 1 + W * cost / 252 "
                    "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
@@ -42,6 +43,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--from", dest="from_file", nargs="+", help="report results saved by --out "
                    "(partial or whole; several: the shards of one run, joined) instead of "
                    "running: tables, --curves, --figure")
+    p.add_argument("--compare", nargs=2, action="append", metavar=("A", "B"),
+                   help="layer A's curve minus layer B's at equal SPL (the time within 0.5 m "
+                   "and 1.2 m of anyone), paired over the episodes both ran; may repeat")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -83,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
           "episodes:")
     for folder in dict.fromkeys(row["folder"] for row in summary):
         print(f"\n{folder}:\n" + format_table(summary, folder))
+    if args.compare:
+        result["compare"] = _compare(result["records"], args.compare)
     if "ros" in result:
         from .navigate_ros import report
 
@@ -94,6 +100,22 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(text)
     return 0
+
+
+def _compare(records: list, pairs: list[list[str]]) -> list[dict]:
+    """--compare: print each pair's differences at equal SPL; their rows for --json."""
+    from dataclasses import asdict
+
+    from ..offline.navigate.curves import compare_curves, format_differences
+
+    rows = []
+    for a, b in pairs:
+        diffs = [d for metric in ("within_0.5", "within_1.2")
+                 for d in compare_curves(records, a, b, metric)]
+        print(f"\n{a} minus {b} at equal SPL, percentage points [paired bootstrap 95 % "
+              "interval]:\n" + format_differences(diffs))
+        rows.extend(asdict(d) for d in diffs)
+    return rows
 
 
 def _simulate(args: argparse.Namespace) -> dict | None:

@@ -26,7 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CurveDifference", "compare_curves", "curve_at", "paired_table"]
+__all__ = ["CurveDifference", "compare_curves", "curve_at", "format_differences",
+           "paired_table"]
 
 AXIS = "spl"
 
@@ -112,3 +113,24 @@ def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: st
                      else (math.nan, math.nan))  # the level falls off too many resamples
         out.append(CurveDifference(a, b, metric, float(level), mean, float(low), float(high)))
     return out
+
+
+def format_differences(diffs: Sequence[CurveDifference]) -> str:
+    """A markdown table: one row per metric, one column per SPL level, in percentage
+    points; ``<`` marks an interval wholly below zero (a lower metric: a better curve), ``>``
+    one wholly above."""
+    levels = sorted({d.level for d in diffs})
+    head = "| metric | " + " | ".join(f"SPL {v:.2f}" for v in levels) + " |"
+    lines = [head, "|" + " --- |" * (len(levels) + 1)]
+    for metric in dict.fromkeys(d.metric for d in diffs):
+        at = {d.level: d for d in diffs if d.metric == metric}
+        cells = []
+        for v in levels:
+            d = at.get(v)
+            if d is None or not math.isfinite(d.mean):
+                cells.append("")
+                continue
+            mark = "<" if d.high < 0 else ">" if d.low > 0 else ""
+            cells.append(f"{mark}{100 * d.mean:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]")
+        lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
