@@ -276,6 +276,19 @@ def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()) as err:
         assert main([*common, "--shard", "2/2"]) == 2
     assert "0 <= K < N" in err.getvalue()
+    # a run of another layer on the same episodes joins the shards side by side
+    other = [*common[:3], "--layer", "proxemics", "--factors", "3", "--json"]
+    run(*other, "--out", str(tmp_path / "p.json"))
+    both = run("navigate", "--json", "--from", str(tmp_path / "s0.json"),
+               str(tmp_path / "s1.json"), str(tmp_path / "p.json"))
+    n = {layer: sum(r["layer"] == layer for r in both["records"])
+         for layer in ("none", "proxemics", "walker")}
+    assert n == dict.fromkeys(n, whole["episodes"])
+    run(*other, "--episodes", "1", "--out", str(tmp_path / "p1.json"))
+    with contextlib.redirect_stderr(io.StringIO()) as err:
+        assert main(["navigate", "--from", str(tmp_path / "s0.json"), str(tmp_path / "s1.json"),
+                     str(tmp_path / "p1.json")]) == 2
+    assert "the same episodes" in err.getvalue()
 
 
 # ------------------------------------------------------------------ curves at equal SPL

@@ -41,8 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--curves", help="draw the trade-off curves (SPL against the time near "
                    "people, each layer through its factors) to this PNG")
     p.add_argument("--from", dest="from_file", nargs="+", help="report results saved by --out "
-                   "(partial or whole; several: the shards of one run, joined) instead of "
-                   "running: tables, --curves, --figure")
+                   "(partial or whole; several: the shards of one run, and runs of other "
+                   "layers on the same episodes, joined) instead of running: tables, "
+                   "--curves, --figure, --compare")
     p.add_argument("--compare", nargs=2, action="append", metavar=("A", "B"),
                    help="layer A's curve minus layer B's at equal SPL (the time within 0.5 m "
                    "and 1.2 m of anyone), paired over the episodes both ran; may repeat")
@@ -190,7 +191,8 @@ def parse_shard(text: str) -> tuple[int, int]:
 
 
 def _load(paths: list[str]) -> dict:
-    """One saved result, or the shards of one run joined (their records, in episode order)."""
+    """One saved result, or several joined: the shards of one run, and runs of other layers
+    on the same episodes (`run.join_runs`)."""
     parts = []
     for path in paths:
         with open(path, encoding="utf-8") as f:
@@ -200,9 +202,9 @@ def _load(paths: list[str]) -> dict:
         parts.append(part)
     if len(parts) == 1:
         return parts[0]
-    from ..offline.navigate.run import join_shards
+    from ..offline.navigate.run import join_runs
 
-    return join_shards(parts)
+    return join_runs(parts)
 
 
 def _progress(args: argparse.Namespace, names: list[str], shard: tuple[int, int], done: int,

@@ -130,6 +130,9 @@ def format_differences(diffs: Sequence[CurveDifference]) -> str:
             if d is None or not math.isfinite(d.mean):
                 cells.append("")
                 continue
+            if not math.isfinite(d.low):  # the curve's end: off it in many resamples
+                cells.append(f"{100 * d.mean:+.1f} [end]")
+                continue
             mark = "<" if d.high < 0 else ">" if d.low > 0 else ""
             cells.append(f"{mark}{100 * d.mean:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]")
         lines.append(f"| {metric} | " + " | ".join(cells) + " |")

@@ -23,7 +23,7 @@ from .planner import PlannerSettings
 from .simulate import SimSettings, simulate, walker_trajectory
 
 __all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
-           "join_shards", "pick", "run_benchmark", "summarise"]
+           "join_runs", "join_shards", "pick", "run_benchmark", "summarise"]
 
 DEFAULT_FACTORS = (1.0, 3.0, 8.0, 20.0)
 WALKER = "walker"  # the human row: the replaced walker's own walk
@@ -126,6 +126,38 @@ def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
                     "seconds": max(p.get("seconds", math.nan) for p in parts),
                     "partial": any(p.get("partial", False) for p in parts), "shard": [0, 1],
                     "kept": next((p["kept"] for p in parts if p.get("kept")), {})}
+
+
+def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Saved results joined: the shards of each run (`join_shards`, by its layers), then the
+    runs of different layers side by side, which must hold the same episodes (the walker's
+    records of the first are kept)."""
+    runs: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+    for part in parts:
+        runs.setdefault(tuple(part.get("layers") or ()), []).append(part)
+    whole = [group[0] if len(group) == 1 else join_shards(group) for group in runs.values()]
+    if len(whole) == 1:
+        return whole[0]
+    first = whole[0]
+    episodes = [_by_episode(run["records"]) for run in whole]
+    keys = [[_key(ep[0]) for ep in eps] for eps in episodes]
+    for run, k in zip(whole[1:], keys[1:], strict=True):
+        if k != keys[0] or run.get("data") != first.get("data"):
+            raise ValueError("--from: runs of other layers must hold the same episodes of "
+                             "the same data (the same --episodes and --shard)")
+    records: list[dict[str, Any]] = []
+    for i in range(len(keys[0])):
+        records.extend(episodes[0][i])
+        for eps in episodes[1:]:
+            records.extend(r for r in eps[i] if r["layer"] != WALKER)
+    layers = [name for run in whole for name in run.get("layers", [])]
+    return first | {"records": records, "layers": list(dict.fromkeys(layers)),
+                    "seconds": sum(run.get("seconds", math.nan) for run in whole),
+                    "partial": any(run.get("partial", False) for run in whole)}
+
+
+def _key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
+    return record["folder"], record["person"], record["start"]
 
 
 def _by_episode(records: Sequence[dict[str, Any]]) -> list[list[dict[str, Any]]]:
