@@ -49,6 +49,7 @@ from ..offline.navigate.layers import Layer, layer_config
 from ..offline.navigate.metrics import episode_metrics
 from ..offline.navigate.run import BenchSettings, load, pick
 from ..offline.navigate.simulate import EpisodeRun, SimSettings
+from .spinning import spin_in_thread
 
 __all__ = ["LATENCY_METRICS", "ROS_SUFFIX", "ReplaySettings", "main", "node_params",
            "run_replay"]
@@ -116,7 +117,6 @@ class Link:
         import rclpy
         from geometry_msgs.msg import PolygonStamped, PoseStamped
         from nav_msgs.msg import OccupancyGrid
-        from rclpy.executors import SingleThreadedExecutor
 
         from ..msg_adapters.registry import people_input
         from .qos import LATCHED_QOS, MAP_QOS, STREAM_QOS
@@ -131,16 +131,7 @@ class Link:
         self._lock = threading.Lock()
         self.received: list[Received] = []
         self.node.create_subscription(OccupancyGrid, "social_costmap", self._on_map, MAP_QOS)
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self._executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races
-            pass
+        self._executor = spin_in_thread(self.node)
 
     def _on_map(self, msg: Any) -> None:
         from ..msg_adapters import occupancy_grid_to_cost

@@ -54,6 +54,8 @@ from typing import Any
 
 import numpy as np
 
+from .spinning import spin_in_thread
+
 ROOM_HALF = 6.0  # the room is a 12 m x 12 m square centred on the origin [m]
 BURST_AT = 0.5  # the burst is sent this far into the measured window
 RSS_SAMPLE_S = 30.0  # the estimator's RSS per process is sampled this often in the window [s]
@@ -371,7 +373,6 @@ class _Observer:
     def __init__(self, service_hz: float, namespace: str = "") -> None:
         import rclpy
         from nav_msgs.msg import OccupancyGrid
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         from sngnn_interfaces.srv import GetCompliance
@@ -391,16 +392,7 @@ class _Observer:
         self.service: list[tuple[float, float, bool]] = []  # (sent monotonic, ms, success)
         self.service_errors: Counter[str] = Counter()  # message of each failed call
         self.service_hz = service_hz
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        try:
-            self.executor.spin()
-        except Exception:  # noqa: BLE001 - shutdown races
-            pass
+        self.executor = spin_in_thread(self.node)
 
     def _on_map(self, msg: Any) -> None:
         now_ns = time.time_ns()
