@@ -130,7 +130,14 @@ class Rig:
         feed()
         msg = wait_for(lambda: self.maps[count:] and self.node.stats.maps > done
                        and self.maps[-1], what="a costmap of the new people")
-        time.sleep(0.2)  # the map of the latest inputs (one may have been in the making)
+        # the map of the latest inputs: one may have been in the making when they came, so
+        # wait until no new map comes (the inputs no longer change: the node makes none)
+        seen, quiet_until = len(self.maps), time.monotonic() + 0.4
+        give_up = time.monotonic() + 10.0
+        while time.monotonic() < min(quiet_until, give_up):
+            time.sleep(0.05)
+            if len(self.maps) != seen:
+                seen, quiet_until = len(self.maps), time.monotonic() + 0.4
         grid, cost = occupancy_grid_to_cost(self.maps[-1] if self.maps else msg)
 
         def at(p: tuple[float, float]) -> float:
@@ -170,7 +177,10 @@ def moving_count(r: Rig) -> str | None:
 
 def test_people_msgs_walker_costs_ahead_not_behind(rig, monkeypatch) -> None:
     standins.install_people_msgs(monkeypatch)
-    r = rig(Parameter("people_type", value="people_msgs"))
+    # a long track timeout: each phase feeds the walker once, and the map read after it must
+    # not be the one the node makes when the track has timed out (1 s by default)
+    r = rig(Parameter("people_type", value="people_msgs"),
+            Parameter("track_timeout_s", value=30.0))
     r.scene_over_dds()
     cb = r.node._subs.callbacks["/people"]
 
