@@ -1,4 +1,6 @@
-"""people_msgs/People -> `estimator.tracks.Observation`s (people_msgs is imported by the caller).
+"""people_msgs/People -> `estimator.tracks.Observation`s (people_msgs is imported by the caller),
+and named tracks -> people_msgs/People (`people_message_maker`, for the soak and the crowd
+replay, which publish people as a tracker does).
 
 Fields read (people_msgs, wg-perception/people): ``People.header``,
 ``People.people[k]``: ``name`` (the track id), ``position`` (geometry_msgs/Point,
@@ -11,15 +13,40 @@ A person with an empty ``name`` is not tracked across messages.
 
 from __future__ import annotations
 
+import importlib
 import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from sngnn_ros.estimator.frames import normalize_frame
 from sngnn_ros.estimator.tracks import Observation
 
-from .common import AdapterError, Stamped, finite, header_of
+from .common import AdapterError, Stamped, finite, header_of, make_header
 
-__all__ = ["people_to_observations"]
+__all__ = ["people_message_maker", "people_to_observations"]
+
+
+def people_message_maker(what: str) -> tuple[type, Callable[..., Any]]:
+    """people_msgs' People class, imported now by name as the node imports it (an optional
+    package: `MessagePackageMissing` names it, for `what`), and a function
+    ``(names, rows, frame_id, stamp_ns) -> People`` of named tracks, each row
+    ``(x, y, vx, vy)`` [m, m/s], reliability 1, no orientation."""
+    from geometry_msgs.msg import Point
+
+    from .registry import people_input
+
+    kind = people_input("people_msgs")
+    people_cls = kind.message_type(what)
+    person_cls = importlib.import_module(kind.module).Person
+
+    def message(names: Sequence[str], rows: Sequence[Sequence[float]], frame_id: str,
+                stamp_ns: int) -> Any:
+        return people_cls(header=make_header(frame_id, stamp_ns), people=[
+            person_cls(name=n, position=Point(x=float(r[0]), y=float(r[1])),
+                       velocity=Point(x=float(r[2]), y=float(r[3])), reliability=1.0)
+            for n, r in zip(names, rows, strict=True)])
+
+    return people_cls, message
 
 
 def people_to_observations(msg: Any, what: str = "People", yaw_from_z: bool = False,

@@ -334,24 +334,14 @@ class _Publisher:
 def _people_msgs_publisher(node: Any, qos: Any) -> tuple[Any, Any]:
     """A people_msgs/People publisher on ``people`` and a function walkers -> message (each
     walker a named track with its velocity [m/s], no orientation)."""
-    import importlib
-
-    from geometry_msgs.msg import Point
-
-    from sngnn_ros.msg_adapters import make_header
-    from sngnn_ros.msg_adapters.registry import people_input
+    from sngnn_ros.msg_adapters.people import people_message_maker
 
     # people_msgs is optional (not on PyPI): imported as the node imports it, by name
-    kind = people_input("people_msgs")
-    People = kind.message_type("sngnn soak --walking")  # noqa: N806 (a message class)
-    Person = importlib.import_module(kind.module).Person  # noqa: N806
+    People, make = people_message_maker("sngnn soak --walking")  # noqa: N806 (a class)
 
     def message(w: np.ndarray, frame: str, stamp_ns: int) -> Any:
-        return People(header=make_header(frame, stamp_ns), people=[
-            Person(name=f"p{i}", position=Point(x=float(x), y=float(y)),
-                   velocity=Point(x=float(v * math.cos(yaw)), y=float(v * math.sin(yaw))),
-                   reliability=1.0)
-            for i, (x, y, yaw, v) in enumerate(w[:, :4])])
+        rows = [(x, y, v * math.cos(yaw), v * math.sin(yaw)) for x, y, yaw, v in w[:, :4]]
+        return make([f"p{i}" for i in range(len(rows))], rows, frame, stamp_ns)
 
     return node.create_publisher(People, "people", qos), message
 
