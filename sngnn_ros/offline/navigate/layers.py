@@ -22,7 +22,6 @@ evaluation, inferred interactions, the nearest 20 people), capped at
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass, replace
@@ -36,7 +35,7 @@ from ...core.proxemics import ProxemicsModel
 from ...core.scene import Entity, Scene
 from ...estimator.estimation import Estimation, published
 from ...estimator.health import MapStats
-from ...estimator.node_config import EstimatorConfig
+from ...estimator.node_config import EstimatorConfig, validate
 from ...estimator.pipeline import PEOPLE, ROBOT, ROOM, SceneInputs, Stamped
 from ...estimator.scorer import MapJob, MapResult
 
@@ -74,12 +73,15 @@ class Layer:
 
 
 def _exponent(spec: str, text: str) -> float:
+    """K of a layer's ``^K``, checked as the node checks its cost_exponent parameter."""
     try:
         k = float(text)
     except ValueError:
-        k = math.nan
-    if not 0.25 <= k <= 4.0:  # the node's cost_exponent range
-        raise ValueError(f"layer {spec!r}: ^K needs a cost exponent K in 0.25 .. 4")
+        raise ValueError(f"layer {spec!r}: ^K needs a number K, the node's "
+                         "cost_exponent") from None
+    reason = validate({"cost_exponent": k})
+    if reason:
+        raise ValueError(f"layer {spec!r}: {reason}")
     return k
 
 
@@ -122,7 +124,7 @@ class ProxemicsScorer:
 
 def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> EstimatorConfig:
     """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
-    thread) with the layer's motion horizon, the network in this process."""
+    thread) with the layer's motion horizon and cost exponent, the network in this process."""
     base = base if base is not None else EstimatorConfig(threads=1)
     horizon = base.motion_horizon_s if layer.motion else 0.0
     return replace(base, inference_process=False, motion_horizon_s=horizon,
