@@ -47,7 +47,7 @@ import numpy as np
 from ..offline.navigate.episodes import Crowd, Episode
 from ..offline.navigate.layers import Layer, layer_config
 from ..offline.navigate.metrics import episode_metrics
-from ..offline.navigate.run import BenchSettings, load, pick
+from ..offline.navigate.run import BenchSettings, select
 from ..offline.navigate.simulate import EpisodeRun, SimSettings
 from .spinning import spin_in_thread
 
@@ -118,12 +118,10 @@ class Link:
         from geometry_msgs.msg import PolygonStamped, PoseStamped
         from nav_msgs.msg import OccupancyGrid
 
-        from ..msg_adapters.registry import people_input
+        from ..msg_adapters.people import people_message_maker
         from .qos import LATCHED_QOS, MAP_QOS, STREAM_QOS
 
-        kind = people_input("people_msgs")
-        self.People = kind.message_type("sngnn navigate --ros")  # noqa: N815 (a class)
-        self.Person = sys.modules[kind.module].Person  # noqa: N815
+        self.People, self._message = people_message_maker("sngnn navigate --ros")  # noqa: N815
         self.node = rclpy.create_node("sngnn_navigate_replay", namespace=namespace)
         self._people = self.node.create_publisher(self.People, "people", STREAM_QOS)
         self._robot = self.node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
@@ -154,15 +152,10 @@ class Link:
     def send(self, names: Sequence[str], people: np.ndarray,
              pose: tuple[float, float, float]) -> int:
         """People (M, 5: x, y, vx, vy, yaw) and the robot's pose, one stamp (returned)."""
-        from geometry_msgs.msg import Point
-
-        from ..msg_adapters import make_header, xyyaw_to_pose_stamped
+        from ..msg_adapters import xyyaw_to_pose_stamped
 
         stamp = time.time_ns()
-        self._people.publish(self.People(header=make_header(FRAME, stamp), people=[
-            self.Person(name=n, position=Point(x=float(p[0]), y=float(p[1])),
-                        velocity=Point(x=float(p[2]), y=float(p[3])), reliability=1.0)
-            for n, p in zip(names, people, strict=True)]))
+        self._people.publish(self._message(names, people, FRAME, stamp))
         self._robot.publish(xyyaw_to_pose_stamped(*pose, FRAME, stamp))
         return stamp
 
@@ -236,8 +229,7 @@ def _episode(link: Link, ep: Episode, crowd: Crowd, layer: Layer, factors: Seque
                  replay.map_timeout_s if state["runs"] > 1 else replay.start_timeout_s)
         latency = _drive(link, run, tag)
         state["last_ns"] = int(latency.pop("_last_ns"))
-        records.append({"folder": ep.folder, "person": ep.person, "start": ep.start,
-                        "layer": layer.name + ROS_SUFFIX, "factor": w}
+        records.append(ep.key() | {"layer": layer.name + ROS_SUFFIX, "factor": w}
                        | episode_metrics(run.trajectory(), ep, crowd) | latency)
     return records
 
@@ -266,9 +258,7 @@ def run_replay(data: str, layer: Layer, factors: Sequence[float],
 
     params = node_params(layer, settings.sim.rate_hz, replay.track_timeout_s)
     _people_msgs_or_why()  # before the node starts
-    crowds, all_eps = load(data, settings.rule)
-    k, n_shards = settings.shard
-    eps = pick(all_eps, settings.episodes)[k::n_shards]
+    crowds, all_eps, eps = select(data, settings)
     namespace, env = isolation("sngnn_navigate")
     records: list[dict[str, Any]] = []
     state = {"runs": 0, "last_ns": 0}

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .episodes import record_key
 from .metrics import bootstrap_mean
 
 __all__ = ["COMPARED", "agreement", "format_agreement", "format_means"]
@@ -28,7 +29,7 @@ _PERCENT = {"success", "within_0.5", "within_1.2"}
 
 def _by_episode(records: Sequence[dict[str, Any]], layer: str, factor: float
                 ) -> dict[tuple, dict[str, Any]]:
-    return {(r["folder"], r["person"], r["start"]): r for r in records
+    return {record_key(r): r for r in records
             if r["layer"] == layer and r["factor"] == factor}
 
 

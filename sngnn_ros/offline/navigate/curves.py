@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .episodes import record_key
+
 __all__ = ["CurveDifference", "compare_curves", "curve_at", "format_differences",
            "paired_table"]
 
@@ -53,14 +55,14 @@ def paired_table(records: Sequence[dict[str, Any]], layer: str, metric: str
     mine = [r for r in records if r["layer"] == layer]
     if not mine:
         raise ValueError(f"no records of layer {layer!r}")
-    keys = list(dict.fromkeys((r["folder"], r["person"], r["start"]) for r in mine))
+    keys = list(dict.fromkeys(record_key(r) for r in mine))
     factors = sorted({float(r["factor"]) for r in mine})
     row = {k: i for i, k in enumerate(keys)}
     col = {w: j for j, w in enumerate(factors)}
     axis = np.full((len(keys), len(factors)), math.nan)
     values = np.full_like(axis, math.nan)
     for r in mine:
-        i, j = row[(r["folder"], r["person"], r["start"])], col[float(r["factor"])]
+        i, j = row[record_key(r)], col[float(r["factor"])]
         axis[i, j], values[i, j] = r[AXIS], r[metric]
     return keys, factors, axis, values
 
@@ -100,14 +102,12 @@ def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: st
         hi = min(full[0].max(), full[2].max())
         levels = [v for v in np.round(np.arange(0.0, 1.0001, 0.05), 2) if lo <= v <= hi]
     rng = np.random.default_rng(seed)
-    picks = rng.integers(0, len(common), size=(samples, len(common)))
+    resampled = [curves(pick) for pick in rng.integers(0, len(common),
+                                                       size=(samples, len(common)))]
     out = []
     for level in levels:
         mean = curve_at(full[0], full[1], level) - curve_at(full[2], full[3], level)
-        boot = []
-        for pick in picks:
-            c = curves(pick)
-            boot.append(curve_at(c[0], c[1], level) - curve_at(c[2], c[3], level))
+        boot = [curve_at(c[0], c[1], level) - curve_at(c[2], c[3], level) for c in resampled]
         finite = np.asarray(boot)[np.isfinite(boot)]
         low, high = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 0.95 * samples
                      else (math.nan, math.nan))  # the level falls off too many resamples

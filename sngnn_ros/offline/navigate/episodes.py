@@ -22,13 +22,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..walkers import annotation_step
 
-__all__ = ["Crowd", "Episode", "EpisodeRule", "crowd_of", "episodes", "read_groups"]
+__all__ = ["Crowd", "Episode", "EpisodeRule", "crowd_of", "episodes", "read_groups",
+           "record_key"]
 
 HEADING_SPEED = 0.2  # [m/s] slower people keep their last heading (the node's tracker rule)
 
@@ -96,9 +98,18 @@ class Episode:
     goal_xy: tuple[float, float]
     speed: float  # [m/s] the walker's mean speed over the episode (their path / its time)
 
+    def key(self) -> dict[str, Any]:
+        """The fields that name this episode in its records (`record_key` reads them)."""
+        return {"folder": self.folder, "person": self.person, "start": self.start}
+
     def walk(self, crowd: Crowd) -> NDArray[np.float64]:
         """The walker's own annotated positions over the episode (steps + 1, 2)."""
         return crowd.xy[self.walker, self.start:self.start + self.steps + 1]
+
+
+def record_key(record: dict[str, Any]) -> tuple[str, int, int]:
+    """The episode a record of `sngnn navigate` is of: its (folder, person, start)."""
+    return record["folder"], record["person"], record["start"]
 
 
 def read_groups(path: str | Path) -> list[tuple[int, ...]]:

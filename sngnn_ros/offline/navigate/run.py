@@ -16,14 +16,22 @@ from typing import Any
 import numpy as np
 
 from ..walkers import OBSMAT, folders, read_obsmat
-from .episodes import Crowd, Episode, EpisodeRule, crowd_of, episodes, read_groups
+from .episodes import (
+    Crowd,
+    Episode,
+    EpisodeRule,
+    crowd_of,
+    episodes,
+    read_groups,
+    record_key,
+)
 from .layers import Layer, SocialMap
 from .metrics import METRICS, bootstrap_mean, episode_metrics
 from .planner import PlannerSettings
 from .simulate import SimSettings, simulate, walker_trajectory
 
 __all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
-           "join_runs", "join_shards", "pick", "run_benchmark", "summarise"]
+           "join_runs", "join_shards", "pick", "run_benchmark", "select", "summarise"]
 
 DEFAULT_FACTORS = (1.0, 3.0, 8.0, 20.0)
 WALKER = "walker"  # the human row: the replaced walker's own walk
@@ -57,10 +65,19 @@ def pick(eps: Sequence[Episode], cap: int) -> list[Episode]:
     return [eps[int(i)] for i in np.unique(np.linspace(0, len(eps) - 1, cap).round())]
 
 
+def select(data: str | Path, settings: BenchSettings
+           ) -> tuple[dict[str, Crowd], list[Episode], list[Episode]]:
+    """The crowds (by sequence), every episode of the rule, and this run's: at most
+    ``settings.episodes`` spread over them (`pick`), then shard k of n (``settings.shard``)."""
+    crowds, all_eps = load(data, settings.rule)
+    k, n_shards = settings.shard
+    return crowds, all_eps, pick(all_eps, settings.episodes)[k::n_shards]
+
+
 def _episode(ep: Episode, crowd: Crowd, maps: Sequence[SocialMap], factors: Sequence[float],
              settings: BenchSettings) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The records of one episode (the walker's first) and its paths (key 'LAYER@W')."""
-    key = {"folder": ep.folder, "person": ep.person, "start": ep.start}
+    key = ep.key()
     walk = walker_trajectory(ep, crowd, settings.sim)
     records = [key | {"layer": WALKER, "factor": None} | episode_metrics(walk, ep, crowd)]
     paths = {WALKER: walk.xy.tolist()}
@@ -80,9 +97,7 @@ def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[f
     """One record per (episode, layer, factor) and one per episode for the walker; the paths
     of episode number `keep` (for `figure.draw_episode`). `progress(done, total, records)`
     after each episode."""
-    crowds, all_eps = load(data, settings.rule)
-    k, n_shards = settings.shard
-    eps = pick(all_eps, settings.episodes)[k::n_shards]
+    crowds, all_eps, eps = select(data, settings)
     maps = [SocialMap(layer) for layer in layers]
     records: list[dict[str, Any]] = []
     kept: dict[str, Any] = {}
@@ -111,12 +126,12 @@ def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     for part in parts[1:]:
         if any(part.get(key) != first.get(key) for key in ("data", "layers", "factors")):
             raise ValueError("--from: the shards are of different runs (data, layers, factors)")
-    shards = sorted(tuple(p.get("shard", (0, 1))) for p in parts)
+    shards = sorted(_shard(p) for p in parts)
     n = shards[0][1]
     if shards != [(k, n) for k in range(n)]:
         raise ValueError(f"--from: expected the shards 0/{n} .. {n - 1}/{n} once each, "
                          f"got {', '.join(f'{k}/{m}' for k, m in shards)}")
-    by_shard = {tuple(p.get("shard", (0, 1)))[0]: _by_episode(p["records"]) for p in parts}
+    by_shard = {_shard(p)[0]: _by_episode(p["records"]) for p in parts}
     records: list[dict[str, Any]] = []
     for i in range(max(len(eps) for eps in by_shard.values())):
         for k in range(n):  # episode i * n + k of the run
@@ -140,7 +155,7 @@ def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
         return whole[0]
     first = whole[0]
     episodes = [_by_episode(run["records"]) for run in whole]
-    keys = [[_key(ep[0]) for ep in eps] for eps in episodes]
+    keys = [[record_key(ep[0]) for ep in eps] for eps in episodes]
     for run, k in zip(whole[1:], keys[1:], strict=True):
         if k != keys[0] or run.get("data") != first.get("data"):
             raise ValueError("--from: runs of other layers must hold the same episodes of "
@@ -156,8 +171,10 @@ def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
                     "partial": any(run.get("partial", False) for run in whole)}
 
 
-def _key(record: dict[str, Any]) -> tuple[Any, Any, Any]:
-    return record["folder"], record["person"], record["start"]
+def _shard(part: dict[str, Any]) -> tuple[int, int]:
+    """(k, n) of a saved result (a whole run: (0, 1))."""
+    k, n = part.get("shard", (0, 1))
+    return int(k), int(n)
 
 
 def _by_episode(records: Sequence[dict[str, Any]]) -> list[list[dict[str, Any]]]:
@@ -165,7 +182,7 @@ def _by_episode(records: Sequence[dict[str, Any]]) -> list[list[dict[str, Any]]]
     groups: list[list[dict[str, Any]]] = []
     last = None
     for r in records:
-        key = (r["folder"], r["person"], r["start"])
+        key = record_key(r)
         if key != last:
             groups.append([])
             last = key
