@@ -243,6 +243,28 @@ def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
     assert "none, proxemics, gat" in capsys.readouterr().err
 
 
+def test_rest_runs_exactly_the_episodes_a_capped_run_leaves_out():
+    """--rest (settings chosen on episodes the reported run does not use): the capped pick and
+    its rest split the list, each in the list's order; no cap leaves no rest."""
+    from sngnn_ros.offline.navigate.run import pick
+
+    eps = list(range(414))
+    chosen, rest = pick(eps, 300), pick(eps, 300, rest=True)
+    assert len(chosen) == 300 and len(rest) == 114
+    assert sorted(chosen + rest) == eps and not set(chosen) & set(rest)
+    assert chosen == sorted(chosen) and rest == sorted(rest)
+    assert pick(eps, 0, rest=True) == [] and pick(eps, 500, rest=True) == []
+
+
+@needs_skimage
+def test_cli_refuses_rest_without_a_cap(tmp_path, capsys):
+    from sngnn_ros.cli import main
+
+    gap_crowd(tmp_path / "seq")
+    assert main(["navigate", "--data", str(tmp_path / "seq"), "--rest"]) == 2
+    assert "--rest needs --episodes" in capsys.readouterr().err
+
+
 @needs_skimage
 def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
     from sngnn_ros.cli import main

@@ -28,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
     p.add_argument("--episodes", type=int, default=0,
                    help="at most this many episodes, spread over the sequences (default 0: all)")
+    p.add_argument("--rest", action="store_true",
+                   help="run the episodes that --episodes N leaves out instead (to choose "
+                   "settings on episodes a run of N does not report)")
     p.add_argument("--shard", default="0/1", metavar="K/N",
                    help="run only the K-th of N interleaved parts of the episodes (0-based; "
                    "default 0/1: all), to split a run over processes; join the parts' --out "
@@ -138,11 +141,14 @@ def _simulate(args: argparse.Namespace) -> dict | None:
     layers = [Layer.parse(s) for s in args.layer]
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
+    if args.rest and not args.episodes:
+        raise ValueError("--rest needs --episodes N: it runs the episodes N leaves out")
     shard = parse_shard(args.shard)
     names = [layer.name for layer in layers]
     sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
     result = run_benchmark(args.data, layers, args.factors,
-                           BenchSettings(sim=sim, episodes=args.episodes, shard=shard),
+                           BenchSettings(sim=sim, episodes=args.episodes, shard=shard,
+                                         rest=args.rest),
                            lambda done, total, records: _progress(args, names, shard, done,
                                                                   total, records),
                            keep=args.figure_episode)
@@ -154,6 +160,8 @@ def _through_ros(args: argparse.Namespace) -> dict | None:
     """--ros: the replay through ROS, then the in-process run of the same episodes."""
     from .navigate_ros import replay
 
+    if args.rest:
+        raise ValueError("--rest runs in process only, not with --ros")
     if len(args.layer) != 1 or args.layer == ["none"]:
         raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
                          "without +motion")

@@ -44,6 +44,7 @@ class BenchSettings:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     episodes: int = 0  # at most this many episodes, spread over the sequences (0 = all)
     shard: tuple[int, int] = (0, 1)  # (k, n): only episodes k, k + n, k + 2n, ... of those
+    rest: bool = False  # the episodes that `episodes` leaves out instead of those it picks
 
 
 def load(data: str | Path, rule: EpisodeRule) -> tuple[dict[str, Crowd], list[Episode]]:
@@ -58,20 +59,25 @@ def load(data: str | Path, rule: EpisodeRule) -> tuple[dict[str, Crowd], list[Ep
     return crowds, eps
 
 
-def pick(eps: Sequence[Episode], cap: int) -> list[Episode]:
-    """At most `cap` episodes evenly spaced through `eps` (every sequence in proportion)."""
+def pick(eps: Sequence[Episode], cap: int, rest: bool = False) -> list[Episode]:
+    """At most `cap` episodes evenly spaced through `eps` (every sequence in proportion); with
+    `rest`, the others of `eps` (none when `cap` takes them all), in their order."""
     if cap <= 0 or cap >= len(eps):
-        return list(eps)
-    return [eps[int(i)] for i in np.unique(np.linspace(0, len(eps) - 1, cap).round())]
+        return [] if rest else list(eps)
+    picked = np.unique(np.linspace(0, len(eps) - 1, cap).round()).astype(int)
+    chosen = np.zeros(len(eps), bool)
+    chosen[picked] = True
+    return [ep for ep, c in zip(eps, chosen, strict=True) if c != rest]
 
 
 def select(data: str | Path, settings: BenchSettings
            ) -> tuple[dict[str, Crowd], list[Episode], list[Episode]]:
     """The crowds (by sequence), every episode of the rule, and this run's: at most
-    ``settings.episodes`` spread over them (`pick`), then shard k of n (``settings.shard``)."""
+    ``settings.episodes`` spread over them (`pick`; with ``settings.rest`` the others), then
+    shard k of n (``settings.shard``)."""
     crowds, all_eps = load(data, settings.rule)
     k, n_shards = settings.shard
-    return crowds, all_eps, pick(all_eps, settings.episodes)[k::n_shards]
+    return crowds, all_eps, pick(all_eps, settings.episodes, settings.rest)[k::n_shards]
 
 
 def _episode(ep: Episode, crowd: Crowd, maps: Sequence[SocialMap], factors: Sequence[float],
