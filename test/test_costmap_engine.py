@@ -118,24 +118,6 @@ def test_a_cost_exponent_keeps_the_high_costs_and_lowers_the_low_ones():
             cm.shaped(bad)
 
 
-def test_a_relative_cost_is_zero_at_the_best_cell_and_keeps_the_order():
-    """cost_relative: compliance / best, so the map's best cell costs 0 and the rest keep
-    their order; a map whose best cell scores 0 (or 1) is left as it is."""
-    grid = GridGeometry(0.0, 0.0, 1.0, 4, 1)
-    inside = np.array([[True, True, True, False]])
-    cm = Costmap(grid, np.array([[0.0, 0.4, 0.8, 0.95]], np.float32),
-                 np.array([[100, 60, 20, -1]], np.int8), inside)  # 0.95 is outside the room
-    assert cm.shaped(1.0, relative=True).cost.tolist() == [[100, 50, 0, -1]]
-    assert cm.shaped(2.0, relative=True).cost.tolist() == [[100, 25, 0, -1]]
-    assert cm.shaped(1.0, relative=True).compliance is cm.compliance
-    best_one = Costmap(grid, np.array([[0.0, 1.0, 0.5, np.nan]], np.float32),
-                       np.array([[100, 0, 50, -1]], np.int8), inside)
-    assert best_one.shaped(1.0, relative=True) is best_one
-    hopeless = Costmap(grid, np.array([[0.0, 0.0, 0.0, np.nan]], np.float32),
-                       np.array([[100, 100, 100, -1]], np.int8), inside)
-    assert hopeless.shaped(2.0, relative=True).cost.tolist() == [[100, 100, 100, -1]]
-
-
 def test_headings():
     h = HeadingPolicy.around(4, "mean")
     assert h.yaws == pytest.approx((0, math.pi / 2, math.pi, 3 * math.pi / 2))

@@ -226,12 +226,7 @@ def test_layer_names_give_model_motion_and_cost_exponent():
     cfg = layer_config(layer)
     assert cfg.cost_exponent == 2.0 and cfg.motion_horizon_s > 0
     assert Layer.parse("proxemics").exponent == 1.0
-    assert not layer.relative and not cfg.cost_relative
-    rel = Layer.parse("gat+relative+motion^2")
-    assert (rel.motion, rel.relative, rel.exponent) == (True, True, 2.0)
-    assert layer_config(rel).cost_relative and not Layer.parse("gat+motion").relative
-    for bad in ("none^2", "gat^0", "gat^x", "gat^9", "^2", "none+relative", "gat+motion+motion",
-                "gat+moton", "gat+"):
+    for bad in ("none^2", "gat^0", "gat^x", "gat^9", "^2"):
         with pytest.raises(ValueError):
             Layer.parse(bad)
 

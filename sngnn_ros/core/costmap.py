@@ -179,26 +179,16 @@ class Costmap:
         return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
                    np.zeros(shape, np.bool_))
 
-    def shaped(self, exponent: float, relative: bool = False) -> Costmap:
+    def shaped(self, exponent: float) -> Costmap:
         """This map with the cost of every evaluated cell made from its compliance as
         ``100 * (1 - compliance) ** exponent`` (1: the map as computed). An exponent above
-        1 keeps the costs beside people and lowers the low ones far from them.
-
-        `relative`: from the compliance relative to the map's best cell instead,
-        ``compliance / best``, so that the best pose in view costs 0: what a crowd lowers
-        everywhere (the room as a whole scores lower), and no route can avoid, is left out
-        of every cell's cost. A map whose best cell scores 0 stays as it is."""
+        1 keeps the costs beside people and lowers the low ones far from them."""
         if not (math.isfinite(exponent) and exponent > 0):
             raise ValueError(f"exponent must be finite and > 0, got {exponent}")
-        if not self.inside.any():
-            return self
-        compliance = self.compliance[self.inside]
-        best = float(np.nanmax(np.clip(compliance, 0.0, 1.0))) if relative else 1.0
-        if exponent == 1.0 and (best <= 0.0 or best == 1.0):
+        if exponent == 1.0 or not self.inside.any():
             return self
         cost = self.cost.copy()
-        cost[self.inside] = compliance_to_cost(compliance / best if best > 0 else compliance,
-                                               exponent)
+        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent)
         return replace(self, cost=cost)
 
     def capped(self, max_cost: int) -> Costmap:

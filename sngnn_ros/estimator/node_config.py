@@ -94,10 +94,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("cost_exponent", 1.0, "the published cost is 100 * (1 - compliance) ** "
               "cost_exponent: 1 is linear; 2 keeps the cost beside people and lowers the "
               "low costs far from them (docs/navigation.md)", (0.25, 4.0)),
-    ParamSpec("cost_relative", False, "true: the cost is made from each cell's compliance "
-              "relative to the map's best cell (compliance / best), so the best pose in view "
-              "costs 0 and what the crowd lowers everywhere is not charged to every route "
-              "(docs/navigation.md); the compliance topic and service are not affected"),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -236,7 +232,6 @@ class EstimatorConfig:
     n_headings: int = 8
     max_cost: int = 99
     cost_exponent: float = 1.0
-    cost_relative: bool = False
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE

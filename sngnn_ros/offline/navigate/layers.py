@@ -8,16 +8,16 @@ A `Layer` is one of:
   what users of Gaussian people layers get;
 
 each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
-default 1.2 s) or without it (horizon 0), ``+relative`` for the node's
-``cost_relative`` (the cost from the compliance relative to the map's best
-cell), and ``^K`` for the node's ``cost_exponent`` K (cost
-``100 (1 - compliance) ** K``; default 1), e.g. ``gat+motion+relative^2``.
-`SocialMap` makes the map of one layer with the estimator's own code, without ROS:
-`SceneInputs` given the tracked people (with their velocities, as people_msgs carries
-them), the room and the robot's pose, then `Estimation.make_map` with an in-process
-scorer and the node's `EstimatorConfig` defaults (an 8 m × 8 m grid at 0.05 m centred on
-the robot, the robot's yaw at every cell, the adaptive evaluation, inferred
-interactions, the nearest 20 people), capped at ``max_cost`` as the node publishes it.
+default 1.2 s) or without it (horizon 0), and with ``^K`` for the node's
+``cost_exponent`` K (cost ``100 (1 - compliance) ** K``; default 1), e.g.
+``gat+motion^2``. `SocialMap` makes the map of one
+layer with the estimator's own code, without ROS: `SceneInputs` given the
+tracked people (with their velocities, as people_msgs carries them), the
+room and the robot's pose, then `Estimation.make_map` with an in-process
+scorer and the node's `EstimatorConfig` defaults (an 8 m × 8 m grid at 0.05 m
+centred on the robot, the robot's yaw at every cell, the adaptive
+evaluation, inferred interactions, the nearest 20 people), capped at
+``max_cost`` as the node publishes it.
 """
 
 from __future__ import annotations
@@ -42,8 +42,7 @@ from ...estimator.scorer import MapJob, MapResult
 __all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap", "layer_config"]
 
 DEFAULT_LAYERS = ("none", "proxemics+motion", "gat", "gat+motion")
-MOTION = "motion"
-RELATIVE = "relative"
+MOTION = "+motion"
 FRAME = "map"
 
 
@@ -55,26 +54,22 @@ class Layer:
     model: str  # 'none', 'proxemics', 'gat' (the shipped file) or a checkpoint path
     motion: bool
     exponent: float = 1.0  # the node's cost_exponent
-    relative: bool = False  # the node's cost_relative
 
     @classmethod
     def parse(cls, spec: str) -> Layer:
         base, _, power = spec.partition("^")
         exponent = _exponent(spec, power) if power else 1.0
-        model, *options = base.split("+")
+        if power and base == "none":
+            raise ValueError("layer 'none^K': no social layer has no cost to shape")
+        model = base[:-len(MOTION)] if base.endswith(MOTION) else base
         if not model:
             raise ValueError(f"layer {spec!r}: name a model (none, proxemics, gat or a .pt)")
+        if model == "none" and model != spec:
+            raise ValueError("layer 'none+motion': no social layer has no motion to predict")
         if model not in ("none", "proxemics", "gat") and not model.endswith(".pt"):
             raise ValueError(f"layer {spec!r}: none, proxemics, gat or a checkpoint .pt, "
                              "each with +motion or without")
-        if model == "none" and model != spec:
-            raise ValueError(f"layer {spec!r}: no social layer has no motion to predict nor "
-                             "cost to shape")
-        unknown = sorted(set(options) - {MOTION, RELATIVE})
-        if unknown or len(set(options)) != len(options):
-            raise ValueError(f"layer {spec!r}: after the model, +motion and +relative, "
-                             "each at most once")
-        return cls(spec, model, MOTION in options, exponent, RELATIVE in options)
+        return cls(spec, model, base.endswith(MOTION), exponent)
 
 
 def _exponent(spec: str, text: str) -> float:
@@ -129,11 +124,11 @@ class ProxemicsScorer:
 
 def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> EstimatorConfig:
     """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
-    thread) with the layer's motion horizon and cost shaping, the network in this process."""
+    thread) with the layer's motion horizon and cost exponent, the network in this process."""
     base = base if base is not None else EstimatorConfig(threads=1)
     horizon = base.motion_horizon_s if layer.motion else 0.0
     return replace(base, inference_process=False, motion_horizon_s=horizon,
-                   cost_exponent=layer.exponent, cost_relative=layer.relative)
+                   cost_exponent=layer.exponent)
 
 
 class SocialMap:
