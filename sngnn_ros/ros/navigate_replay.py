@@ -93,7 +93,8 @@ def node_params(layer: Layer, rate_hz: float, track_timeout_s: float) -> list[st
         raise ValueError(f"--ros: layer {layer.name!r} is not the estimator's network: "
                          "through ROS only gat or a checkpoint .pt (each with +motion or not)")
     cfg = asdict(layer_config(layer))
-    params = [f"{k}:={_value(cfg[k])}" for k in CONFIG_PARAMS]
+    names = CONFIG_PARAMS + tuple(k for k, _ in layer.params if k not in CONFIG_PARAMS)
+    params = [f"{k}:={_value(cfg[k])}" for k in names]
     if layer.model != "gat":
         params.append(f"model_path:={layer.model}")
     return params + [f"rate_hz:={_value(float(rate_hz))}", "people_type:=people_msgs",

@@ -8,9 +8,11 @@ A `Layer` is one of:
   what users of Gaussian people layers get;
 
 each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
-default 1.2 s) or without it (horizon 0), and with ``^K`` for the node's
+default 1.2 s) or without it (horizon 0), with ``^K`` for the node's
 ``cost_exponent`` K (cost ``100 (1 - compliance) ** K``; default 1), e.g.
-``gat+motion^2``. `SocialMap` makes the map of one
+``gat+motion^2``, and last with ``{NAME=VALUE,...}`` for other parameters of the
+node, e.g. ``gat+motion{nearest_people=4}`` (values as JSON, checked as the node
+checks them). `SocialMap` makes the map of one
 layer with the estimator's own code, without ROS: `SceneInputs` given the
 tracked people (with their velocities, as people_msgs carries them), the
 room and the robot's pose, then `Estimation.make_map` with an in-process
@@ -22,6 +24,7 @@ evaluation, inferred interactions, the nearest 20 people), capped at
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass, replace
@@ -43,6 +46,8 @@ __all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap", "layer_con
 
 DEFAULT_LAYERS = ("none", "proxemics+motion", "gat", "gat+motion")
 MOTION = "+motion"
+#: what a layer's name sets (+motion, ^K) or the benchmark does (the network in process)
+OWN_PARAMS = ("motion_horizon_s", "cost_exponent", "inference_process")
 FRAME = "map"
 
 
@@ -54,22 +59,50 @@ class Layer:
     model: str  # 'none', 'proxemics', 'gat' (the shipped file) or a checkpoint path
     motion: bool
     exponent: float = 1.0  # the node's cost_exponent
+    params: tuple[tuple[str, Any], ...] = ()  # other parameters of the node, {NAME=VALUE}
 
     @classmethod
     def parse(cls, spec: str) -> Layer:
-        base, _, power = spec.partition("^")
+        head, params = _params(spec)
+        base, _, power = head.partition("^")
         exponent = _exponent(spec, power) if power else 1.0
-        if power and base == "none":
-            raise ValueError("layer 'none^K': no social layer has no cost to shape")
+        if (power or params) and base == "none":
+            raise ValueError(f"layer {spec!r}: no social layer has no map to shape")
         model = base[:-len(MOTION)] if base.endswith(MOTION) else base
         if not model:
             raise ValueError(f"layer {spec!r}: name a model (none, proxemics, gat or a .pt)")
-        if model == "none" and model != spec:
+        if model == "none" and model != head:
             raise ValueError("layer 'none+motion': no social layer has no motion to predict")
         if model not in ("none", "proxemics", "gat") and not model.endswith(".pt"):
             raise ValueError(f"layer {spec!r}: none, proxemics, gat or a checkpoint .pt, "
                              "each with +motion or without")
-        return cls(spec, model, base.endswith(MOTION), exponent)
+        return cls(spec, model, base.endswith(MOTION), exponent, params)
+
+
+def _params(spec: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
+    """A layer's name without its ``{NAME=VALUE,...}``, and those parameters, checked as the
+    node checks them (the ones a layer sets itself refused)."""
+    if not spec.endswith("}"):
+        return spec, ()
+    head, brace, body = spec[:-1].partition("{")
+    if not brace or not body:
+        raise ValueError(f"layer {spec!r}: parameters go last, as {{NAME=VALUE,...}}")
+    params: dict[str, Any] = {}
+    for item in body.split(","):
+        name, eq, text = (part.strip() for part in item.partition("="))
+        if not eq or not name:
+            raise ValueError(f"layer {spec!r}: {item!r} is not NAME=VALUE")
+        if name in OWN_PARAMS:
+            raise ValueError(f"layer {spec!r}: {name} is set by the layer's name "
+                             "(+motion, ^K) or by the benchmark")
+        try:
+            params[name] = json.loads(text)
+        except json.JSONDecodeError:
+            params[name] = text
+    reason = validate(params)
+    if reason:
+        raise ValueError(f"layer {spec!r}: {reason}")
+    return head, tuple(params.items())
 
 
 def _exponent(spec: str, text: str) -> float:
@@ -124,8 +157,9 @@ class ProxemicsScorer:
 
 def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> EstimatorConfig:
     """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
-    thread) with the layer's motion horizon and cost exponent, the network in this process."""
-    base = base if base is not None else EstimatorConfig(threads=1)
+    thread) with the layer's parameters, motion horizon and cost exponent, the network in
+    this process."""
+    base = replace(base if base is not None else EstimatorConfig(threads=1), **dict(layer.params))
     horizon = base.motion_horizon_s if layer.motion else 0.0
     return replace(base, inference_process=False, motion_horizon_s=horizon,
                    cost_exponent=layer.exponent)
