@@ -374,6 +374,35 @@ def test_evaluate_with_inferred_or_no_links_scores_what_a_tracker_gives(fixture_
     assert len({round(r["mse"], 6) for r in got.values()}) == 3  # the links reach the model
 
 
+def test_evaluate_with_the_nearest_people_scores_as_the_node_does(fixture_path, fixture_scenes,
+                                                                   capsys):
+    """--nearest-people K: each scene scored at the robot with its K nearest people (the
+    node's nearest_people); a scene of K people or fewer scores as it does whole, a busier
+    one as the scene of its K nearest."""
+    from sngnn_ros.core.nearest import Nearest
+    from sngnn_ros.offline.evaluate import NearestOnly, predict_scenes
+
+    est = ComplianceEstimator.load()
+    whole = predict_scenes(est, fixture_scenes)
+    got = NearestOnly(est, 2).predict_scenes(fixture_scenes)
+    n = np.array([len(ls.scene.humans) for ls in fixture_scenes])
+    assert (n <= 2).any() and (n > 2).any()
+    np.testing.assert_allclose(got[n <= 2], whole[n <= 2], atol=1e-5)
+    assert np.abs(got[n > 2] - whole[n > 2]).max() > 1e-3  # the far people are left out
+    busy = int(np.flatnonzero(n > 2)[0])
+    sub = Nearest(2, 9).sub_scene(fixture_scenes[busy].scene, np.zeros(3))
+    assert len(sub.humans) == 2
+    assert got[busy] == pytest.approx(float(est.score(sub, np.zeros((1, 3)))[0]), abs=1e-5)
+    assert main(["evaluate", "--data", str(fixture_path), "--nearest-people", "2", "--json"]) == 0
+    res = last_json(capsys.readouterr().out)
+    y = np.array([ls.score for ls in fixture_scenes])
+    assert res["mse"] == pytest.approx(float(np.mean((got - y) ** 2)), abs=1e-7)
+    assert "the 2 nearest people" in res["model"]
+    assert main(["evaluate", "--data", str(fixture_path), "--model", "proxemics",
+                 "--nearest-people", "2"]) == 2
+    assert "--nearest-people" in capsys.readouterr().err
+
+
 def test_evaluate_json(tiny_run, fixture_path, capsys):
     assert main(["evaluate", "--data", str(fixture_path), "--model", str(tiny_run[0]),
                  "--json"]) == 0

@@ -231,6 +231,26 @@ def test_layer_names_give_model_motion_and_cost_exponent():
             Layer.parse(bad)
 
 
+def test_a_layer_sets_other_node_parameters_checked_as_the_node_checks_them():
+    """{NAME=VALUE,...} after the name: those parameters for that layer's maps only; one the
+    node would refuse, or one the name or the benchmark sets, is refused."""
+    from sngnn_ros.offline.navigate.layers import Layer, layer_config
+
+    layer = Layer.parse("gat+motion^2{nearest_people=4, heading_mode=mean}")
+    assert (layer.model, layer.motion, layer.exponent) == ("gat", True, 2.0)
+    cfg = layer_config(layer)
+    assert (cfg.nearest_people, cfg.heading_mode, cfg.cost_exponent) == (4, "mean", 2.0)
+    assert cfg.motion_horizon_s > 0 and not cfg.inference_process
+    assert layer_config(Layer.parse("gat+motion")).nearest_people == 20  # the node's default
+    for bad, why in (("gat{nearest_people=-1}", "outside"), ("gat{colour=1}", "unknown"),
+                     ("none{nearest_people=4}", "no map"), ("gat{cost_exponent=2}", "set by"),
+                     ("gat{motion_horizon_s=1}", "set by"), ("gat{}", "last"),
+                     ("gat{nearest_people}", "NAME=VALUE"),
+                     ("gat{nearest_people=4}^2", "none, proxemics, gat")):
+        with pytest.raises(ValueError, match=why):
+            Layer.parse(bad)
+
+
 def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
     from sngnn_ros.cli import main
 
@@ -383,6 +403,10 @@ def test_the_node_is_given_the_in_process_maps_configuration():
     assert dict(p.split(":=") for p in node_params(Layer.parse("gat+motion^2"), 10.0, 0.3)
                 )["cost_exponent"] == "2.0"
     assert "model_path" not in params  # the shipped model, as in process
+    tuned = dict(p.split(":=") for p in node_params(
+        Layer.parse("gat+motion{nearest_people=4,markers=true}"), 10.0, 0.3))
+    assert tuned["nearest_people"] == "4" and tuned["markers"] == "true"
+    assert "markers" not in params
     still = dict(p.split(":=") for p in node_params(Layer.parse("gat"), 10.0, 0.3))
     assert still["motion_horizon_s"] == "0.0"
     with pytest.raises(ValueError, match="not the estimator's network"):

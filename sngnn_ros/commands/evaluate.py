@@ -24,6 +24,10 @@ def add_arguments(e: argparse.ArgumentParser) -> None:
     e.add_argument("--links", choices=("given", "inferred", "none"), default="given",
                    help="the scenes' interactions: SocNav1's hand-made ones (default), those the "
                    "node infers by default (what a tracker without interactions gets), or none")
+    e.add_argument("--nearest-people", type=int, metavar="K",
+                   help="score each scene with only the K people nearest the robot, as the "
+                   "node does with its nearest_people K (networks only; default: every "
+                   "person, as SocNav1 labelled the scenes)")
     e.add_argument("--json", action="store_true", help="print a JSON object on the last line")
 
 
@@ -33,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         models = [model_arg(m) for m in (args.model or [None])]
+        if args.nearest_people is not None:
+            models = [nearest_only(m, args.nearest_people) for m in models]
         scenes = with_links(read_socnav1(args.data), args.links)
         if len(models) > 1:
             models.append(Ensemble(models))
@@ -60,3 +66,14 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(results[0] if len(results) == 1 else
                          {**results[-1], "members": results[:-1]}))
     return 0
+
+
+def nearest_only(model, people: int):
+    """`model` (a network) scoring with only its `people` nearest people at the robot."""
+    from ..core.engine import ComplianceEstimator
+    from ..offline.evaluate import NearestOnly
+
+    if people < 1 or not isinstance(model, ComplianceEstimator):
+        raise ValueError("--nearest-people needs K >= 1 and a network (a .pt, not "
+                         "proxemics nor fold models)")
+    return NearestOnly(model, people)

@@ -21,8 +21,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "folder of them")
     p.add_argument("--layer", nargs="+", default=list(DEFAULT_LAYERS),
                    help="layers side by side: none, proxemics, gat or a checkpoint .pt, each "
-                   "with or without +motion, and ^K for the node's cost_exponent K (e.g. "
-                   "gat+motion^2; default: " + " ".join(DEFAULT_LAYERS) + ")")
+                   "with or without +motion, ^K for the node's cost_exponent K (e.g. "
+                   "gat+motion^2), and last {NAME=VALUE,...} for other node parameters (e.g. "
+                   "'gat+motion{nearest_people=4}'; default: " + " ".join(DEFAULT_LAYERS) + ")")
     p.add_argument("--factors", type=float, nargs="+", default=list(DEFAULT_FACTORS),
                    help="the planner's social cost factors W: cell cost 1 + W * cost / 252 "
                    "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")

@@ -83,6 +83,23 @@ class CrossFitted:
         return out
 
 
+class NearestOnly:
+    """A network scoring each scene at the robot as the node does with its
+    ``nearest_people`` K: with only the K people nearest the robot (and SocNav1's most
+    objects), through the engine's per-pose path; scenes of K people or fewer score as
+    they do whole."""
+
+    def __init__(self, est: ComplianceEstimator, people: int) -> None:
+        from ..core.nearest import SOCNAV1_MAX_OBJECTS, Nearest
+
+        self.est = ComplianceEstimator(est.model, nearest=Nearest(people, SOCNAV1_MAX_OBJECTS))
+        self.name = f"{model_name(est)}, the {people} nearest people"
+
+    def predict_scenes(self, scenes: list[LabelledScene]) -> np.ndarray:
+        robot = np.zeros((1, 3))
+        return np.array([float(self.est.score(s.scene, robot)[0]) for s in scenes])
+
+
 LINKS = ("given", "inferred", "none")
 
 

@@ -1,0 +1,111 @@
+"""The cost of each social layer's map against the distance to the nearest person.
+
+    .venv/bin/python tools/field_profile.py [--data ../shared/pedestrians] [--episodes 30]
+        [--layer proxemics+motion gat+motion gat+motion^2 ...] [--set NAME=VALUE ...]
+
+For the first map of each of `--episodes` episodes of `sngnn navigate` (spread over
+the sequences as `--episodes` spreads them; the crowd at the episode's start, the
+robot at the walker's start facing the goal), every cell of the map each layer
+publishes (the node's 8 m window at 0.05 m, `max_cost` 99) is binned by its distance
+to the nearest person present, and the mean published cost per bin is printed, one row
+a layer. `--set NAME=VALUE` changes an estimator parameter of every layer's maps (e.g.
+``nearest_people=4``), checked as the node checks it. It shows where along the
+distance from people a layer's costs fall off, which is what a planner trades its
+detour against (docs/navigation.md, "Why the curves differ"). A command of its own
+(not `sngnn`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import replace
+
+import numpy as np
+
+from sngnn_ros.estimator.node_config import EstimatorConfig, validate
+from sngnn_ros.offline.navigate.layers import Layer, SocialMap
+from sngnn_ros.offline.navigate.planner import PlannerSettings
+from sngnn_ros.offline.navigate.run import BenchSettings, select
+from sngnn_ros.offline.navigate.simulate import EpisodeRun, SimSettings
+
+EDGES = (0.45, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)  # [m] upper bounds; the last bin is open
+
+
+def cell_distances(grid, people: np.ndarray) -> np.ndarray:
+    """(H, W): each cell centre's distance [m] to the nearest of `people` (M, >= 2)."""
+    xs = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    ys = grid.origin_y + (np.arange(grid.height) + 0.5) * grid.resolution
+    gx, gy = np.meshgrid(xs, ys)
+    d = np.full(gx.shape, np.inf)
+    for x, y in people[:, :2]:
+        d = np.minimum(d, np.hypot(gx - x, gy - y))
+    return d
+
+
+def profile(data: str, specs: list[str], n_episodes: int,
+            config: EstimatorConfig | None = None) -> tuple[dict[str, list[float]], int]:
+    """Mean published cost per distance bin (`EDGES`) for each layer (its maps made from
+    `config`, default the node's), and the number of maps."""
+    crowds, _, eps = select(data, BenchSettings(episodes=n_episodes))
+    maps = [SocialMap(Layer.parse(spec), config) for spec in specs]
+    sums = np.zeros((len(maps), len(EDGES) + 1))
+    counts = np.zeros_like(sums)
+    used = 0
+    try:
+        for ep in eps:
+            run = EpisodeRun(ep, crowds[ep.folder], PlannerSettings(), SimSettings())
+            people = run.people()
+            if not len(people):
+                continue
+            used += 1
+            for i, social in enumerate(maps):
+                social.start(run.room)
+                grid, cost = social.costs(people, run.state.pose)
+                bins = np.digitize(cell_distances(grid, people), EDGES)
+                known = cost >= 0
+                np.add.at(sums[i], bins[known], cost[known].astype(np.float64))
+                np.add.at(counts[i], bins[known], 1.0)
+    finally:
+        for social in maps:
+            social.close()
+    means = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+    return {spec: means[i].tolist() for i, spec in enumerate(specs)}, used
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="../shared/pedestrians")
+    ap.add_argument("--episodes", type=int, default=30)
+    ap.add_argument("--layer", nargs="+",
+                    default=["proxemics+motion", "gat+motion", "gat+motion^2"])
+    ap.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
+                    help="estimator parameters for every layer's maps (JSON values)")
+    args = ap.parse_args()
+    if any(Layer.parse(spec).model == "none" for spec in args.layer):
+        ap.error("layer none has no map to profile")
+    changes = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        try:
+            changes[name] = json.loads(value)
+        except json.JSONDecodeError:
+            changes[name] = value
+    reason = validate(changes)
+    if reason:
+        ap.error(reason)
+    config = replace(EstimatorConfig(threads=1), **changes) if changes else None
+    rows, used = profile(args.data, args.layer, args.episodes, config)
+    heads = [f"< {EDGES[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(EDGES, EDGES[1:],
+                                                                   strict=False)]
+    heads.append(f">= {EDGES[-1]:g}")
+    print(f"mean published cost by distance to the nearest person [m], first map of "
+          f"{used} episodes:")
+    print("| layer | " + " | ".join(heads) + " |")
+    print("| --- |" + " --- |" * len(heads))
+    for spec, means in rows.items():
+        print(f"| {spec} | " + " | ".join(f"{m:.1f}" for m in means) + " |")
+
+
+if __name__ == "__main__":
+    main()
