@@ -1,15 +1,15 @@
 """The cost of each social layer's map against the distance to the nearest person.
 
     .venv/bin/python tools/field_profile.py [--data ../shared/pedestrians] [--episodes 30]
-        [--layer proxemics+motion gat+motion gat+motion^2 ...] [--set NAME=VALUE ...]
+        [--layer proxemics+motion gat+motion gat+motion^2 ...]
 
 For the first map of each of `--episodes` episodes of `sngnn navigate` (spread over
 the sequences as `--episodes` spreads them; the crowd at the episode's start, the
 robot at the walker's start facing the goal), every cell of the map each layer
 publishes (the node's 8 m window at 0.05 m, `max_cost` 99) is binned by its distance
 to the nearest person present, and the mean published cost per bin is printed, one row
-a layer. `--set NAME=VALUE` changes an estimator parameter of every layer's maps (e.g.
-``nearest_people=4``), checked as the node checks it. It shows where along the
+a layer (layers as `sngnn navigate --layer` names them, e.g.
+``gat+motion{nearest_people=4}``). It shows where along the
 distance from people a layer's costs fall off, which is what a planner trades its
 detour against (docs/navigation.md, "Why the curves differ"). A command of its own
 (not `sngnn`).
@@ -18,12 +18,9 @@ detour against (docs/navigation.md, "Why the curves differ"). A command of its o
 from __future__ import annotations
 
 import argparse
-import json
-from dataclasses import replace
 
 import numpy as np
 
-from sngnn_ros.estimator.node_config import EstimatorConfig, validate
 from sngnn_ros.offline.navigate.layers import Layer, SocialMap
 from sngnn_ros.offline.navigate.planner import PlannerSettings
 from sngnn_ros.offline.navigate.run import BenchSettings, select
@@ -43,12 +40,11 @@ def cell_distances(grid, people: np.ndarray) -> np.ndarray:
     return d
 
 
-def profile(data: str, specs: list[str], n_episodes: int,
-            config: EstimatorConfig | None = None) -> tuple[dict[str, list[float]], int]:
-    """Mean published cost per distance bin (`EDGES`) for each layer (its maps made from
-    `config`, default the node's), and the number of maps."""
+def profile(data: str, specs: list[str], n_episodes: int) -> tuple[dict[str, list[float]], int]:
+    """Mean published cost per distance bin (`EDGES`) for each layer, and the number of
+    maps."""
     crowds, _, eps = select(data, BenchSettings(episodes=n_episodes))
-    maps = [SocialMap(Layer.parse(spec), config) for spec in specs]
+    maps = [SocialMap(Layer.parse(spec)) for spec in specs]
     sums = np.zeros((len(maps), len(EDGES) + 1))
     counts = np.zeros_like(sums)
     used = 0
@@ -79,23 +75,10 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--layer", nargs="+",
                     default=["proxemics+motion", "gat+motion", "gat+motion^2"])
-    ap.add_argument("--set", nargs="+", default=[], metavar="NAME=VALUE",
-                    help="estimator parameters for every layer's maps (JSON values)")
     args = ap.parse_args()
     if any(Layer.parse(spec).model == "none" for spec in args.layer):
         ap.error("layer none has no map to profile")
-    changes = {}
-    for item in args.set:
-        name, _, value = item.partition("=")
-        try:
-            changes[name] = json.loads(value)
-        except json.JSONDecodeError:
-            changes[name] = value
-    reason = validate(changes)
-    if reason:
-        ap.error(reason)
-    config = replace(EstimatorConfig(threads=1), **changes) if changes else None
-    rows, used = profile(args.data, args.layer, args.episodes, config)
+    rows, used = profile(args.data, args.layer, args.episodes)
     heads = [f"< {EDGES[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(EDGES, EDGES[1:],
                                                                    strict=False)]
     heads.append(f">= {EDGES[-1]:g}")
