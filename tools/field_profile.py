@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/field_profile.py [--data ../shared/pedestrians] [--episodes 30]
         [--layer proxemics+motion gat+motion gat+motion^2 ...]
+    .venv/bin/python tools/field_profile.py --socnav ../shared/socnav1/socnav_dev.json
 
 For the first map of each of `--episodes` episodes of `sngnn navigate` (spread over
 the sequences as `--episodes` spreads them; the crowd at the episode's start, the
@@ -13,6 +14,12 @@ a layer (layers as `sngnn navigate --layer` names them, e.g.
 distance from people a layer's costs fall off, which is what a planner trades its
 detour against (docs/navigation.md, "Why the curves differ"). A command of its own
 (not `sngnn`).
+
+With --socnav FILE, the same bins over SocNav1's scenes instead: each scene by the
+distance from the robot to its nearest person, the mean cost of its human label
+(100 (1 - label)) and of the shipped network's score at the robot, per bin; then the
+scenes with nobody within 2 m of the robot, by how many people they hold. It shows the
+fall-off the labels ask for, and which crowds the network was never shown.
 """
 
 from __future__ import annotations
@@ -69,19 +76,62 @@ def profile(data: str, specs: list[str], n_episodes: int) -> tuple[dict[str, lis
     return {spec: means[i].tolist() for i, spec in enumerate(specs)}, used
 
 
+def socnav_profile(path: str) -> None:
+    """Print the labels' and the shipped network's mean cost by the nearest person's
+    distance over the scenes of a SocNav1 file (see the module docstring)."""
+    from sngnn_ros.core.engine import ComplianceEstimator
+    from sngnn_ros.core.scene import read_socnav1
+    from sngnn_ros.offline.evaluate import predict_scenes
+
+    every = read_socnav1(path)
+    scenes = [s for s in every if s.scene.humans]
+    empty = [s.score for s in every if not s.scene.humans and not s.scene.objects]
+    label = 100.0 * (1.0 - np.array([s.score for s in scenes]))
+    model = 100.0 * (1.0 - predict_scenes(ComplianceEstimator.load(), scenes))
+    near = np.array([min(np.hypot(h.x, h.y) for h in s.scene.humans) for s in scenes])
+    people = np.array([len(s.scene.humans) for s in scenes])
+    bins = np.digitize(near, EDGES)
+    print(f"mean cost by distance from the robot to its nearest person [m], {len(scenes)} "
+          f"scenes with people of {path}:")
+    print("| | " + " | ".join(_heads()) + " |")
+    print("| --- |" + " --- |" * (len(EDGES) + 1))
+    for name, cost in (("label", label), ("shipped network", model)):
+        print(f"| {name} | " + " | ".join(
+            f"{cost[bins == i].mean():.1f}" if (bins == i).any() else "-"
+            for i in range(len(EDGES) + 1)) + " |")
+    print("| scenes | " + " | ".join(str(int((bins == i).sum()))
+                                   for i in range(len(EDGES) + 1)) + " |")
+    if empty:
+        print(f"empty rooms (no people, no objects): {len(empty)} scenes, label cost "
+              f"{100.0 * (1.0 - float(np.mean(empty))):.1f}")
+    alone = near >= 2.0
+    print("scenes with nobody within 2 m of the robot, by people in the scene: "
+          + ", ".join(f"{lo}-{hi}: {int((alone & (people >= lo) & (people <= hi)).sum())}"
+                      for lo, hi in ((1, 3), (4, 7), (8, 20))))
+
+
+def _heads() -> list[str]:
+    heads = [f"< {EDGES[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(EDGES, EDGES[1:],
+                                                                   strict=False)]
+    return heads + [f">= {EDGES[-1]:g}"]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="../shared/pedestrians")
     ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--layer", nargs="+",
                     default=["proxemics+motion", "gat+motion", "gat+motion^2"])
+    ap.add_argument("--socnav", metavar="FILE", help="profile a SocNav1 file's labels and "
+                    "the shipped network's scores instead")
     args = ap.parse_args()
+    if args.socnav:
+        socnav_profile(args.socnav)
+        return
     if any(Layer.parse(spec).model == "none" for spec in args.layer):
         ap.error("layer none has no map to profile")
     rows, used = profile(args.data, args.layer, args.episodes)
-    heads = [f"< {EDGES[0]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(EDGES, EDGES[1:],
-                                                                   strict=False)]
-    heads.append(f">= {EDGES[-1]:g}")
+    heads = _heads()
     print(f"mean published cost by distance to the nearest person [m], first map of "
           f"{used} episodes:")
     print("| layer | " + " | ".join(heads) + " |")
