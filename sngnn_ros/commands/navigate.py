@@ -161,8 +161,8 @@ def _through_ros(args: argparse.Namespace) -> dict | None:
     """--ros: the replay through ROS, then the in-process run of the same episodes."""
     from .navigate_ros import replay
 
-    if args.rest:
-        raise ValueError("--rest runs in process only, not with --ros")
+    if args.rest and not args.episodes:
+        raise ValueError("--rest needs --episodes N: it runs the episodes N leaves out")
     if len(args.layer) != 1 or args.layer == ["none"]:
         raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
                          "without +motion")

@@ -46,7 +46,7 @@ def replay(args: argparse.Namespace) -> dict[str, Any] | None:
     from .navigate import parse_shard
 
     spec = {"data": args.data, "layer": args.layer[0], "factors": args.factors,
-            "episodes": args.episodes, "shard": parse_shard(args.shard),
+            "episodes": args.episodes, "shard": parse_shard(args.shard), "rest": args.rest,
             "rate_hz": args.rate_hz}
     env = overlay_env(args.people_msgs)
     with tempfile.TemporaryDirectory(prefix="sngnn_navigate_ros_") as tmp:

@@ -290,6 +290,7 @@ class _Args:
     factors: list[float] = field(default_factory=lambda: [3.0])
     episodes: int = 0
     shard: tuple[int, int] = (0, 1)
+    rest: bool = False
     rate_hz: float = 10.0
     verbose: bool = False
 
@@ -303,7 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     a = _Args(**json.loads(argv[0]))
     settings = BenchSettings(sim=SimSettings(rate_hz=a.rate_hz), episodes=a.episodes,
-                             shard=tuple(a.shard))  # type: ignore[arg-type]
+                             shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
 
     def progress(done: int, total: int, records: list[dict[str, Any]]) -> None:
         print(f"ros: episode {done}/{total}", file=sys.stderr, flush=True)
