@@ -38,13 +38,11 @@ EDGES = (0.45, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)  # [m] upper bounds; the 
 
 def cell_distances(grid, people: np.ndarray) -> np.ndarray:
     """(H, W): each cell centre's distance [m] to the nearest of `people` (M, >= 2)."""
-    xs = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
-    ys = grid.origin_y + (np.arange(grid.height) + 0.5) * grid.resolution
-    gx, gy = np.meshgrid(xs, ys)
-    d = np.full(gx.shape, np.inf)
+    centres = grid.cell_centres()
+    d = np.full(len(centres), np.inf)
     for x, y in people[:, :2]:
-        d = np.minimum(d, np.hypot(gx - x, gy - y))
-    return d
+        d = np.minimum(d, np.hypot(centres[:, 0] - x, centres[:, 1] - y))
+    return d.reshape(grid.height, grid.width)
 
 
 def profile(data: str, specs: list[str], n_episodes: int) -> tuple[dict[str, list[float]], int]:
