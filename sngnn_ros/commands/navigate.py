@@ -72,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
         if args.from_file:
             result = _load(args.from_file)
         else:
+            if args.rest and not args.episodes:
+                raise ValueError("--rest needs --episodes N: it runs the episodes N leaves out")
             result = _through_ros(args) if args.ros else _simulate(args)
         if result is None:
             return 2
@@ -142,8 +144,6 @@ def _simulate(args: argparse.Namespace) -> dict | None:
     layers = [Layer.parse(s) for s in args.layer]
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
-    if args.rest and not args.episodes:
-        raise ValueError("--rest needs --episodes N: it runs the episodes N leaves out")
     shard = parse_shard(args.shard)
     names = [layer.name for layer in layers]
     sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
@@ -161,8 +161,6 @@ def _through_ros(args: argparse.Namespace) -> dict | None:
     """--ros: the replay through ROS, then the in-process run of the same episodes."""
     from .navigate_ros import replay
 
-    if args.rest and not args.episodes:
-        raise ValueError("--rest needs --episodes N: it runs the episodes N leaves out")
     if len(args.layer) != 1 or args.layer == ["none"]:
         raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
                          "without +motion")
