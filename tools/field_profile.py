@@ -2,6 +2,7 @@
 
     .venv/bin/python tools/field_profile.py [--data ../shared/pedestrians] [--episodes 30]
         [--layer proxemics+motion gat+motion gat+motion^2 ...]
+    .venv/bin/python tools/field_profile.py --walkers [--layer ...]
     .venv/bin/python tools/field_profile.py --socnav ../shared/socnav1/socnav_dev.json
 
 For the first map of each of `--episodes` episodes of `sngnn navigate` (spread over
@@ -14,6 +15,11 @@ a layer (layers as `sngnn navigate --layer` names them, e.g.
 distance from people a layer's costs fall off, which is what a planner trades its
 detour against (docs/navigation.md, "Why the curves differ"). A command of its own
 (not `sngnn`).
+
+With --walkers, each layer's row is split by where the cell lies from its nearest
+person: that person standing (slower than the node's motion_min_speed), or walking with
+the cell ahead of them (within 60 degrees of their velocity), beside them, or behind
+(within 60 degrees of the opposite). It shows how much a layer anticipates walkers.
 
 With --socnav FILE, the same bins over SocNav1's scenes instead: each scene by the
 distance from the robot to its nearest person, the mean cost of its human label
@@ -36,21 +42,48 @@ from sngnn_ros.offline.navigate.simulate import EpisodeRun, SimSettings
 EDGES = (0.45, 0.6, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)  # [m] upper bounds; the last bin is open
 
 
+WHERE = ("standing", "ahead of a walker", "beside a walker", "behind a walker")
+
+
 def cell_distances(grid, people: np.ndarray) -> np.ndarray:
     """(H, W): each cell centre's distance [m] to the nearest of `people` (M, >= 2)."""
+    return nearest_person(grid, people)[0]
+
+
+def nearest_person(grid, people: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) each cell centre's distance [m] to the nearest of `people` (M, >= 2: x, y,
+    ...) and that person's index."""
     centres = grid.cell_centres()
     d = np.full(len(centres), np.inf)
-    for x, y in people[:, :2]:
-        d = np.minimum(d, np.hypot(centres[:, 0] - x, centres[:, 1] - y))
-    return d.reshape(grid.height, grid.width)
+    who = np.zeros(len(centres), np.int64)
+    for i, (x, y) in enumerate(people[:, :2]):
+        di = np.hypot(centres[:, 0] - x, centres[:, 1] - y)
+        who = np.where(di < d, i, who)
+        d = np.minimum(d, di)
+    shape = (grid.height, grid.width)
+    return d.reshape(shape), who.reshape(shape)
 
 
-def profile(data: str, specs: list[str], n_episodes: int) -> tuple[dict[str, list[float]], int]:
+def where_of(grid, people: np.ndarray, min_speed: float) -> np.ndarray:
+    """(H, W) index into `WHERE` of each cell, from its nearest person (M, >= 4: x, y, vx,
+    vy) and that person's velocity."""
+    d, who = nearest_person(grid, people)
+    centres = grid.cell_centres().reshape(grid.height, grid.width, 2)
+    offset = centres - people[who, :2]
+    v = people[who, 2:4]
+    speed = np.hypot(v[..., 0], v[..., 1])
+    cos = (offset * v).sum(-1) / np.maximum(speed * d, 1e-9)
+    return np.where(speed < min_speed, 0, np.where(cos > 0.5, 1, np.where(cos < -0.5, 3, 2)))
+
+
+def profile(data: str, specs: list[str], n_episodes: int, walkers: bool = False
+            ) -> tuple[dict[str, list[float]], int]:
     """Mean published cost per distance bin (`EDGES`) for each layer, and the number of
-    maps."""
+    maps; with `walkers`, one row per layer and `WHERE` (keys ``"layer | where"``)."""
     crowds, _, eps = select(data, BenchSettings(episodes=n_episodes))
     maps = [SocialMap(Layer.parse(spec)) for spec in specs]
-    sums = np.zeros((len(maps), len(EDGES) + 1))
+    groups = len(WHERE) if walkers else 1
+    sums = np.zeros((len(maps), groups, len(EDGES) + 1))
     counts = np.zeros_like(sums)
     used = 0
     try:
@@ -64,14 +97,20 @@ def profile(data: str, specs: list[str], n_episodes: int) -> tuple[dict[str, lis
                 social.start(run.room)
                 grid, cost = social.costs(people, run.state.pose)
                 bins = np.digitize(cell_distances(grid, people), EDGES)
+                where = (where_of(grid, people, social.config.motion_min_speed) if walkers
+                         else np.zeros_like(bins))
                 known = cost >= 0
-                np.add.at(sums[i], bins[known], cost[known].astype(np.float64))
-                np.add.at(counts[i], bins[known], 1.0)
+                at = (where[known], bins[known])
+                np.add.at(sums[i], at, cost[known].astype(np.float64))
+                np.add.at(counts[i], at, 1.0)
     finally:
         for social in maps:
             social.close()
     means = np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
-    return {spec: means[i].tolist() for i, spec in enumerate(specs)}, used
+    if not walkers:
+        return {spec: means[i, 0].tolist() for i, spec in enumerate(specs)}, used
+    return {f"{spec} | {w}": means[i, k].tolist() for i, spec in enumerate(specs)
+            for k, w in enumerate(WHERE)}, used
 
 
 def socnav_profile(path: str) -> None:
@@ -120,6 +159,9 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--layer", nargs="+",
                     default=["proxemics+motion", "gat+motion", "gat+motion^2"])
+    ap.add_argument("--walkers", action="store_true", help="split each layer's row by "
+                    "where the cell lies from its nearest person (standing, or ahead of, "
+                    "beside or behind a walker)")
     ap.add_argument("--socnav", metavar="FILE", help="profile a SocNav1 file's labels and "
                     "the shipped network's scores instead")
     args = ap.parse_args()
@@ -128,12 +170,13 @@ def main() -> None:
         return
     if any(Layer.parse(spec).model == "none" for spec in args.layer):
         ap.error("layer none has no map to profile")
-    rows, used = profile(args.data, args.layer, args.episodes)
+    rows, used = profile(args.data, args.layer, args.episodes, args.walkers)
     heads = _heads()
     print(f"mean published cost by distance to the nearest person [m], first map of "
           f"{used} episodes:")
-    print("| layer | " + " | ".join(heads) + " |")
-    print("| --- |" + " --- |" * len(heads))
+    first = "layer | nearest person" if args.walkers else "layer"
+    print(f"| {first} | " + " | ".join(heads) + " |")
+    print("| --- |" + " --- |" * (len(heads) + args.walkers))
     for spec, means in rows.items():
         print(f"| {spec} | " + " | ".join(f"{m:.1f}" for m in means) + " |")
 
