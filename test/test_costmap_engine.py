@@ -118,23 +118,6 @@ def test_a_cost_exponent_keeps_the_high_costs_and_lowers_the_low_ones():
             cm.shaped(bad)
 
 
-def test_cells_at_least_as_compliant_as_cost_free_compliance_are_free():
-    grid = GridGeometry(0.0, 0.0, 1.0, 5, 1)
-    comp = np.array([[0.0, 0.4, 0.8, 0.95, np.nan]], np.float32)
-    inside = np.array([[True, True, True, True, False]])
-    cm = Costmap(grid, comp, compliance_to_cost(np.nan_to_num(comp, nan=1.0)), inside)
-    cm.cost[0, 4] = -1
-    assert cm.shaped(1.0, 1.0) is cm
-    # below 0.8 the cost is stretched to 0..100: 100 * (0.8 - c) / 0.8
-    assert cm.shaped(1.0, 0.8).cost.tolist() == [[100, 50, 0, 0, -1]]
-    assert cm.shaped(2.0, 0.8).cost.tolist() == [[100, 25, 0, 0, -1]]
-    assert cm.shaped(1.0, 0.8).capped(99).cost.tolist() == [[99, 50, 0, 0, -1]]
-    assert cm.shaped(1.0, 0.8).compliance is cm.compliance  # the scores are the network's
-    for bad in (0.0, -0.5, 1.01, math.nan):
-        with pytest.raises(ValueError, match="free"):
-            cm.shaped(1.0, bad)
-
-
 def test_headings():
     h = HeadingPolicy.around(4, "mean")
     assert h.yaws == pytest.approx((0, math.pi / 2, math.pi, 3 * math.pi / 2))

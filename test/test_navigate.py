@@ -399,7 +399,7 @@ def test_the_node_is_given_the_in_process_maps_configuration():
     assert params["resolution"] == "0.05" and params["grid_width_m"] == "8.0"
     assert params["rate_hz"] == "10.0" and params["people_type"] == "people_msgs"
     assert params["threads"] == "1" and params["infer_interactions"] == "true"
-    assert params["cost_exponent"] == "1.0" and params["cost_free_compliance"] == "1.0"
+    assert params["cost_exponent"] == "1.0"
     assert dict(p.split(":=") for p in node_params(Layer.parse("gat+motion^2"), 10.0, 0.3)
                 )["cost_exponent"] == "2.0"
     assert "model_path" not in params  # the shipped model, as in process

@@ -673,18 +673,6 @@ def test_the_cost_exponent_shapes_the_published_costs(make, oracle) -> None:
     assert cost.max() >= linear.max() - 2  # and as high beside them
 
 
-def test_cost_free_compliance_frees_the_acceptable_cells_of_the_published_map(make, oracle):
-    near = (Entity(0, 0.6, 0.0, math.pi),)
-    h = make([Parameter("cost_free_compliance", value=0.8)])
-    h.publish(people=near)
-    grid, cost = occupancy_grid_to_cost(h.next_map())
-    expected = compute_costmap(oracle, core_scene(near), grid, HeadingPolicy.fixed(0.0))
-    np.testing.assert_array_equal(cost, expected.shaped(1.0, 0.8).capped(99).cost)
-    linear = expected.capped(99).cost
-    assert ((linear > 0) & (linear <= 20) & (cost == 0)).any()  # acceptable cells: free
-    assert (cost[linear > 20] > 0).all() and cost.max() >= linear.max() - 2
-
-
 def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) -> None:
     h = make([Parameter("frame_id", value="map"), Parameter("max_input_age_s", value=1.0)])
     first = h.next_map(0)  # published at activation, before any input

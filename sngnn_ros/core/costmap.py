@@ -139,13 +139,11 @@ class HeadingPolicy:
             raise ValueError(f"aggregate must be 'min' or 'mean', got {self.aggregate!r}")
 
 
-def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0,
-                       free: float = 1.0) -> NDArray[np.int8]:
-    """Cost 0..100 = round(100 * ((free - compliance) / free) ** exponent), compliance
-    clipped to 0..1; 0 where compliance >= `free` (1: cost 100 * (1 - compliance) ** k)."""
+def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0
+                       ) -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * (1 - compliance) ** exponent), compliance clipped to 0..1."""
     c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
-    x = np.clip((free - c) / free, 0.0, 1.0)
-    return np.rint(100.0 * x ** exponent).astype(np.int8)
+    return np.rint(100.0 * (1.0 - c) ** exponent).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -181,20 +179,16 @@ class Costmap:
         return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
                    np.zeros(shape, np.bool_))
 
-    def shaped(self, exponent: float, free: float = 1.0) -> Costmap:
+    def shaped(self, exponent: float) -> Costmap:
         """This map with the cost of every evaluated cell made from its compliance as
-        ``100 * ((free - compliance) / free) ** exponent``, 0 at compliance `free` and above
-        (1 and 1: the map as computed). An exponent above 1 keeps the costs beside people
-        and lowers the low ones far from them; `free` below 1 makes the cells the network
-        finds at least that acceptable free, and stretches the cost below it to 0..100."""
+        ``100 * (1 - compliance) ** exponent`` (1: the map as computed). An exponent above
+        1 keeps the costs beside people and lowers the low ones far from them."""
         if not (math.isfinite(exponent) and exponent > 0):
             raise ValueError(f"exponent must be finite and > 0, got {exponent}")
-        if not (math.isfinite(free) and 0 < free <= 1):
-            raise ValueError(f"free must be in (0, 1], got {free}")
-        if (exponent == 1.0 and free == 1.0) or not self.inside.any():
+        if exponent == 1.0 or not self.inside.any():
             return self
         cost = self.cost.copy()
-        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent, free)
+        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent)
         return replace(self, cost=cost)
 
     def capped(self, max_cost: int) -> Costmap:

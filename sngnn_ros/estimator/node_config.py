@@ -94,10 +94,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("cost_exponent", 1.0, "the published cost is 100 * (1 - compliance) ** "
               "cost_exponent: 1 is linear; 2 keeps the cost beside people and lowers the "
               "low costs far from them (docs/navigation.md)", (0.25, 4.0)),
-    ParamSpec("cost_free_compliance", 1.0, "cells scored at least this compliant are "
-              "published free (0); below it the cost is 100 * ((cost_free_compliance - "
-              "compliance) / cost_free_compliance) ** cost_exponent; 1 frees no cell",
-              (0.05, 1.0)),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -236,7 +232,6 @@ class EstimatorConfig:
     n_headings: int = 8
     max_cost: int = 99
     cost_exponent: float = 1.0
-    cost_free_compliance: float = 1.0
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE
