@@ -99,12 +99,13 @@ def _episode(ep: Episode, crowd: Crowd, maps: Sequence[SocialMap], factors: Sequ
 def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[float],
                   settings: BenchSettings = BenchSettings(),
                   progress: Callable[[int, int, list[dict[str, Any]]], None] | None = None,
-                  keep: int = 0) -> dict[str, Any]:
+                  keep: int = 0, maps: Sequence[SocialMap] = ()) -> dict[str, Any]:
     """One record per (episode, layer, factor) and one per episode for the walker; the paths
     of episode number `keep` (for `figure.draw_episode`). `progress(done, total, records)`
-    after each episode."""
+    after each episode. `maps`: made maps to run after the layers' (anything with
+    `SocialMap`'s layer.name, start, costs and close, e.g. a diagnostic's), closed here."""
     crowds, all_eps, eps = select(data, settings)
-    maps = [SocialMap(layer) for layer in layers]
+    maps = [SocialMap(layer) for layer in layers] + list(maps)
     records: list[dict[str, Any]] = []
     kept: dict[str, Any] = {}
     t0 = time.monotonic()

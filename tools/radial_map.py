@@ -1,0 +1,151 @@
+"""The GAT's mean fall-off from people without its judgement of each situation, in the loop.
+
+    .venv/bin/python tools/radial_map.py --out radial.json [--layer gat+motion ...]
+        [--episodes 300] [--rest] [--factors 1 3 8 20] [--shard K/N] [--profile-episodes 60]
+
+A diagnostic for docs/navigation.md ("Testing the diagnosis"), not a layer to use. First,
+for each `--layer` (as `sngnn navigate` names them; default the shipped GAT with motion),
+R(d) is measured: the mean cost the layer publishes at distance d from the nearest
+person or walker's predicted position
+(the nodes the network scores: each walker at least the node's motion_min_speed also at
+its position motion_horizon_s ahead), over the first map of `--profile-episodes` episodes
+of the same selection, in 0.05 m bins. Then the benchmark's robot drives every episode
+on maps whose cells cost R(distance to the nearest of those nodes): the layer's fall-off
+on average, the same for every person, side and crowd. The records (layer `NAME radial`,
+e.g. `gat+motion radial`) are in `sngnn navigate --out`'s format, so `sngnn navigate
+--from docs/navigation_rest_results.json radial.json --compare 'gat+motion radial'
+proxemics+motion` compares them with the others. `proxemics+motion` made radial is the
+control: what making a field the same on every side costs by itself.
+
+The grid and the room's mask are those of the proxemics layer's map (the node's window
+around the robot); R itself is printed first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sngnn_ros.core.costmap import GridGeometry
+from sngnn_ros.offline.navigate.layers import Layer, SocialMap
+from sngnn_ros.offline.navigate.planner import PlannerSettings
+from sngnn_ros.offline.navigate.run import BenchSettings, run_benchmark, select
+from sngnn_ros.offline.navigate.simulate import EpisodeRun, SimSettings
+
+STEP = 0.05  # [m] bins of R
+REACH = 12.0  # [m] R is kept constant beyond this
+
+
+@dataclass(frozen=True)
+class RadialName:
+    name: str
+
+
+def nodes(people: NDArray[np.float64], horizon_s: float, min_speed: float
+          ) -> NDArray[np.float64]:
+    """(K, 2) the people's positions and the walkers' predicted ones (as core.motion puts a
+    predicted person node at p + v * horizon for each walker)."""
+    speed = np.hypot(people[:, 2], people[:, 3])
+    walking = people[speed >= min_speed]
+    ahead = walking[:, :2] + walking[:, 2:4] * horizon_s
+    return np.vstack([people[:, :2], ahead])
+
+
+def distances(grid: GridGeometry, points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(H, W) each cell centre's distance [m] to the nearest of `points` (K, 2)."""
+    c = grid.cell_centres()
+    d = np.full(len(c), np.inf)
+    for x, y in points:
+        d = np.minimum(d, np.hypot(c[:, 0] - x, c[:, 1] - y))
+    return d.reshape(grid.height, grid.width)
+
+
+def measure_profile(data: str, spec: str, settings: BenchSettings, n_maps: int
+                    ) -> NDArray[np.float64]:
+    """R: layer `spec`'s mean published cost per `STEP` bin of the distance to the nearest
+    node, over the first map of up to `n_maps` of the selection's episodes."""
+    crowds, _, eps = select(data, settings)
+    gat = SocialMap(Layer.parse(spec))
+    bins = int(REACH / STEP) + 1
+    sums, counts = np.zeros(bins), np.zeros(bins)
+    try:
+        for ep in eps[:: max(1, len(eps) // n_maps)][:n_maps]:
+            run = EpisodeRun(ep, crowds[ep.folder], PlannerSettings(), SimSettings())
+            people = run.people()
+            if not len(people):
+                continue
+            gat.start(run.room)
+            grid, cost = gat.costs(people, run.state.pose)
+            d = distances(grid, nodes(people, gat.config.motion_horizon_s,
+                                      gat.config.motion_min_speed))
+            k = cost >= 0
+            b = np.minimum((d[k] / STEP).astype(int), bins - 1)
+            np.add.at(sums, b, cost[k].astype(np.float64))
+            np.add.at(counts, b, 1.0)
+    finally:
+        gat.close()
+    seen = counts > 0
+    centres = (np.arange(bins) + 0.5) * STEP
+    return np.interp(centres, centres[seen], sums[seen] / counts[seen])
+
+
+class RadialMap:
+    """Maps whose every cell costs R(distance to the nearest node), on the proxemics
+    layer's grid and room mask; the interface `simulate` uses (layer.name, start, costs,
+    close)."""
+
+    def __init__(self, name: str, profile: NDArray[np.float64]) -> None:
+        self.layer = RadialName(name)
+        self.profile = profile
+        self.grid_of = SocialMap(Layer.parse("proxemics+motion"))
+
+    def start(self, room: NDArray[np.float64]) -> None:
+        self.grid_of.start(room)
+
+    def costs(self, people: NDArray[np.float64], robot: tuple[float, float, float]
+              ) -> tuple[GridGeometry, NDArray[np.int8]]:
+        grid, mask = self.grid_of.costs(people, robot)
+        cfg = self.grid_of.config
+        d = distances(grid, nodes(people, cfg.motion_horizon_s, cfg.motion_min_speed))
+        b = np.minimum((d / STEP).astype(int), len(self.profile) - 1)
+        cost = np.rint(np.minimum(self.profile[b], cfg.max_cost)).astype(np.int8)
+        return grid, np.where(mask >= 0, cost, mask).astype(np.int8)
+
+    def close(self) -> None:
+        self.grid_of.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", default="../shared/pedestrians")
+    ap.add_argument("--layer", nargs="+", default=["gat+motion"])
+    ap.add_argument("--episodes", type=int, default=300)
+    ap.add_argument("--rest", action="store_true")
+    ap.add_argument("--factors", type=float, nargs="+", default=[1.0, 3.0, 8.0, 20.0])
+    ap.add_argument("--shard", default="0/1")
+    ap.add_argument("--profile-episodes", type=int, default=60)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    k, n = (int(v) for v in args.shard.split("/"))
+    whole = BenchSettings(episodes=args.episodes, rest=args.rest)
+    radial = []
+    for spec in args.layer:  # the same R for every shard: measured on the whole selection
+        profile = measure_profile(args.data, spec, whole, args.profile_episodes)
+        print(f"R of {spec} [cost by distance to the nearest node, m]: " + ", ".join(
+            f"{d:g}: {profile[int(d / STEP)]:.1f}"
+            for d in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)))
+        radial.append(RadialMap(f"{spec} radial", profile))
+    settings = BenchSettings(episodes=args.episodes, rest=args.rest, shard=(k, n))
+    result = run_benchmark(args.data, [], args.factors, settings, maps=radial)
+    result["layers"] = [m.layer.name for m in radial]
+    result["profiles"] = {m.layer.name: m.profile.tolist() for m in radial}
+    with open(args.out, "w") as f:
+        json.dump(result, f)
+
+
+if __name__ == "__main__":
+    main()
