@@ -56,7 +56,7 @@ def nodes(people: NDArray[np.float64], horizon_s: float, min_speed: float
 
 
 def distances(grid: GridGeometry, points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(H, W) each cell centre's distance [m] to the nearest of `points` (K, 2)."""
+    """(H, W) each cell centre's distance [m] to the nearest of `points` (K, 2; none: inf)."""
     c = grid.cell_centres()
     d = np.full(len(c), np.inf)
     for x, y in points:
@@ -111,7 +111,7 @@ class RadialMap:
         grid, mask = self.grid_of.costs(people, robot)
         cfg = self.grid_of.config
         d = distances(grid, nodes(people, cfg.motion_horizon_s, cfg.motion_min_speed))
-        b = np.minimum((d / STEP).astype(int), len(self.profile) - 1)
+        b = (np.minimum(d, REACH) / STEP).astype(int)  # nobody there: R's far value
         cost = np.rint(np.minimum(self.profile[b], cfg.max_cost)).astype(np.int8)
         return grid, np.where(mask >= 0, cost, mask).astype(np.int8)
 
