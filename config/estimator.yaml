@@ -25,8 +25,6 @@ sngnn_estimator:
     n_headings: 8
     max_cost: 99              # highest social cost published; 99 = never Nav2-lethal, 100 allows lethal
     cost_exponent: 1.0        # cost = 100 * (1 - compliance) ** cost_exponent (docs/navigation.md)
-    cost_ramp_low: 0.0        # costs up to this published free ...
-    cost_ramp_high: 100.0     # ... from this on 100, between stretched to 0..100
     outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
     # --- interactions -------------------------------------------------------
     infer_interactions: true  # infer from geometry when no `interactions` message is in use

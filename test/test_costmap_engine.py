@@ -118,24 +118,6 @@ def test_a_cost_exponent_keeps_the_high_costs_and_lowers_the_low_ones():
             cm.shaped(bad)
 
 
-def test_a_cost_ramp_frees_low_costs_fills_high_ones_and_stretches_those_between():
-    grid = GridGeometry(0.0, 0.0, 1.0, 6, 1)
-    comp = np.array([[0.0, 0.1, 0.5, 0.8, 0.95, np.nan]], np.float32)
-    inside = np.array([[True, True, True, True, True, False]])
-    cm = Costmap(grid, comp, compliance_to_cost(np.nan_to_num(comp, nan=1.0)), inside)
-    cm.cost[0, 5] = -1
-    assert cm.shaped(1.0, (0.0, 100.0)) is cm
-    # linear costs 100, 90, 50, 20, 5: up to 20 free, from 80 on 100, between stretched
-    assert cm.shaped(1.0, (20.0, 80.0)).cost.tolist() == [[100, 100, 50, 0, 0, -1]]
-    # after the exponent: 100, 81, 25, 4, 0
-    assert cm.shaped(2.0, (20.0, 80.0)).cost.tolist() == [[100, 100, 8, 0, 0, -1]]
-    assert cm.shaped(1.0, (20.0, 80.0)).capped(99).cost.tolist() == [[99, 99, 50, 0, 0, -1]]
-    assert cm.shaped(1.0, (20.0, 80.0)).compliance is cm.compliance
-    for bad in ((50.0, 50.0), (60.0, 40.0), (-1.0, 50.0), (0.0, 101.0), (math.nan, 50.0)):
-        with pytest.raises(ValueError, match="ramp"):
-            cm.shaped(1.0, bad)
-
-
 def test_headings():
     h = HeadingPolicy.around(4, "mean")
     assert h.yaws == pytest.approx((0, math.pi / 2, math.pi, 3 * math.pi / 2))

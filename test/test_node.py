@@ -673,18 +673,6 @@ def test_the_cost_exponent_shapes_the_published_costs(make, oracle) -> None:
     assert cost.max() >= linear.max() - 2  # and as high beside them
 
 
-def test_the_cost_ramp_shapes_the_published_costs(make, oracle) -> None:
-    near = (Entity(0, 0.6, 0.0, math.pi),)
-    h = make([Parameter("cost_ramp_low", value=15.5), Parameter("cost_ramp_high", value=84.0)])
-    h.publish(people=near)
-    grid, cost = occupancy_grid_to_cost(h.next_map())
-    expected = compute_costmap(oracle, core_scene(near), grid, HeadingPolicy.fixed(0.0))
-    np.testing.assert_array_equal(cost, expected.shaped(1.0, (15.5, 84.0)).capped(99).cost)
-    linear = expected.capped(99).cost
-    assert ((linear > 0) & (linear <= 15) & (cost == 0)).any()  # low costs: free
-    assert ((linear >= 84) & (cost == 99)).any()  # high ones: full (then max_cost)
-
-
 def test_a_placeholder_map_comes_before_inputs_and_replaces_a_stale_map(make) -> None:
     h = make([Parameter("frame_id", value="map"), Parameter("max_input_age_s", value=1.0)])
     first = h.next_map(0)  # published at activation, before any input

@@ -68,7 +68,6 @@ def test_defaults_are_valid_and_match_the_dataclass() -> None:
     ({"outside_room_cost": 101}, "outside"),
     ({"grid_width_m": 1000.0, "grid_height_m": 1000.0, "resolution": 0.1}, "cells"),
     ({"nonsense": 1}, "unknown"),
-    ({"cost_ramp_low": 60.0, "cost_ramp_high": 40.0}, "must be below cost_ramp_high"),
     ({"room_polygon": "[[0, 0], [1, 0], [0, 1]]"}, "needs global_frame"),
     ({"room_polygon": "[[0, 0], [1, 0]]", "global_frame": "map"}, "3 distinct corners"),
     ({"room_polygon": "[[0, 0], [1, 1], [2, 2]]", "global_frame": "map"}, "zero area"),

@@ -139,17 +139,11 @@ class HeadingPolicy:
             raise ValueError(f"aggregate must be 'min' or 'mean', got {self.aggregate!r}")
 
 
-def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0,
-                       ramp: tuple[float, float] = (0.0, 100.0)) -> NDArray[np.int8]:
-    """Cost 0..100 = round(100 * clip((x - low) / (high - low), 0, 1)) of
-    x = 100 * (1 - compliance) ** exponent, compliance clipped to 0..1, (low, high) = `ramp`
-    (the default: x itself)."""
+def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0
+                       ) -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * (1 - compliance) ** exponent), compliance clipped to 0..1."""
     c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
-    x = 100.0 * (1.0 - c) ** exponent
-    low, high = ramp
-    if (low, high) != (0.0, 100.0):
-        x = 100.0 * np.clip((x - low) / (high - low), 0.0, 1.0)
-    return np.rint(x).astype(np.int8)
+    return np.rint(100.0 * (1.0 - c) ** exponent).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -185,22 +179,16 @@ class Costmap:
         return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
                    np.zeros(shape, np.bool_))
 
-    def shaped(self, exponent: float, ramp: tuple[float, float] = (0.0, 100.0)) -> Costmap:
+    def shaped(self, exponent: float) -> Costmap:
         """This map with the cost of every evaluated cell made from its compliance as
-        `compliance_to_cost` does (1 and (0, 100): the map as computed). An exponent above
-        1 keeps the costs beside people and lowers the low ones far from them; a ramp
-        (low, high) makes costs up to `low` free, from `high` on 100, and stretches those
-        between to 0..100."""
+        ``100 * (1 - compliance) ** exponent`` (1: the map as computed). An exponent above
+        1 keeps the costs beside people and lowers the low ones far from them."""
         if not (math.isfinite(exponent) and exponent > 0):
             raise ValueError(f"exponent must be finite and > 0, got {exponent}")
-        low, high = ramp
-        if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high <= 100):
-            raise ValueError(f"ramp must be 0 <= low < high <= 100, got {ramp}")
-        if (exponent == 1.0 and (low, high) == (0.0, 100.0)) or not self.inside.any():
+        if exponent == 1.0 or not self.inside.any():
             return self
         cost = self.cost.copy()
-        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent,
-                                               (float(low), float(high)))
+        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent)
         return replace(self, cost=cost)
 
     def capped(self, max_cost: int) -> Costmap:

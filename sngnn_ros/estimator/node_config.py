@@ -94,10 +94,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("cost_exponent", 1.0, "the published cost is 100 * (1 - compliance) ** "
               "cost_exponent: 1 is linear; 2 keeps the cost beside people and lowers the "
               "low costs far from them (docs/navigation.md)", (0.25, 4.0)),
-    ParamSpec("cost_ramp_low", 0.0, "costs (after cost_exponent) up to this are published "
-              "free; those between it and cost_ramp_high are stretched to 0..100", (0.0, 99.0)),
-    ParamSpec("cost_ramp_high", 100.0, "costs (after cost_exponent) from this on are "
-              "published as 100 (then max_cost)", (1.0, 100.0)),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -236,8 +232,6 @@ class EstimatorConfig:
     n_headings: int = 8
     max_cost: int = 99
     cost_exponent: float = 1.0
-    cost_ramp_low: float = 0.0
-    cost_ramp_high: float = 100.0
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE
@@ -397,9 +391,6 @@ def validate(values: dict[str, Any]) -> str | None:
             return "room_polygon needs global_frame: the frame its points are in"
         if merged["room_source"] == "map":
             return "room_polygon and room_source 'map' exclude each other: give one room source"
-    if merged["cost_ramp_low"] >= merged["cost_ramp_high"]:
-        return (f"cost_ramp_low ({merged['cost_ramp_low']}) must be below cost_ramp_high "
-                f"({merged['cost_ramp_high']})")
     if not str(merged["map_topic"]).strip():
         return "map_topic must name a topic"
     w = merged["grid_width_m"] / merged["resolution"]
