@@ -12,6 +12,7 @@ import importlib.util
 import io
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -189,6 +190,27 @@ def test_a_social_layer_at_a_high_factor_keeps_the_robot_further_from_people(gap
     assert social["within_1.2"] < plain["within_1.2"]
     assert social["group_passes"] == 0.0  # around the pair, not between them
     assert social["path_length"] > plain["path_length"]
+
+
+@needs_skimage
+def test_made_maps_run_beside_the_layers_as_the_radial_diagnostic_makes_them(gap_run, tmp_path,
+                                                                             monkeypatch):
+    """run_benchmark(maps=...): tools/radial_map.py's maps (a cost by distance to the nearest
+    person, the same on every side) are driven as a layer's are."""
+    from sngnn_ros.offline.navigate.run import run_benchmark
+
+    spec = importlib.util.spec_from_file_location(
+        "radial_map", Path(__file__).resolve().parent.parent / "tools" / "radial_map.py")
+    radial_map = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "radial_map", radial_map)  # for its dataclass
+    spec.loader.exec_module(radial_map)
+    d = (np.arange(int(radial_map.REACH / radial_map.STEP) + 1) + 0.5) * radial_map.STEP
+    made = radial_map.RadialMap("made", 99.0 * np.exp(-d**2 / (2 * 0.7**2)))
+    run = run_benchmark(gap_crowd(tmp_path / "seq"), [], [20.0], maps=[made])
+    assert {r["layer"] for r in run["records"]} == {"walker", "made"}
+    plain, social = _record(gap_run, "none"), _record(run, "made")
+    assert social["success"] == 1.0 and social["group_passes"] == 0.0  # around the pair
+    assert social["min_dist"] > plain["min_dist"] + 0.2
 
 
 @needs_skimage
