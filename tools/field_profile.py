@@ -25,7 +25,9 @@ With --socnav FILE, the same bins over SocNav1's scenes instead: each scene by t
 distance from the robot to its nearest person, the mean cost of its human label
 (100 (1 - label)) and of the shipped network's score at the robot, per bin; then the
 scenes with nobody within 2 m of the robot, by how many people they hold. It shows the
-fall-off the labels ask for, and which crowds the network was never shown.
+fall-off the labels ask for, and which crowds the network was never shown; and the
+MSE against the labels of the network's published cost, linear, with cost_exponent 2 and
+stretched by a ramp (--ramp LOW HIGH): what each shape of the map costs against the raters.
 """
 
 from __future__ import annotations
@@ -113,9 +115,21 @@ def profile(data: str, specs: list[str], n_episodes: int, walkers: bool = False
             for k, w in enumerate(WHERE)}, used
 
 
-def socnav_profile(path: str) -> None:
+def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
+               ) -> dict[str, float]:
+    """MSE against the labels' cost / 100 of the network's cost / 100 as published linear,
+    with ``cost_exponent`` 2, and stretched by a ramp (costs up to `ramp[0]` free, from
+    `ramp[1]` on full, between stretched to 0..100; docs/navigation.md, "a cost ramp")."""
+    low, high = ramp
+    shapes = {"linear": model, "cost_exponent 2": 100.0 * (model / 100.0) ** 2,
+              f"ramp {low:g}..{high:g}": 100.0 * np.clip((model - low) / (high - low), 0, 1)}
+    return {name: float(np.mean(((c - label) / 100.0) ** 2)) for name, c in shapes.items()}
+
+
+def socnav_profile(path: str, ramp: tuple[float, float] = (15.5, 84.0)) -> None:
     """Print the labels' and the shipped network's mean cost by the nearest person's
-    distance over the scenes of a SocNav1 file (see the module docstring)."""
+    distance over the scenes of a SocNav1 file (see the module docstring), and what the
+    published cost's shapes cost against the labels (`shaped_mse`)."""
     from sngnn_ros.core.engine import ComplianceEstimator
     from sngnn_ros.core.scene import read_socnav1
     from sngnn_ros.offline.evaluate import predict_scenes
@@ -141,6 +155,11 @@ def socnav_profile(path: str) -> None:
     if empty:
         print(f"empty rooms (no people, no objects): {len(empty)} scenes, label cost "
               f"{100.0 * (1.0 - float(np.mean(empty))):.1f}")
+    every_label = 100.0 * (1.0 - np.array([s.score for s in every]))
+    every_model = 100.0 * (1.0 - predict_scenes(ComplianceEstimator.load(), every))
+    print(f"MSE against the labels over all {len(every)} scenes, the published cost / 100: "
+          + ", ".join(f"{name} {v:.5f}"
+                      for name, v in shaped_mse(every_label, every_model, ramp).items()))
     alone = near >= 2.0
     print("scenes with nobody within 2 m of the robot, by people in the scene: "
           + ", ".join(f"{lo}-{hi}: {int((alone & (people >= lo) & (people <= hi)).sum())}"
@@ -162,11 +181,15 @@ def main() -> None:
     ap.add_argument("--walkers", action="store_true", help="split each layer's row by "
                     "where the cell lies from its nearest person (standing, or ahead of, "
                     "beside or behind a walker)")
+    ap.add_argument("--ramp", type=float, nargs=2, default=[15.5, 84.0],
+                    metavar=("LOW", "HIGH"), help="with --socnav: the ramp whose cost "
+                    "against the labels is printed (default: the one fitted in "
+                    "docs/navigation.md)")
     ap.add_argument("--socnav", metavar="FILE", help="profile a SocNav1 file's labels and "
                     "the shipped network's scores instead")
     args = ap.parse_args()
     if args.socnav:
-        socnav_profile(args.socnav)
+        socnav_profile(args.socnav, tuple(args.ramp))
         return
     if any(Layer.parse(spec).model == "none" for spec in args.layer):
         ap.error("layer none has no map to profile")
