@@ -466,3 +466,27 @@ def test_cli_compares_two_layers_of_a_saved_run(tmp_path, capsys):
     rows = json.loads(out.strip().splitlines()[-1])["compare"]
     assert {r["metric"] for r in rows} == {"within_0.5", "within_1.2"}
     assert all(r["low"] > 0 for r in rows if r["metric"] == "within_1.2")
+
+
+def test_cli_compares_each_sequence_on_its_own_with_by_sequence(tmp_path, capsys):
+    """--by-sequence: a gap that is only in one sequence shows there and not in the other."""
+    from sngnn_ros.cli import main
+    from sngnn_ros.offline.navigate.metrics import METRICS
+
+    rng = np.random.default_rng(7)
+    records = _curve_records(rng, 30, 0.03)
+    for r in _curve_records(rng, 30, 0.0):  # a second sequence where b is a's twin
+        records.append(r | {"folder": "t", "person": r["person"] + 100})
+    for r in records:
+        r.update({m: 1.0 for m in METRICS if m not in r}, **{"within_0.5": 0.1 * r["within_1.2"]})
+    (tmp_path / "r.json").write_text(json.dumps({"records": records, "episodes": 60}))
+    assert main(["navigate", "--from", str(tmp_path / "r.json"), "--compare", "b", "a",
+                 "--by-sequence", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "b minus a at equal SPL, s only" in out and "b minus a at equal SPL, t only" in out
+    rows = json.loads(out.strip().splitlines()[-1])["compare"]
+    assert {r["folder"] for r in rows} == {"all", "s", "t"}
+    gap = [r for r in rows if r["metric"] == "within_1.2" and math.isfinite(r["low"])]
+    assert all(r["low"] > 0 for r in gap if r["folder"] == "s")
+    twin = [r for r in gap if r["folder"] == "t"]
+    assert twin and all(r["low"] < 0 < r["high"] for r in twin)

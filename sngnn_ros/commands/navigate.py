@@ -51,6 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--compare", nargs=2, action="append", metavar=("A", "B"),
                    help="layer A's curve minus layer B's at equal SPL (the time within 0.5 m "
                    "and 1.2 m of anyone), paired over the episodes both ran; may repeat")
+    p.add_argument("--by-sequence", action="store_true", help="with --compare: also each "
+                   "sequence's episodes on their own")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     for folder in dict.fromkeys(row["folder"] for row in summary):
         print(f"\n{folder}:\n" + format_table(summary, folder))
     if args.compare:
-        result["compare"] = _compare(result["records"], args.compare)
+        result["compare"] = _compare(result["records"], args.compare, args.by_sequence)
     if "ros" in result:
         from .navigate_ros import report
 
@@ -109,19 +111,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compare(records: list, pairs: list[list[str]]) -> list[dict]:
-    """--compare: print each pair's differences at equal SPL; their rows for --json."""
+def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False) -> list[dict]:
+    """--compare: print each pair's differences at equal SPL, over all episodes and (with
+    `by_sequence`) each sequence's; their rows for --json (``folder``: the sequence or
+    ``all``)."""
     from dataclasses import asdict
 
     from ..offline.navigate.curves import compare_curves, format_differences
 
+    groups = [("all", records)]
+    if by_sequence:
+        groups += [(folder, [r for r in records if r["folder"] == folder])
+                   for folder in dict.fromkeys(r["folder"] for r in records)]
     rows = []
     for a, b in pairs:
-        diffs = [d for metric in ("within_0.5", "within_1.2")
-                 for d in compare_curves(records, a, b, metric)]
-        print(f"\n{a} minus {b} at equal SPL, percentage points [paired bootstrap 95 % "
-              "interval]:\n" + format_differences(diffs))
-        rows.extend(asdict(d) for d in diffs)
+        for folder, mine in groups:
+            diffs = [d for metric in ("within_0.5", "within_1.2")
+                     for d in compare_curves(mine, a, b, metric)]
+            where = "" if folder == "all" else f", {folder} only"
+            print(f"\n{a} minus {b} at equal SPL{where}, percentage points [paired bootstrap "
+                  "95 % interval]:\n" + format_differences(diffs))
+            rows.extend(asdict(d) | {"folder": folder} for d in diffs)
     return rows
 
 
