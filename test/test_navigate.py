@@ -192,6 +192,42 @@ def test_a_social_layer_at_a_high_factor_keeps_the_robot_further_from_people(gap
     assert social["path_length"] > plain["path_length"]
 
 
+def _tool(name: str, monkeypatch):
+    """tools/NAME.py loaded as a module (registered, for its dataclasses)."""
+    spec = importlib.util.spec_from_file_location(
+        name, Path(__file__).resolve().parent.parent / "tools" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_field_profile_tells_cells_ahead_of_beside_and_behind_a_walker(monkeypatch):
+    from sngnn_ros.core.costmap import GridGeometry
+
+    fp = _tool("field_profile", monkeypatch)
+    grid = GridGeometry(-2.0, -2.0, 0.1, 40, 40)
+    walker = np.array([[0.0, 0.0, 1.0, 0.0, 0.0], [0.0, 1.8, 0.0, 0.0, 0.0]])  # + a stander
+    where = fp.where_of(grid, walker, min_speed=0.2)
+
+    def at(x, y):
+        return fp.WHERE[where[int((y + 2.0) / 0.1), int((x + 2.0) / 0.1)]]
+
+    assert at(1.0, 0.05) == "ahead of a walker" and at(-1.0, 0.05) == "behind a walker"
+    assert at(0.05, -1.0) == "beside a walker" and at(0.05, 1.5) == "standing"
+    d = fp.cell_distances(grid, walker)
+    assert d[20, 30] == pytest.approx(np.hypot(1.05, 0.05))
+
+
+def test_field_profile_prices_each_shape_of_the_cost_against_the_labels(monkeypatch):
+    fp = _tool("field_profile", monkeypatch)
+    label = np.array([0.0, 50.0, 100.0])
+    mse = fp.shaped_mse(label, label.copy(), (20.0, 80.0))
+    assert mse["linear"] == 0.0
+    assert mse["cost_exponent 2"] == pytest.approx(np.mean([0.0, 0.25**2, 0.0]))
+    assert mse["ramp 20..80"] == pytest.approx(0.0)  # 0 -> 0, 50 -> 50, 100 -> 100
+
+
 @needs_skimage
 def test_made_maps_run_beside_the_layers_as_the_radial_diagnostic_makes_them(gap_run, tmp_path,
                                                                              monkeypatch):
@@ -199,11 +235,7 @@ def test_made_maps_run_beside_the_layers_as_the_radial_diagnostic_makes_them(gap
     person, the same on every side) are driven as a layer's are."""
     from sngnn_ros.offline.navigate.run import run_benchmark
 
-    spec = importlib.util.spec_from_file_location(
-        "radial_map", Path(__file__).resolve().parent.parent / "tools" / "radial_map.py")
-    radial_map = importlib.util.module_from_spec(spec)
-    monkeypatch.setitem(sys.modules, "radial_map", radial_map)  # for its dataclass
-    spec.loader.exec_module(radial_map)
+    radial_map = _tool("radial_map", monkeypatch)
     d = (np.arange(int(radial_map.REACH / radial_map.STEP) + 1) + 0.5) * radial_map.STEP
     made = radial_map.RadialMap("made", 99.0 * np.exp(-d**2 / (2 * 0.7**2)))
     run = run_benchmark(gap_crowd(tmp_path / "seq"), [], [20.0], maps=[made])
