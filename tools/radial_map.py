@@ -2,6 +2,8 @@
 
     .venv/bin/python tools/radial_map.py --out radial.json [--layer gat+motion ...]
         [--episodes 300] [--rest] [--factors 1 3 8 20] [--shard K/N] [--profile-episodes 60]
+    .venv/bin/python tools/radial_map.py --plot falloff.png [--layer ...] [--episodes 300]
+        [--rest] [--profile-episodes 60]
 
 A diagnostic for docs/navigation.md ("Testing the diagnosis"), not a layer to use. First,
 for each `--layer` (as `sngnn navigate` names them; default the shipped GAT with motion),
@@ -18,7 +20,8 @@ proxemics+motion` compares them with the others. `proxemics+motion` made radial 
 control: what making a field the same on every side costs by itself.
 
 The grid and the room's mask are those of the proxemics layer's map (the node's window
-around the robot); R itself is printed first.
+around the robot); R itself is printed first. With --plot PNG, only the R of each layer
+is measured and drawn (needs matplotlib, the `viz` extra), and nothing is driven.
 """
 
 from __future__ import annotations
@@ -119,6 +122,32 @@ class RadialMap:
         self.grid_of.close()
 
 
+def draw(profiles: dict[str, NDArray[np.float64]], out: str) -> None:
+    """Each layer's R against the distance, 0 to 4 m, to `out` (PNG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 3.6))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for name, profile in profiles.items():
+        d = (np.arange(len(profile)) + 0.5) * STEP
+        keep = d <= 4.0
+        ax.plot(d[keep], profile[keep], lw=1.6, label=name)
+    ax.axvline(1.2, color="0.5", lw=0.8, ls="--")
+    ax.axvline(0.5, color="0.5", lw=0.8, ls=":")
+    ax.set_xlabel("distance from the nearest person or predicted walker position [m]")
+    ax.set_ylabel("mean published cost (0..100)")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("how far from people each layer's cost reaches (the crowds' first maps)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="../shared/pedestrians")
@@ -128,7 +157,9 @@ def main() -> None:
     ap.add_argument("--factors", type=float, nargs="+", default=[1.0, 3.0, 8.0, 20.0])
     ap.add_argument("--shard", default="0/1")
     ap.add_argument("--profile-episodes", type=int, default=60)
-    ap.add_argument("--out", required=True)
+    out = ap.add_mutually_exclusive_group(required=True)
+    out.add_argument("--out", help="drive the episodes on the radial maps; their records here")
+    out.add_argument("--plot", metavar="PNG", help="only draw each layer's R to this PNG")
     args = ap.parse_args()
     k, n = (int(v) for v in args.shard.split("/"))
     whole = BenchSettings(episodes=args.episodes, rest=args.rest)
@@ -139,6 +170,11 @@ def main() -> None:
             f"{d:g}: {profile[int(d / STEP)]:.1f}"
             for d in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)))
         radial.append(RadialMap(f"{spec} radial", profile))
+    if args.plot:
+        draw({m.layer.name.removesuffix(" radial"): m.profile for m in radial}, args.plot)
+        for m in radial:
+            m.close()
+        return
     settings = BenchSettings(episodes=args.episodes, rest=args.rest, shard=(k, n))
     result = run_benchmark(args.data, [], args.factors, settings, maps=radial)
     result["layers"] = [m.layer.name for m in radial]
