@@ -3,7 +3,7 @@
     .venv/bin/python tools/radial_map.py --out radial.json [--layer gat+motion ...]
         [--episodes 300] [--rest] [--factors 1 3 8 20] [--shard K/N] [--profile-episodes 60]
     .venv/bin/python tools/radial_map.py --plot falloff.png [--layer ...] [--episodes 300]
-        [--rest] [--profile-episodes 60]
+        [--rest] [--profile-episodes 60] [--socnav ../shared/socnav1/socnav_training.json]
 
 A diagnostic for docs/navigation.md ("Testing the diagnosis"), not a layer to use. First,
 for each `--layer` (as `sngnn navigate` names them; default the shipped GAT with motion),
@@ -21,7 +21,9 @@ control: what making a field the same on every side costs by itself.
 
 The grid and the room's mask are those of the proxemics layer's map (the node's window
 around the robot); R itself is printed first. With --plot PNG, only the R of each layer
-is measured and drawn (needs matplotlib, the `viz` extra), and nothing is driven.
+is measured and drawn (needs matplotlib, the `viz` extra), and nothing is driven; with
+--socnav FILE also SocNav1's labels: the mean label cost of the file's scenes by the
+distance from the robot to its nearest person (0.25 m bins of at least 20 scenes).
 """
 
 from __future__ import annotations
@@ -122,8 +124,26 @@ class RadialMap:
         self.grid_of.close()
 
 
-def draw(profiles: dict[str, NDArray[np.float64]], out: str) -> None:
-    """Each layer's R against the distance, 0 to 4 m, to `out` (PNG)."""
+def label_profile(path: str, width: float = 0.25, least: int = 20
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """SocNav1's mean label cost (100 (1 - label)) by the distance from the robot to its
+    nearest person, in bins of `width` [m] holding at least `least` scenes: (centres,
+    costs)."""
+    from sngnn_ros.core.scene import read_socnav1
+
+    scenes = [s for s in read_socnav1(path) if s.scene.humans]
+    near = np.array([min(np.hypot(h.x, h.y) for h in s.scene.humans) for s in scenes])
+    cost = 100.0 * (1.0 - np.array([s.score for s in scenes]))
+    b = (near / width).astype(int)
+    bins = [i for i in np.unique(b) if (b == i).sum() >= least]
+    return (np.array([(i + 0.5) * width for i in bins]),
+            np.array([cost[b == i].mean() for i in bins]))
+
+
+def draw(profiles: dict[str, NDArray[np.float64]], out: str,
+         labels: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None) -> None:
+    """Each layer's R against the distance, 0 to 4 m, to `out` (PNG); `labels`: SocNav1's
+    (`label_profile`), dashed."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -134,6 +154,10 @@ def draw(profiles: dict[str, NDArray[np.float64]], out: str) -> None:
         d = (np.arange(len(profile)) + 0.5) * STEP
         keep = d <= 4.0
         ax.plot(d[keep], profile[keep], lw=1.6, label=name)
+    if labels is not None:
+        keep = labels[0] <= 4.0
+        ax.plot(labels[0][keep], labels[1][keep], "k--", lw=1.2,
+                label="SocNav1's labels (by the robot's nearest person)")
     ax.axvline(1.2, color="0.5", lw=0.8, ls="--")
     ax.axvline(0.5, color="0.5", lw=0.8, ls=":")
     ax.set_xlabel("distance from the nearest person or predicted walker position [m]")
@@ -160,6 +184,7 @@ def main() -> None:
     out = ap.add_mutually_exclusive_group(required=True)
     out.add_argument("--out", help="drive the episodes on the radial maps; their records here")
     out.add_argument("--plot", metavar="PNG", help="only draw each layer's R to this PNG")
+    ap.add_argument("--socnav", metavar="FILE", help="--plot: also SocNav1's labels")
     args = ap.parse_args()
     k, n = (int(v) for v in args.shard.split("/"))
     whole = BenchSettings(episodes=args.episodes, rest=args.rest)
@@ -171,7 +196,9 @@ def main() -> None:
             for d in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)))
         radial.append(RadialMap(f"{spec} radial", profile))
     if args.plot:
-        draw({m.layer.name.removesuffix(" radial"): m.profile for m in radial}, args.plot)
+        labels = label_profile(args.socnav) if args.socnav else None
+        draw({m.layer.name.removesuffix(" radial"): m.profile for m in radial}, args.plot,
+             labels)
         for m in radial:
             m.close()
         return
