@@ -23,7 +23,9 @@ The grid and the room's mask are those of the proxemics layer's map (the node's 
 around the robot); R itself is printed first. With --plot PNG, only the R of each layer
 is measured and drawn (needs matplotlib, the `viz` extra), and nothing is driven; with
 --socnav FILE also SocNav1's labels: the mean label cost of the file's scenes by the
-distance from the robot to its nearest person (0.25 m bins of at least 20 scenes).
+distance from the robot to its nearest person (0.25 m bins of at least 20 scenes); with
+--out and --socnav, that fall-off is also driven as a map of its own ("SocNav1 labels
+radial": a field that follows the raters exactly, by distance).
 """
 
 from __future__ import annotations
@@ -175,7 +177,7 @@ def draw(profiles: dict[str, NDArray[np.float64]], out: str,
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="../shared/pedestrians")
-    ap.add_argument("--layer", nargs="+", default=["gat+motion"])
+    ap.add_argument("--layer", nargs="*", default=["gat+motion"])
     ap.add_argument("--episodes", type=int, default=300)
     ap.add_argument("--rest", action="store_true")
     ap.add_argument("--factors", type=float, nargs="+", default=[1.0, 3.0, 8.0, 20.0])
@@ -184,7 +186,8 @@ def main() -> None:
     out = ap.add_mutually_exclusive_group(required=True)
     out.add_argument("--out", help="drive the episodes on the radial maps; their records here")
     out.add_argument("--plot", metavar="PNG", help="only draw each layer's R to this PNG")
-    ap.add_argument("--socnav", metavar="FILE", help="--plot: also SocNav1's labels")
+    ap.add_argument("--socnav", metavar="FILE", help="also SocNav1's labels' fall-off: "
+                    "drawn with --plot, driven as a map 'SocNav1 labels radial' with --out")
     args = ap.parse_args()
     k, n = (int(v) for v in args.shard.split("/"))
     whole = BenchSettings(episodes=args.episodes, rest=args.rest)
@@ -195,6 +198,10 @@ def main() -> None:
             f"{d:g}: {profile[int(d / STEP)]:.1f}"
             for d in (0.3, 0.5, 0.8, 1.0, 1.2, 1.5, 2.0, 3.0, 5.0)))
         radial.append(RadialMap(f"{spec} radial", profile))
+    if args.socnav and args.out:  # the labels' own fall-off, driven as the layers' are
+        at, cost = label_profile(args.socnav)
+        d = (np.arange(int(REACH / STEP) + 1) + 0.5) * STEP
+        radial.append(RadialMap("SocNav1 labels radial", np.interp(d, at, cost)))
     if args.plot:
         labels = label_profile(args.socnav) if args.socnav else None
         draw({m.layer.name.removesuffix(" radial"): m.profile for m in radial}, args.plot,
