@@ -193,9 +193,11 @@ def test_a_social_layer_at_a_high_factor_keeps_the_robot_further_from_people(gap
 
 
 def _tool(name: str, monkeypatch):
-    """tools/NAME.py loaded as a module (registered, for its dataclasses)."""
-    spec = importlib.util.spec_from_file_location(
-        name, Path(__file__).resolve().parent.parent / "tools" / f"{name}.py")
+    """tools/NAME.py loaded as a module (registered, for its dataclasses; tools/ on the path,
+    as when it runs as a script, for the tools it imports)."""
+    tools = Path(__file__).resolve().parent.parent / "tools"
+    monkeypatch.syspath_prepend(str(tools))
+    spec = importlib.util.spec_from_file_location(name, tools / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     monkeypatch.setitem(sys.modules, name, module)
     spec.loader.exec_module(module)

@@ -126,6 +126,13 @@ def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
     return {name: float(np.mean(((c - label) / 100.0) ** 2)) for name, c in shapes.items()}
 
 
+def nearest_and_label_cost(scenes) -> tuple[np.ndarray, np.ndarray]:
+    """For SocNav1 scenes that hold people: the distance [m] from the robot to its nearest
+    person, and the label's cost 100 (1 - label)."""
+    near = np.array([min(np.hypot(h.x, h.y) for h in s.scene.humans) for s in scenes])
+    return near, 100.0 * (1.0 - np.array([s.score for s in scenes]))
+
+
 def socnav_profile(path: str, ramp: tuple[float, float] = (15.5, 84.0)) -> None:
     """Print the labels' and the shipped network's mean cost by the nearest person's
     distance over the scenes of a SocNav1 file (see the module docstring), and what the
@@ -135,11 +142,13 @@ def socnav_profile(path: str, ramp: tuple[float, float] = (15.5, 84.0)) -> None:
     from sngnn_ros.offline.evaluate import predict_scenes
 
     every = read_socnav1(path)
-    scenes = [s for s in every if s.scene.humans]
+    every_label = 100.0 * (1.0 - np.array([s.score for s in every]))
+    every_model = 100.0 * (1.0 - predict_scenes(ComplianceEstimator.load(), every))
+    with_people = np.array([bool(s.scene.humans) for s in every])
+    scenes = [s for s, p in zip(every, with_people, strict=True) if p]
     empty = [s.score for s in every if not s.scene.humans and not s.scene.objects]
-    label = 100.0 * (1.0 - np.array([s.score for s in scenes]))
-    model = 100.0 * (1.0 - predict_scenes(ComplianceEstimator.load(), scenes))
-    near = np.array([min(np.hypot(h.x, h.y) for h in s.scene.humans) for s in scenes])
+    near, label = nearest_and_label_cost(scenes)
+    model = every_model[with_people]
     people = np.array([len(s.scene.humans) for s in scenes])
     bins = np.digitize(near, EDGES)
     print(f"mean cost by distance from the robot to its nearest person [m], {len(scenes)} "
@@ -155,8 +164,6 @@ def socnav_profile(path: str, ramp: tuple[float, float] = (15.5, 84.0)) -> None:
     if empty:
         print(f"empty rooms (no people, no objects): {len(empty)} scenes, label cost "
               f"{100.0 * (1.0 - float(np.mean(empty))):.1f}")
-    every_label = 100.0 * (1.0 - np.array([s.score for s in every]))
-    every_model = 100.0 * (1.0 - predict_scenes(ComplianceEstimator.load(), every))
     print(f"MSE against the labels over all {len(every)} scenes, the published cost / 100: "
           + ", ".join(f"{name} {v:.5f}"
                       for name, v in shaped_mse(every_label, every_model, ramp).items()))

@@ -19,8 +19,8 @@ e.g. `gat+motion radial`) are in `sngnn navigate --out`'s format, so `sngnn navi
 proxemics+motion` compares them with the others. `proxemics+motion` made radial is the
 control: what making a field the same on every side costs by itself.
 
-The grid and the room's mask are those of the proxemics layer's map (the node's window
-around the robot); R itself is printed first. With --plot PNG, only the R of each layer
+The grid is the node's window around the robot, unknown outside the room as the node's
+maps are; R itself is printed first. With --plot PNG, only the R of each layer
 is measured and drawn (needs matplotlib, the `viz` extra), and nothing is driven; with
 --socnav FILE also SocNav1's labels: the mean label cost of the file's scenes by the
 distance from the robot to its nearest person (0.25 m bins of at least 20 scenes); with
@@ -35,10 +35,15 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+from field_profile import cell_distances, nearest_and_label_cost  # tools/, beside this
 from numpy.typing import NDArray
 
 from sngnn_ros.core.costmap import GridGeometry
-from sngnn_ros.offline.navigate.layers import Layer, SocialMap
+from sngnn_ros.core.motion import Motion, with_predictions
+from sngnn_ros.core.scene import Entity, Scene
+from sngnn_ros.estimator.node_config import EstimatorConfig
+from sngnn_ros.estimator.pipeline import grid_for
+from sngnn_ros.offline.navigate.layers import Layer, SocialMap, layer_config
 from sngnn_ros.offline.navigate.planner import PlannerSettings
 from sngnn_ros.offline.navigate.run import BenchSettings, run_benchmark, select
 from sngnn_ros.offline.navigate.simulate import EpisodeRun, SimSettings
@@ -52,23 +57,14 @@ class RadialName:
     name: str
 
 
-def nodes(people: NDArray[np.float64], horizon_s: float, min_speed: float
-          ) -> NDArray[np.float64]:
-    """(K, 2) the people's positions and the walkers' predicted ones (as core.motion puts a
-    predicted person node at p + v * horizon for each walker)."""
-    speed = np.hypot(people[:, 2], people[:, 3])
-    walking = people[speed >= min_speed]
-    ahead = walking[:, :2] + walking[:, 2:4] * horizon_s
-    return np.vstack([people[:, :2], ahead])
-
-
-def distances(grid: GridGeometry, points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(H, W) each cell centre's distance [m] to the nearest of `points` (K, 2; none: inf)."""
-    c = grid.cell_centres()
-    d = np.full(len(c), np.inf)
-    for x, y in points:
-        d = np.minimum(d, np.hypot(c[:, 0] - x, c[:, 1] - y))
-    return d.reshape(grid.height, grid.width)
+def nodes(people: NDArray[np.float64], cfg: EstimatorConfig) -> NDArray[np.float64]:
+    """(K, 2) the people's positions (M, 5: x, y, vx, vy, yaw) and the predicted ones the
+    node adds for its walkers under `cfg`'s motion settings (`core.motion`)."""
+    scene = Scene(humans=tuple(Entity(i, float(p[0]), float(p[1]), float(p[4]), float(p[2]),
+                                      float(p[3])) for i, p in enumerate(people)))
+    motion = Motion(cfg.motion_horizon_s, cfg.motion_steps, cfg.motion_min_speed)
+    return np.array([(h.x, h.y) for h in with_predictions(scene, motion).humans]
+                    ).reshape(-1, 2)
 
 
 def measure_profile(data: str, spec: str, settings: BenchSettings, n_maps: int
@@ -76,7 +72,7 @@ def measure_profile(data: str, spec: str, settings: BenchSettings, n_maps: int
     """R: layer `spec`'s mean published cost per `STEP` bin of the distance to the nearest
     node, over the first map of up to `n_maps` of the selection's episodes."""
     crowds, _, eps = select(data, settings)
-    gat = SocialMap(Layer.parse(spec))
+    social = SocialMap(Layer.parse(spec))
     bins = int(REACH / STEP) + 1
     sums, counts = np.zeros(bins), np.zeros(bins)
     try:
@@ -85,45 +81,46 @@ def measure_profile(data: str, spec: str, settings: BenchSettings, n_maps: int
             people = run.people()
             if not len(people):
                 continue
-            gat.start(run.room)
-            grid, cost = gat.costs(people, run.state.pose)
-            d = distances(grid, nodes(people, gat.config.motion_horizon_s,
-                                      gat.config.motion_min_speed))
+            social.start(run.room)
+            grid, cost = social.costs(people, run.state.pose)
+            d = cell_distances(grid, nodes(people, social.config))
             k = cost >= 0
             b = np.minimum((d[k] / STEP).astype(int), bins - 1)
             np.add.at(sums, b, cost[k].astype(np.float64))
             np.add.at(counts, b, 1.0)
     finally:
-        gat.close()
+        social.close()
     seen = counts > 0
     centres = (np.arange(bins) + 0.5) * STEP
     return np.interp(centres, centres[seen], sums[seen] / counts[seen])
 
 
 class RadialMap:
-    """Maps whose every cell costs R(distance to the nearest node), on the proxemics
-    layer's grid and room mask; the interface `simulate` uses (layer.name, start, costs,
-    close)."""
+    """Maps whose every cell costs R(distance to the nearest node), on the node's grid
+    around the robot, unknown (-1) outside the room as the node's maps are; the interface
+    `simulate` uses (layer.name, start, costs, close)."""
 
     def __init__(self, name: str, profile: NDArray[np.float64]) -> None:
         self.layer = RadialName(name)
         self.profile = profile
-        self.grid_of = SocialMap(Layer.parse("proxemics+motion"))
+        self.config = layer_config(Layer.parse("proxemics+motion"))
+        self.room = np.zeros((0, 2))
 
     def start(self, room: NDArray[np.float64]) -> None:
-        self.grid_of.start(room)
+        self.room = np.asarray(room, np.float64)
 
     def costs(self, people: NDArray[np.float64], robot: tuple[float, float, float]
               ) -> tuple[GridGeometry, NDArray[np.int8]]:
-        grid, mask = self.grid_of.costs(people, robot)
-        cfg = self.grid_of.config
-        d = distances(grid, nodes(people, cfg.motion_horizon_s, cfg.motion_min_speed))
+        cfg = self.config
+        grid = grid_for(cfg, robot)
+        d = cell_distances(grid, nodes(people, cfg))
         b = (np.minimum(d, REACH) / STEP).astype(int)  # nobody there: R's far value
         cost = np.rint(np.minimum(self.profile[b], cfg.max_cost)).astype(np.int8)
-        return grid, np.where(mask >= 0, cost, mask).astype(np.int8)
+        inside = grid.inside(self.room).reshape(grid.height, grid.width)
+        return grid, np.where(inside, cost, cfg.outside_room_cost).astype(np.int8)
 
     def close(self) -> None:
-        self.grid_of.close()
+        pass
 
 
 def label_profile(path: str, width: float = 0.25, least: int = 20
@@ -133,9 +130,7 @@ def label_profile(path: str, width: float = 0.25, least: int = 20
     costs)."""
     from sngnn_ros.core.scene import read_socnav1
 
-    scenes = [s for s in read_socnav1(path) if s.scene.humans]
-    near = np.array([min(np.hypot(h.x, h.y) for h in s.scene.humans) for s in scenes])
-    cost = 100.0 * (1.0 - np.array([s.score for s in scenes]))
+    near, cost = nearest_and_label_cost([s for s in read_socnav1(path) if s.scene.humans])
     b = (near / width).astype(int)
     bins = [i for i in np.unique(b) if (b == i).sum() >= least]
     return (np.array([(i + 0.5) * width for i in bins]),
