@@ -39,10 +39,11 @@ sngnn_estimator:
     relevance_radius_m: 6.0   # leave out people/objects farther than this from the grid [m]; 0 = keep all
     max_people: 200           # most people per scene (the nearest to the grid centre kept); 0 = no limit
     max_objects: 50           # most objects per scene (the nearest kept); 0 = no limit
-    max_room_vertices: 2000   # a room with more corners is refused; 0 = no limit
+    max_room_vertices: 2000   # a room with more corners is refused (a room from the map is cut to this many); 0 = no limit
     room_corners: 20          # straight sides merged; past 20 corners (SocNav1's most) steps within room_tolerance_m removed, then cut to 20; 0 = as given
     room_polygon: ""          # the room in global_frame without a room topic, '[[x, y], ...]' (Nav2's footprint syntax); '' = wait for the topic
     room_tolerance_m: 0.1     # [m] a room over room_corners loses corners this close to their neighbours' line
+    room_clip_m: 12.0         # [m] a room larger than SocNav1's (16.5 m) reaches the network as this square around the robot; 0 = whole
     nearest_people: 20        # each pose is scored with its nearest 20 people (SocNav1's most); 0 = all
     nearest_objects: 9        # each pose is scored with its nearest 9 objects (SocNav1's most); 0 = all
     max_service_poses: 20000  # most poses in one get_compliance request (more: refused at once)
@@ -52,7 +53,7 @@ sngnn_estimator:
     map_subscribe_updates: false  # room_source map: also apply map_msgs/OccupancyGridUpdate on <map_topic>_updates (StaticLayer's subscribe_to_updates)
     room_door_width_m: 1.2    # [m] room_source map: passages up to this wide are doorways
     room_wall_gap_m: 3.5      # [m] room_source map: a gap up to this wide in one straight wall separates rooms
-    room_window_m: 24.0       # [m] room_source map: side of the square around the robot searched (bounds the work)
+    room_window_m: 34.0       # [m] room_source map: side of the square around the robot searched (bounds the work)
     # --- robot integration (docs/node.md "Frames", "Inputs"; docs/nav2.md) ---
     global_frame: ""          # frame of the costmap; inputs in other frames go through tf2; '' = the first input's frame
     robot_base_frame: "base_link"  # robot_pose_source tf: global_frame -> robot_base_frame

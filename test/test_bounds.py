@@ -12,7 +12,7 @@ from sngnn_ros.core.scene import Entity
 from sngnn_ros.estimator.bounds import Bounds, Region, bound_snapshot, radius_effect
 from sngnn_ros.estimator.pipeline import InputError, InteractionRef, Snapshot
 
-ROOM = np.array([(-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)])
+ROOM = np.array([(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)])  # of SocNav1's size
 GRID = Region(-4.0, -4.0, 4.0, 4.0)
 
 
@@ -71,7 +71,7 @@ def test_a_room_past_socnav1s_corners_is_given_as_the_room_it_outlines() -> None
     most room_corners corners, computed once per room: the next snapshot with the same
     polygon gets the same array, which nobody can change; room_corners 0 keeps it."""
     t = np.linspace(0, 2 * math.pi, 200, endpoint=False)
-    round_room = np.column_stack([10 * np.cos(t), 10 * np.sin(t)])
+    round_room = np.column_stack([7 * np.cos(t), 7 * np.sin(t)])  # within SocNav1's size
     s = snap([person(1, 1)], room=round_room)
     bounds = Bounds(0.0, 0, 0, 2000, room_corners=20, room_tolerance_m=0.1)
     out, dropped = bound_snapshot(s, GRID, bounds)
@@ -81,6 +81,27 @@ def test_a_room_past_socnav1s_corners_is_given_as_the_room_it_outlines() -> None
     assert again.room is out.room and not out.room.flags.writeable
     kept, _ = bound_snapshot(s, GRID, Bounds(0.0, 0, 0, 2000, room_corners=0))
     assert kept is s
+
+
+def test_a_room_larger_than_socnav1s_reaches_the_network_as_the_square_around_the_map() -> None:
+    """A 30 m x 15 m hall (a depot) is given to the network as its part within the
+    room_clip_m square around the region's centre, wherever that is; a 14 m room, within
+    SocNav1's sizes, and room_clip_m 0 keep the room whole."""
+    hall = np.array([(0.0, 0.0), (30.0, 0.0), (30.0, 15.0), (0.0, 15.0)])
+    bounds = Bounds(0.0, 0, 0, 2000, room_clip_m=12.0)
+    for cx, cy in ((5.0, 3.0), (15.0, 7.5), (28.0, 14.0)):
+        region = Region(cx - 4.0, cy - 4.0, cx + 4.0, cy + 4.0)
+        out, _ = bound_snapshot(snap([person(cx + 1, cy)], room=hall), region, bounds)
+        lo, hi = out.room.min(axis=0), out.room.max(axis=0)
+        np.testing.assert_allclose(lo, [max(cx - 6, 0), max(cy - 6, 0)])
+        np.testing.assert_allclose(hi, [min(cx + 6, 30), min(cy + 6, 15)])
+        assert len(np.unique(out.room, axis=0)) == 4  # a rectangle: the hall cut by the box
+    whole, _ = bound_snapshot(snap([person(1, 1)], room=hall), GRID,
+                              Bounds(0.0, 0, 0, 2000, room_clip_m=0.0))
+    assert whole.room is hall
+    room14 = np.array([(-7.0, -5.0), (7.0, -5.0), (7.0, 5.0), (-7.0, 5.0)])
+    kept, _ = bound_snapshot(snap([person(1, 1)], room=room14), GRID, bounds)
+    assert kept.room is room14
 
 
 def test_radius_effect_is_measured_not_assumed(fixture_scenes) -> None:

@@ -150,7 +150,7 @@ def test_work_is_bounded_on_a_4000_cell_square_map():
     room = derive_room(occ, 105.0, 105.0)
     assert time.perf_counter() - t < 5.0
     assert room.area_m2 == pytest.approx(9.95 ** 2, rel=0.02)
-    assert room.region.width * room.region.height <= (24 / 0.05) ** 2
+    assert room.region.width * room.region.height <= (RoomSettings().window_m / 0.05) ** 2
 
 
 # ------------------------------------------------------------------ the house
@@ -237,9 +237,13 @@ def test_walking_through_the_doorway_switches_rooms_in_the_first_map_after(house
         rooms.close()
 
 
-def test_map_rooms_say_why_there_is_no_room():
+def test_map_rooms_say_why_there_is_no_room_and_give_the_fallback():
+    """Off the mapped floor (unknown space beyond the wall) the room is the fallback, a
+    square around the robot cut by the map's walls, and the diagnostics name the map, the
+    position and the reason; back on the floor, the room; a position that is not finite
+    has no room at all."""
     inputs = SceneInputs("map")
-    rooms = MapRooms(inputs, RoomSettings(), lambda: 0)
+    rooms = MapRooms(inputs, RoomSettings(), lambda: 0, name="building_map")
     try:
         with pytest.raises(InputError, match="waiting for the map"):
             rooms.room_for((1.0, 1.0, 0.0))
@@ -247,15 +251,30 @@ def test_map_rooms_say_why_there_is_no_room():
         with pytest.raises(InputError, match="waiting for robot_pose"):
             rooms.room_for(None)
 
-        def why():
-            try:
-                rooms.room_for((-0.8, 1.0, 0.0))
-            except InputError as exc:
-                return exc if exc.kind == "room" else None
+        def room_at(x, y):
+            def attempt():
+                try:
+                    return [rooms.room_for((x, y, 0.0))]
+                except InputError as exc:
+                    assert exc.kind == "missing", exc
+                    return None
+            return wait_for(attempt, what="a room")[0]
 
-        assert "unknown space" in str(wait_for(why, what="the reason"))
-        assert rooms.describe()["room"].startswith("none: the robot at (-0.80, 1.00)")
-        assert rooms.derivations == 1
+        fallback = room_at(-0.8, 1.0)
+        lo, hi = fallback.min(axis=0), fallback.max(axis=0)
+        assert hi[0] - lo[0] <= 12.0 + 1e-6 and hi[1] - lo[1] <= 12.0 + 1e-6
+        given = rooms.current  # cut by the map's walls: the floor outside, not the rooms
+        assert given.contains(-0.8, 1.0) and not given.contains(1.0, 1.0)
+        assert not given.contains(8.0, 3.0) and given.contains(-0.8, 4.5)
+        assert inputs.latest(ROOM) is fallback
+        said = rooms.describe()["room"]
+        assert said.startswith("fallback: the robot at (-0.80, 1.00) is in unknown space")
+        assert "'building_map'" in said
+        assert room_at(1.0, 1.0) is not fallback  # back on the floor: the room itself
+        assert rooms.current.contains(1.0, 1.0) and rooms.current.area_m2 < 21
+
+        with pytest.raises(InputError, match="'building_map': the robot position .* not finite"):
+            rooms.room_for((float("nan"), 1.0, 0.0))
     finally:
         rooms.close()
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,10 +41,12 @@ from test_map_updates import padded  # noqa: E402
 from test_node_robot import SMALL, odom_source, rig, ros, standin_subscriptions  # noqa: E402, F401
 
 from sngnn_ros.core.scene import Entity  # noqa: E402
+from sngnn_ros.offline.building_map import load_map, slam_hall  # noqa: E402
 from sngnn_ros.ros.node import SocialCostmapNode, StartupError  # noqa: E402
 from sngnn_ros.ros.qos import LATCHED_INPUT_QOS  # noqa: E402
 
 pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[1]
 
 MAP_ROOM = [Parameter("room_source", value="map"), Parameter("global_frame", value="map"),
             Parameter("markers", value=True)]
@@ -109,17 +112,18 @@ def test_bad_maps_are_refused_with_the_reason_and_maps_go_on(rig):  # noqa: F811
     for k, bad in enumerate((empty, nan, huge), start=1):
         latched.publish(bad)
         wait_for(lambda k=k: r.node.rejected[("map", "invalid")] >= k, what=f"bad map {k}")
-    unknown = grid_msg(np.full((100, 100), -1))
+    unknown = grid_msg(np.full((100, 100), -1))  # nothing mapped: the fallback room
     latched.publish(unknown)
     now = r.now()
     robot.publish(xyyaw_to_pose_stamped(1.0, 1.0, 0.0, "map", now))
     people.publish(entities_to_pose_array((Entity(0, 2.0, 1.5, math.pi),), "map", now))
     rooms = r.node._estimation.rooms
-    wait_for(lambda: rooms.describe()["room"].startswith("none: the robot at (1.00, 1.00) is "
-                                                         "in unknown space"), what="the reason")
-    wait_for(lambda: r.node.stats.problem and r.node.stats.problem[1] == "room",
-             what="no map possible (room)")
-    latched.publish(house_msg())  # a good map: maps again
+    wait_for(lambda: rooms.describe()["room"].startswith("fallback: the robot at (1.00, 1.00) "
+                                                         "is in unknown space"), what="the reason")
+    wait_for(lambda: room_x(r) and room_x(r)[1] - room_x(r)[0] > 11.9, what="the fallback room")
+    grid, cost = occupancy_grid_to_cost(r.maps[-1])
+    assert (cost >= 0).all() and cost.max() > 0  # the person costs, in a room of 12 m
+    latched.publish(house_msg())  # a good map: its room
     robot.publish(xyyaw_to_pose_stamped(1.0, 1.0, 0.0, "map", r.now()))
     people.publish(entities_to_pose_array((Entity(0, 2.0, 1.5, math.pi),), "map", r.now()))
     wait_for(lambda: room_x(r) and abs(room_x(r)[1] - 5.0) < 0.11, what="the left room")
@@ -231,3 +235,68 @@ def test_map_subscribe_updates_without_map_msgs_is_a_startup_error_naming_it(
     with pytest.raises(StartupError, match="map_msgs.*apt install ros-jazzy-map-msgs"):
         SocialCostmapNode(context=ros, namespace="/map_updates_missing", transform_source=None,
                           parameter_overrides=SMALL + UPDATES)
+
+
+# --------------------------------------------------- real maps (issue 43)
+SHARED_MAPS = ROOT.parent / "shared" / "maps"
+OPEN_FLOOR = MAP_ROOM + [Parameter("grid_width_m", value=8.0),
+                         Parameter("grid_height_m", value=8.0),
+                         Parameter("resolution", value=0.1),
+                         Parameter("evaluation", value="adaptive")]
+
+
+def floor_maps():
+    """(name, map, robot position, open floor: the room is the whole floor near the robot)."""
+    out = [("slam hall 0.05 m", slam_hall(30, 20, 0.05, seed=2), (15.0, 10.0), True),
+           ("slam hall 0.03 m", slam_hall(30, 20, 0.03, seed=1), (10.0, 5.0), True),
+           ("slam hall without shelves", slam_hall(24, 16, 0.05, shelves=False, seed=3),
+            (12.0, 8.0), True)]
+    for name, xy, open_floor in (("nav2_depot", (12.08, 9.98), True),
+                                 ("aws_small_house", (3.0, -1.0), False)):
+        path = SHARED_MAPS / name / "map.yaml"
+        out.append((name, load_map(path) if path.exists() else None, xy, open_floor))
+    return out
+
+
+@pytest.mark.parametrize("name, occ, xy, open_floor", floor_maps(),
+                         ids=[m[0] for m in floor_maps()])
+def test_every_kind_of_real_map_gives_a_costmap_with_the_rooms_cells_known(
+        rig, name, occ, xy, open_floor):  # noqa: F811
+    """Maps as SLAM leaves them (ragged walls, shelves and pillars on a shop floor, 0.03 m
+    cells; Nav2's depot and the AWS house from ../shared/maps when present), published
+    latched as map_server does, a person 1 m ahead of the robot: a costmap comes whose cells
+    in the robot's room are all known and on an open floor cover the floor around the
+    robot, and the person costs."""
+    if occ is None:
+        pytest.skip(f"{SHARED_MAPS / name} is not beside the clone")
+    r = rig(OPEN_FLOOR, source=odom_source())
+    latched = r.client.create_publisher(OccupancyGrid, "map", LATCHED_INPUT_QOS)
+    g = occ.grid
+    latched.publish(grid_msg(occ.cells, (g.origin_x, g.origin_y), g.resolution))
+    people, robot = r.pub(PoseArray, "people"), r.pub(PoseStamped, "robot_pose")
+    x, y = xy
+    robot.publish(xyyaw_to_pose_stamped(x, y, 0.0, "map", r.now()))
+    people.publish(entities_to_pose_array((Entity(0, x + 1.0, y, math.pi),), "map", r.now()))
+    rooms = r.node._estimation.rooms
+
+    def around_robot():
+        return rooms.current is not None and r.maps and abs(
+            r.maps[-1].info.origin.position.x - (x - 4.0)) < 0.2
+
+    wait_for(around_robot, timeout=30.0, what=f"a costmap on {name}")
+    room = rooms.current
+    assert "(from the map)" in rooms.describe()["room"], rooms.describe()
+    assert len(room.polygon) - 1 <= 2000  # what the node's max_room_vertices takes
+    grid, cost = occupancy_grid_to_cost(r.maps[-1])
+    cx = grid.origin_x + (np.arange(grid.width) + 0.5) * grid.resolution
+    cy = grid.origin_y + (np.arange(grid.height) + 0.5) * grid.resolution
+    in_room = np.array([[room.contains(a, b) for a in cx] for b in cy])
+    assert (cost[in_room] >= 0).all()
+    col = np.clip(((cx - g.origin_x) / g.resolution).astype(int), 0, g.width - 1)
+    row = np.clip(((cy - g.origin_y) / g.resolution).astype(int), 0, g.height - 1)
+    free = occ.cells[row[:, None], col[None, :]] == 0
+    if open_floor:
+        assert (cost[free] >= 0).mean() >= 0.9, name
+    near = np.hypot(cx[None, :] - x - 1.0, cy[:, None] - y) < 0.5
+    assert near.any(), (grid, cost.shape)
+    assert cost[near].max() > 50

@@ -1,13 +1,28 @@
-"""Rooms from a building map (sngnn_ros.core.map_room): time per derivation, and the house.
+"""Rooms from a building map (sngnn_ros.core.map_room): time per derivation, the room on open
+floors, the empty floor's cost, and the SocNav1 round trip.
 
-    .venv/bin/python tools/map_rooms.py [--maps DIR] [--picture PNG]
+    .venv/bin/python tools/map_rooms.py [--maps DIR] [--step M] [--picture PNG]
+    .venv/bin/python tools/map_rooms.py --floor [--maps DIR]
     .venv/bin/python tools/map_rooms.py --socnav ../shared/socnav1/socnav_dev.json
 
-Prints the time of one derivation (median of 5) on the house map of
-../shared/maps (aws_small_house, from a position in each room marked in
-test/data/aws_small_house_rooms.json) and on a synthetic 4000 x 4000 cell
-map (200 m of 10 m rooms at 0.05 m, a door in every wall). With
---picture, draws the house with each room derived from it (needs pillow).
+The default run derives the room at every free position of a grid of --step
+metres (default 2; a position whose cell is free) on every map of --maps
+(each folder with a map.yaml, default ../shared/maps) and on synthetic maps
+that reproduce what SLAM leaves (`sngnn_ros.offline.building_map.slam_hall`:
+a shop floor with ragged walls, shelves and pillars, at 0.05 m and at 0.03 m;
+200 m of 10 m rooms, 4000 x 4000 cells). At each position the time of one
+derivation is the median of 5; per map it prints the median over the
+positions and the worst position with its time, the most corners, and on
+open floors (the depot, the halls) the least share of the free cells of the
+robot's 8 m map that its room covers. With --picture, draws the house with
+the rooms derived from each room marked in test/data/aws_small_house_rooms.json
+(needs pillow).
+
+With --floor, the cost of an empty floor instead: at the same positions, the
+node's default costmap (8 m at 0.05 m around the robot, its yaw, no people)
+made with the room from the map, as the node gives it to the network
+(`sngnn_ros.estimator.bounds.learned_room`, room_clip_m), and without the clip
+(room_clip_m 0); per map the median over positions of each map's median cost.
 
 With --socnav FILE, the round trip of every scene's room instead: the polygon
 drawn into a 0.05 m map (walls occupied, outside unknown), the room derived
@@ -31,8 +46,8 @@ from pathlib import Path
 import numpy as np
 
 from sngnn_ros.core.costmap import GridGeometry
-from sngnn_ros.core.map_room import OccupancyMap, derive_room
-from sngnn_ros.offline.building_map import load_map
+from sngnn_ros.core.map_room import OccupancyMap, RoomError, derive_room
+from sngnn_ros.offline.building_map import load_map, slam_hall
 
 ROOT = Path(__file__).resolve().parents[1]
 MARKED = ROOT / "test" / "data" / "aws_small_house_rooms.json"
@@ -164,30 +179,131 @@ def cut_picture(cut: list, path: Path, size: int = 200) -> None:
     sheet.save(path)
 
 
+def maps(folder: Path) -> list[tuple[str, OccupancyMap, bool]]:
+    """(name, map, open floor) of every map.yaml under `folder`, then the synthetic ones; an
+    open floor is one hall (the depot, the synthetic halls), whose room is the floor."""
+    out = [(d.name, load_map(d / "map.yaml"), "depot" in d.name)
+           for d in sorted(folder.iterdir()) if (d / "map.yaml").is_file()] \
+        if folder.is_dir() else []
+    out += [("synthetic shop floor, 0.05 m (slam_hall 30 x 20 m)", slam_hall(30, 20, 0.05),
+             True),
+            ("synthetic shop floor, 0.03 m", slam_hall(30, 20, 0.03, seed=1), True),
+            ("synthetic 4000 x 4000 (200 m of 10 m rooms)", synthetic(), False)]
+    return out
+
+
+def positions(occ: OccupancyMap, step: float) -> list[tuple[float, float]]:
+    """The grid points `step` [m] apart whose cell is free (a 20 x 20 block of the 4000 x
+    4000 map: 40 m x 40 m is as good as 200 m for a window of 24 m)."""
+    g = occ.grid
+    span = min(g.width * g.resolution, 40.0), min(g.height * g.resolution, 40.0)
+    out = []
+    for y in np.arange(g.origin_y + step / 2, g.origin_y + span[1], step):
+        for x in np.arange(g.origin_x + step / 2, g.origin_x + span[0], step):
+            r, c = int((y - g.origin_y) / g.resolution), int((x - g.origin_x) / g.resolution)
+            if 0 <= occ.cells[r, c] < 65:
+                out.append((float(x), float(y)))
+    return out
+
+
+def coverage(occ: OccupancyMap, room, x: float, y: float, half: float = 4.0) -> float:  # noqa: ANN001
+    """The share of the free cells of the 8 m square around (x, y) inside `room`."""
+    g = occ.grid
+    c0, c1 = (max(0, min(g.width, int((v - g.origin_x) / g.resolution))) for v in (x - half,
+                                                                                 x + half))
+    r0, r1 = (max(0, min(g.height, int((v - g.origin_y) / g.resolution))) for v in (y - half,
+                                                                                  y + half))
+    rr, cc = np.nonzero((occ.cells[r0:r1, c0:c1] >= 0) & (occ.cells[r0:r1, c0:c1] < 65))
+    xs = g.origin_x + (cc + c0 + 0.5) * g.resolution
+    ys = g.origin_y + (rr + r0 + 0.5) * g.resolution
+    return float(np.mean([room.contains(a, b) for a, b in zip(xs, ys, strict=True)]))
+
+
+def sweep(step: float, folder: Path) -> None:
+    """The default run (module doc)."""
+    for name, occ, open_floor in maps(folder):
+        times, worst, corners, least = [], (0.0, None), 0, (1.0, None)
+        for x, y in positions(occ, step):
+            try:
+                ms, room = timed(occ, x, y)
+            except RoomError:
+                continue  # no free cell near (a speck of floor in a wall)
+            times.append(ms)
+            worst = max(worst, (ms, (x, y)), key=lambda t: t[0])
+            corners = max(corners, len(room.polygon) - 1)
+            if open_floor:
+                least = min(least, (coverage(occ, room, x, y), (x, y)), key=lambda t: t[0])
+        g = occ.grid
+        line = (f"{name}: {g.width} x {g.height} cells at {g.resolution:g} m, {len(times)} "
+                f"positions {step:g} m apart: median {statistics.median(times):.1f} ms, worst "
+                f"{worst[0]:.1f} ms at ({worst[1][0]:.1f}, {worst[1][1]:.1f}), at most "
+                f"{corners} corners")
+        if open_floor:
+            line += (f"; the room covers at least {100 * least[0]:.1f} % of the free cells of "
+                     f"the 8 m map (at ({least[1][0]:.1f}, {least[1][1]:.1f}))")
+        print(line, flush=True)
+
+
+def floor_costs(step: float, folder: Path) -> None:
+    """--floor (module doc)."""
+    from dataclasses import replace
+
+    from sngnn_ros.core.resources import default_model_path
+    from sngnn_ros.core.scene import Scene
+    from sngnn_ros.estimator.bounds import Bounds, learned_room
+    from sngnn_ros.estimator.estimation import map_job, published
+    from sngnn_ros.estimator.node_config import EstimatorConfig
+    from sngnn_ros.estimator.pipeline import grid_for
+    from sngnn_ros.estimator.scorer import make_scorer
+
+    cfg = EstimatorConfig()
+    scorer = make_scorer(str(default_model_path()), cfg.chunk, cfg.threads or None,
+                         in_process=True, nearest=cfg.nearest)
+    try:
+        for name, occ, _ in maps(folder)[:-1]:  # not the 4000 x 4000 map of rooms
+            medians: dict[str, list[float]] = {"clipped": [], "whole": []}
+            for k, (x, y) in enumerate(positions(occ, step)):
+                try:
+                    polygon = derive_room(occ, x, y).polygon
+                except RoomError:
+                    continue
+                grid = grid_for(cfg, (x, y, 0.0))
+                for key, clip in (("clipped", cfg.room_clip_m), ("whole", 0.0)):
+                    bounds = replace(Bounds.of(cfg), room_clip_m=clip)
+                    net = learned_room(polygon, bounds, (x, y))
+                    res = scorer.costmap(map_job((name, k, key), Scene(room=net), grid, cfg,
+                                                 (x, y, 0.0), polygon))
+                    cost = published(res.costmap, cfg).cost
+                    medians[key].append(float(np.median(cost[cost >= 0])))
+            print(f"{name}: empty floor, median cost over {len(medians['whole'])} positions "
+                  f"{step:g} m apart: {statistics.median(medians['clipped']):g} (as the node "
+                  f"gives the room, room_clip_m {cfg.room_clip_m:g}; worst position "
+                  f"{max(medians['clipped']):g}), {statistics.median(medians['whole']):g} with "
+                  f"the whole room (worst {max(medians['whole']):g})", flush=True)
+    finally:
+        scorer.close()
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--maps", type=Path, default=ROOT.parent / "shared" / "maps")
+    p.add_argument("--step", type=float, default=2.0)
     p.add_argument("--picture", type=Path, default=None)
+    p.add_argument("--floor", action="store_true")
     p.add_argument("--socnav", type=Path, default=None, metavar="FILE")
     args = p.parse_args()
     if args.socnav:
         print(json.dumps(socnav_round_trip(args.socnav, args.picture), indent=1))
         return 0
-    house = load_map(args.maps / "aws_small_house" / "map.yaml")
-    marked = json.loads(MARKED.read_text())["rooms"]
-    rooms = []
-    for name, spec in marked.items():
-        poly = np.array(spec["polygon"])
-        x, y = (float(v) for v in poly.mean(axis=0))
-        ms, room = timed(house, x, y)
-        rooms.append(room)
-        print(f"house {house.grid.width} x {house.grid.height}, robot in '{name}' ({x:.1f}, "
-              f"{y:.1f}): {ms:.1f} ms, {room.area_m2:.1f} m2, {len(room.polygon) - 1} corners")
-    big = synthetic()
-    ms, room = timed(big, 105.0, 105.0)
-    print(f"synthetic 4000 x 4000 (10 m rooms): {ms:.1f} ms, {room.area_m2:.1f} m2, window "
-          f"{room.region.width} x {room.region.height} cells")
+    if args.floor:
+        floor_costs(args.step, args.maps)
+        return 0
+    sweep(args.step, args.maps)
     if args.picture:
+        house = load_map(args.maps / "aws_small_house" / "map.yaml")
+        marked = json.loads(MARKED.read_text())["rooms"]
+        rooms = [derive_room(house, *(float(v) for v in np.array(spec["polygon"]).mean(axis=0)))
+                 for spec in marked.values()]
         picture(house, rooms, args.picture)
         print(f"picture: {args.picture}")
     return 0

@@ -31,12 +31,18 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["COLLINEAR_M", "ROOM_TOLERANCE_M", "SOCNAV1_MAX_CORNERS", "deviation",
-           "room_as_learned"]
+__all__ = ["COLLINEAR_M", "LARGE_ROOM_M", "ROOM_CLIP_M", "ROOM_TOLERANCE_M",
+           "SOCNAV1_MAX_CORNERS", "clip_to_box", "deviation", "room_as_learned",
+           "within_tolerance"]
 
 SOCNAV1_MAX_CORNERS = 20  # SocNav1 rooms: closed polygons of up to 21 points
 COLLINEAR_M = 1e-5  # [m] on a straight side: float32 points (Point32) of a wall up to ~80 m away
 ROOM_TOLERANCE_M = 0.1  # [m] the node's default room_tolerance_m: two cells of a 0.05 m map
+#: [m] a room more than this across (its bounding box's longer side) is larger than any of
+#: SocNav1's: at most 15.7 m on both splits, but for one training scene of 111 m (01998 A);
+#: the margin keeps rooms of about 16 m whole (the crowd benchmark's 16 m square)
+LARGE_ROOM_M = 16.5
+ROOM_CLIP_M = 12.0  # [m] the node's default room_clip_m: 95 % of SocNav1's rooms are within
 
 
 def deviation(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
@@ -96,3 +102,68 @@ def room_as_learned(room: NDArray[np.float64], max_corners: int,
         return room
     kept = corners[np.array(alive)]
     return np.vstack([kept, kept[:1]]) if closed else kept
+
+
+def _deviations(pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`deviation` of every corner of the ring `pts` (n, 2) from its two neighbours."""
+    a, c = np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0)
+    u, v = c - a, pts - a
+    uu = np.einsum("ij,ij->i", u, u)
+    t = np.clip(np.einsum("ij,ij->i", v, u) / np.where(uu > 0, uu, 1.0), 0.0, 1.0)
+    return np.hypot(*(v - t[:, None] * u).T)
+
+
+def within_tolerance(room: NDArray[np.float64], tolerance_m: float) -> NDArray[np.float64]:
+    """`room` (M, 2), closed or not, without the corners within `tolerance_m` [m] of the
+    segment that would replace their two sides (the steps and jitter of a wall traced on a
+    grid), in rounds: each round removes every other corner of each run of such corners
+    (never two neighbours at once), until none is left; never fewer than 3 corners.
+
+    A vectorised first pass for long outlines (work per round proportional to the
+    corners); `room_as_learned` then cuts the count, smallest deviation first."""
+    room = np.asarray(room, dtype=np.float64)
+    closed = len(room) > 1 and bool(np.array_equal(room[0], room[-1]))
+    pts = room[:-1] if closed else room
+    while len(pts) > 3:
+        cand = _deviations(pts) <= tolerance_m
+        if not cand.any():
+            break
+        idx = np.arange(len(pts))
+        starts = cand & ~np.roll(cand, 1)
+        first = np.maximum.accumulate(np.where(starts, idx, 0 if not starts.any() else -1))
+        first = np.where(first < 0, 0, first)  # a run from the end round to the start
+        pick = cand & ((idx - first) % 2 == 0)
+        if pick[0] and pick[-1]:
+            pick[-1] = False
+        drop = np.flatnonzero(pick)[:len(pts) - 3]
+        keep = np.ones(len(pts), bool)
+        keep[drop] = False
+        pts = pts[keep]
+    return np.vstack([pts, pts[:1]]) if closed else pts
+
+
+def clip_to_box(room: NDArray[np.float64], x0: float, y0: float, x1: float,
+                y1: float) -> NDArray[np.float64]:
+    """The part of `room` (M, 2), closed or not, inside the box [x0, x1] × [y0, y1] [m]
+    (Sutherland-Hodgman: a room the box cuts in two stays one polygon, joined along the
+    box's edge), closed as `room` was; (0, 2) when nothing of it is inside."""
+    room = np.asarray(room, dtype=np.float64)
+    closed = len(room) > 1 and bool(np.array_equal(room[0], room[-1]))
+    pts = room[:-1] if closed else room
+    for axis, bound, keep_below in ((0, x0, False), (0, x1, True), (1, y0, False),
+                                    (1, y1, True)):
+        if len(pts) == 0:
+            break
+        q = np.roll(pts, -1, axis=0)
+        side = pts[:, axis] - bound if not keep_below else bound - pts[:, axis]
+        q_side = np.roll(side, -1)
+        inside, q_inside = side >= 0, q_side >= 0
+        t = np.divide(side, side - q_side, out=np.zeros_like(side), where=side != q_side)
+        cross = pts + t[:, None] * (q - pts)
+        cross[:, axis] = bound
+        out = np.stack([pts, cross], axis=1)  # each edge: its start, then its crossing
+        emit = np.stack([inside, inside != q_inside], axis=1)
+        pts = out[emit]
+    if len(pts) < 3:
+        return np.zeros((0, 2))
+    return np.vstack([pts, pts[:1]]) if closed else pts

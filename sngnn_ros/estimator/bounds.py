@@ -17,7 +17,11 @@ cost of a map grows with the scene. Before a scene is built:
    (`sngnn_ros.core.room.room_as_learned`): corners on straight sides merged
    and, past ``room_corners`` (SocNav1's 20), the steps within
    ``room_tolerance_m`` removed and the count cut, so that a polygon traced
-   from a map scores like the room it outlines.
+   from a map scores like the room it outlines; a room larger than any of
+   SocNav1's (`LARGE_ROOM_M` across) is given as its part within the
+   square of side ``room_clip_m`` around the region's centre (the robot, for
+   a robot-centred map), the size of room the network learned to judge: an
+   empty 30 m hall would otherwise cost as a busy room does (docs/rooms.md).
 
 Explicit interactions follow the kept entities (indices are remapped;
 interactions with a dropped party are dropped).
@@ -32,7 +36,15 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.room import ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS, room_as_learned
+from ..core.room import (
+    LARGE_ROOM_M,
+    ROOM_CLIP_M,
+    ROOM_TOLERANCE_M,
+    SOCNAV1_MAX_CORNERS,
+    clip_to_box,
+    room_as_learned,
+    within_tolerance,
+)
 from ..core.scene import Entity, Scene
 from .node_config import EstimatorConfig
 from .pipeline import InputError, InteractionRef, Snapshot
@@ -76,12 +88,14 @@ class Bounds:
     max_room_vertices: int
     room_corners: int = SOCNAV1_MAX_CORNERS
     room_tolerance_m: float = ROOM_TOLERANCE_M
+    room_clip_m: float = ROOM_CLIP_M
 
     @classmethod
     def of(cls, cfg: EstimatorConfig) -> Bounds:
         """The node's limits in `cfg`."""
         return cls(cfg.relevance_radius_m, cfg.max_people, cfg.max_objects,
-                   cfg.max_room_vertices, cfg.room_corners, cfg.room_tolerance_m)
+                   cfg.max_room_vertices, cfg.room_corners, cfg.room_tolerance_m,
+                   cfg.room_clip_m)
 
 
 def _keep(entities: Sequence[Entity], region: Region, radius: float,
@@ -116,11 +130,31 @@ def _learned(raw: bytes, shape: tuple[int, ...], corners: int,
     return out
 
 
-def learned_room(room: NDArray[np.float64], bounds: Bounds) -> NDArray[np.float64]:
-    """The room the network is given (module doc, 4.); `room` itself when unchanged."""
+@lru_cache(maxsize=8)
+def _steps_removed(raw: bytes, shape: tuple[int, ...], tolerance_m: float
+                   ) -> NDArray[np.float64]:
+    """`within_tolerance` of the room with these bytes, once per room (a large room is clipped
+    anew as the robot moves; its traced steps are removed once)."""
+    out = within_tolerance(np.frombuffer(raw, dtype=np.float64).reshape(shape), tolerance_m)
+    out.setflags(write=False)
+    return out
+
+
+def learned_room(room: NDArray[np.float64], bounds: Bounds,
+                 centre: tuple[float, float] | None = None) -> NDArray[np.float64]:
+    """The room the network is given (module doc, 4.), a large one clipped around `centre`
+    [m] (None: never clipped); `room` itself when unchanged."""
+    arr = np.ascontiguousarray(room, dtype=np.float64)
+    if centre is not None and bounds.room_clip_m > 0 and len(arr) \
+            and float(np.ptp(arr, axis=0).max()) > LARGE_ROOM_M:
+        half = 0.5 * bounds.room_clip_m
+        part = clip_to_box(_steps_removed(arr.tobytes(), arr.shape, bounds.room_tolerance_m),
+                           centre[0] - half, centre[1] - half, centre[0] + half,
+                           centre[1] + half)
+        if len(part):  # (nothing of the room near the centre: the room as it is)
+            return room_as_learned(part, bounds.room_corners, bounds.room_tolerance_m)
     if bounds.room_corners <= 0:
         return room
-    arr = np.ascontiguousarray(room, dtype=np.float64)
     out = _learned(arr.tobytes(), arr.shape, bounds.room_corners, bounds.room_tolerance_m)
     return room if out is None else out
 
@@ -140,7 +174,7 @@ def bound_snapshot(snap: Snapshot, region: Region,
         raise InputError("invalid", f"the room has {n_vertices} corners, more than "
                                     f"max_room_vertices ({bounds.max_room_vertices}); "
                                     "simplify the polygon")
-    room = learned_room(snap.room, bounds)
+    room = learned_room(snap.room, bounds, region.centre)
     if room is not snap.room:
         snap = replace(snap, room=room)
     people, p_far, p_over = _keep(snap.people, region, bounds.relevance_radius_m,

@@ -13,10 +13,14 @@ map cycle asks `room_for(robot)`:
   thread of its own, never on the map-making one; when it ends, its room is
   stored as the ``room`` input (where a `room` message would go), which
   starts the next map;
-- no room can be derived (no map yet, the robot outside the map or in
-  occupied or unknown space): `InputError('room')` with the reason; the
-  derivation is retried only once the robot has moved a cell or the map
-  changed.
+- no room can be derived (the robot outside the map or in occupied or
+  unknown space: not mapped yet, a localisation error): the fallback room
+  (`sngnn_ros.core.map_room.fallback_room`: a square of the size the network
+  learned to judge around the robot, cut by the map's walls) is given, and
+  `describe` says why; the derivation is retried once the robot has moved a
+  cell (the fallback is given meanwhile while the robot is in it) or the map
+  changed. A position that is not finite has no room at all:
+  `InputError('room')`. No map yet, no pose: `InputError('missing')`.
 
 At most one derivation runs at a time; requests that arrive meanwhile
 collapse into the newest one.
@@ -38,6 +42,7 @@ a refused one keeps the map and says why). An update that changes cells:
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -45,7 +50,14 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.map_room import DerivedRoom, OccupancyMap, RoomError, RoomSettings, derive_room
+from ..core.map_room import (
+    DerivedRoom,
+    OccupancyMap,
+    RoomError,
+    RoomSettings,
+    derive_room,
+    fallback_room,
+)
 from .map_patch import (
     Extent,
     MapUpdate,
@@ -68,12 +80,16 @@ class MapRooms:
     Args:
         inputs: where the derived room goes (as the ``room`` input).
         now_ns: the node clock [ns] (the room's arrival).
-        derived: called after a derivation (``(seconds, error or None)``): logs, counts.
+        derived: called after a derivation (``(seconds, error or None, the fallback room
+            given for the error or None)``): logs, counts.
+        name: the map's name in messages (the node's map_topic).
     """
 
     def __init__(self, inputs: SceneInputs, settings: RoomSettings, now_ns: Callable[[], int],
-                 derived: Callable[[float, RoomError | None], None] | None = None) -> None:
+                 derived: Callable[[float, RoomError | None, DerivedRoom | None], None]
+                 | None = None, name: str = "map") -> None:
         self._inputs = inputs
+        self.name = name
         self._settings = settings
         self._now_ns = now_ns
         self._derived = derived
@@ -85,7 +101,8 @@ class MapRooms:
         self._rooms: list[DerivedRoom] = []  # of the current map, newest first
         self._current: DerivedRoom | None = None
         self._held: DerivedRoom | None = None  # the current room, touched by an update
-        self._error: tuple[int, tuple[int, int], RoomError] | None = None
+        #: no room here: (map version, the robot's cell, why, the fallback room or None)
+        self._error: tuple[int, tuple[int, int], RoomError, DerivedRoom | None] | None = None
         self._request: tuple[int, float, float] | None = None
         self._running: tuple[float, float] | None = None  # where the derivation in progress is
         self._running_stale = False  # an update changed cells in its window
@@ -107,6 +124,19 @@ class MapRooms:
             self._rooms, self._current, self._held, self._error = [], None, None, None
         robot = self._inputs.latest("robot_pose")
         if robot is not None:
+            self._ask(float(robot[0]), float(robot[1]))
+
+    def set_settings(self, settings: RoomSettings) -> None:
+        """New room parameters (the node's, changed at run time): the rooms are derived
+        afresh with them when next asked, as for a new map."""
+        with self._writing, self._cond:
+            if settings == self._settings:
+                return
+            self._settings = settings
+            self._map_version += 1  # a derivation running with the old settings is dropped
+            self._rooms, self._current, self._held, self._error = [], None, None, None
+        robot = self._inputs.latest("robot_pose")
+        if robot is not None and self._map is not None:
             self._ask(float(robot[0]), float(robot[1]))
 
     def update(self, update: MapUpdate) -> bool:
@@ -152,6 +182,9 @@ class MapRooms:
         if robot is None:
             raise InputError("missing", "waiting for robot_pose (room_source 'map' needs it)")
         x, y = float(robot[0]), float(robot[1])
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise InputError("room", f"no room from the map '{self.name}': the robot position "
+                                     f"({x}, {y}) is not finite")
         with self._cond:
             if self._map is None:
                 raise InputError("missing", "waiting for the map (room_source 'map')")
@@ -168,8 +201,19 @@ class MapRooms:
                     self._cond.notify_all()
                 return held.polygon
             err = self._error
-            if err is not None and err[0] == self._map_version and err[1] == self._cell(x, y):
-                raise InputError("room", f"no room from the map: {err[2]}")
+            if err is not None and err[0] == self._map_version:
+                _, cell, why, fallback = err
+                here = cell == self._cell(x, y)
+                if fallback is None and here:
+                    raise InputError("room", f"no room from the map '{self.name}': {why}")
+                if fallback is not None and (here or fallback.contains(x, y)):
+                    if not here and self._request is None and self._running is None:
+                        self._request = (self._map_version, x, y)  # moved: derive again
+                        self._cond.notify_all()
+                    if fallback is not self._current:
+                        self._current = fallback
+                        self._publish(fallback)
+                    return fallback.polygon
         self._ask(x, y)
         raise InputError("missing", f"deriving the room at ({x:.2f}, {y:.2f}) from the map")
 
@@ -187,6 +231,12 @@ class MapRooms:
                    "room derivation [ms] (latest)": f"{self.last_ms:.1f}"}
             if self._map is None:
                 out["room"] = "no map received yet"
+            elif err is not None and err[0] == self._map_version and err[3] is not None:
+                fb = err[3]
+                out["room"] = (f"fallback: {err[2]}; given a {self._settings.fallback_m:g} m "
+                               f"square around the robot cut by the walls of map "
+                               f"'{self.name}' ({len(fb.polygon) - 1} corners, "
+                               f"{fb.area_m2:.1f} m2)")
             elif err is not None and err[0] == self._map_version:
                 out["room"] = f"none: {err[2]}"
             elif room is not None:
@@ -273,22 +323,27 @@ class MapRooms:
             version, x, y, occupancy = job
             t = time.perf_counter()
             error: RoomError | None = None
+            fallback: DerivedRoom | None = None
             try:
                 room: DerivedRoom | None = derive_room(occupancy, x, y, self._settings)
             except RoomError as exc:
                 room, error = None, exc
+                try:
+                    fallback = fallback_room(occupancy, x, y, self._settings)
+                except RoomError:
+                    pass  # not finite: no room at all
             seconds = time.perf_counter() - t
-            if not self._store(version, x, y, room, error, seconds):
+            if not self._store(version, x, y, room, error, fallback, seconds):
                 continue
             if room is not None:
                 self._publish(room)
             else:
-                self._inputs.touch()  # the next map reports the reason
+                self._inputs.touch()  # the next map takes the fallback or reports the reason
             if self._derived is not None:
-                self._derived(seconds, error)
+                self._derived(seconds, error, fallback)
 
     def _store(self, version: int, x: float, y: float, room: DerivedRoom | None,
-               error: RoomError | None, seconds: float) -> bool:
+               error: RoomError | None, fallback: DerivedRoom | None, seconds: float) -> bool:
         """Keep a derivation's result; False when it is out of date (a newer map, or an
         update in its window: then it runs again on the new cells)."""
         with self._cond:
@@ -304,7 +359,7 @@ class MapRooms:
             self._held = None
             if room is None:
                 assert error is not None
-                self._error = (version, self._cell(x, y), error)
+                self._error = (version, self._cell(x, y), error, fallback)
                 self._current = None
             else:
                 self._error = None

@@ -21,7 +21,7 @@ from ..core.interactions import FACING_DEG, HH_DISTANCE, HO_DISTANCE
 from ..core.map_room import RoomSettings
 from ..core.motion import DEFAULT_HORIZON_S, DEFAULT_MIN_SPEED, DEFAULT_STEPS, Motion
 from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE, Nearest
-from ..core.room import ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS
+from ..core.room import ROOM_CLIP_M, ROOM_TOLERANCE_M, SOCNAV1_MAX_CORNERS
 from ..core.scene import polygon_problem
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
@@ -125,8 +125,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "the request's poses) are kept; 0 = no limit", (0, 100_000)),
     ParamSpec("max_objects", 50, "most objects in a scene, the nearest kept; 0 = no limit",
               (0, 100_000)),
-    ParamSpec("max_room_vertices", 2000, "a room polygon with more corners is refused; 0 = no "
-              "limit", (0, 100_000)),
+    ParamSpec("max_room_vertices", _ROOMS.max_corners, "a room polygon with more corners is "
+              "refused (a room from the map is cut to this many); 0 = no limit", (0, 100_000)),
     ParamSpec("room_corners", SOCNAV1_MAX_CORNERS, "the room is given to the network with "
               "corners on straight sides merged and, past this many (SocNav1 has at most 20), "
               "the steps within room_tolerance_m removed and the rest cut to this many, the "
@@ -154,6 +154,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("room_tolerance_m", ROOM_TOLERANCE_M, "a room of more than room_corners corners "
               "loses those within this distance [m] of the line between their neighbours (a wall "
               "traced on a map: 0.1 m is two cells at 0.05 m)", (0.0, 10.0)),
+    ParamSpec("room_clip_m", ROOM_CLIP_M, "a room larger than any of SocNav1's (16.5 m across) "
+              "is given to the network as its part within a square of this side [m] around the "
+              "map's centre (the robot): the size of room it learned to judge (an empty hall "
+              "would cost everywhere); 0 = the whole room", (0.0, 1000.0)),
     ParamSpec("nearest_people", SOCNAV1_MAX_PEOPLE, "each pose is scored with only its nearest "
               "this many people (SocNav1 has at most 20 in a scene: with more, the network "
               "underrates the person beside the robot); 0 = all", (0, 100_000), read_only=True),
@@ -245,10 +249,11 @@ class EstimatorConfig:
     relevance_radius_m: float = 6.0
     max_people: int = 200
     max_objects: int = 50
-    max_room_vertices: int = 2000
+    max_room_vertices: int = _ROOMS.max_corners
     room_corners: int = SOCNAV1_MAX_CORNERS
     room_polygon: str = ""
     room_tolerance_m: float = ROOM_TOLERANCE_M
+    room_clip_m: float = ROOM_CLIP_M
     room_source: str = "topic"
     map_topic: str = "map"
     map_subscribe_updates: bool = False
@@ -311,7 +316,8 @@ class EstimatorConfig:
     def room_settings(self) -> RoomSettings:
         """How room_source 'map' finds the robot's room (`sngnn_ros.core.map_room`)."""
         return RoomSettings(window_m=self.room_window_m, door_width_m=self.room_door_width_m,
-                            wall_gap_m=self.room_wall_gap_m)
+                            wall_gap_m=self.room_wall_gap_m, max_corners=self.max_room_vertices,
+                            tolerance_m=self.room_tolerance_m)
 
     @property
     def needs_tf(self) -> bool:

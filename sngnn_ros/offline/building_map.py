@@ -82,3 +82,74 @@ def draw_room(polygon: NDArray[np.float64], resolution: float = 0.05,
     cells[inside] = 0
     return OccupancyMap(grid, cells)
 
+
+
+def slam_hall(width_m: float = 20.0, height_m: float = 14.0, resolution: float = 0.05,
+              shelves: bool = True, seed: int = 0) -> OccupancyMap:
+    """A shop or depot floor as a SLAM run leaves it: one hall whose walls are ragged (their
+    edge wanders by up to 3 cells, broken by gaps the laser saw through, free speckle
+    beyond them), with specks of noise on the floor, a few pillars and, with `shelves`,
+    rows of shelf blocks 0.8 m deep with aisles of 0.9 to 1.8 m between them (their
+    outlines occupied, their insides unknown, some free as under a rack), unknown outside.
+    The hall's lower left corner is at (1, 1) [m]."""
+    rng = np.random.default_rng(seed)
+    n = int(round(1.0 / resolution))  # 1 m margin of unknown
+    w, h = int(round(width_m / resolution)), int(round(height_m / resolution))
+    cells = np.full((h + 2 * n, w + 2 * n), -1, dtype=np.int8)
+    cells[n:n + h, n:n + w] = 0
+
+    def wander(length: int) -> NDArray[np.int64]:
+        return np.clip(np.cumsum(rng.integers(-1, 2, length)), -3, 3)
+
+    for side in range(4):  # bottom, top, left, right: a ragged wall 1-2 cells thick
+        along = w if side < 2 else h
+        off = wander(along)
+        for i in range(along):
+            depth = int(off[i])
+            if side == 0:
+                r0, c = n + depth, n + i
+                cells[:r0, c] = -1
+                cells[r0 - 2:r0, c] = 100
+            elif side == 1:
+                r1, c = n + h + depth, n + i
+                cells[r1:, c] = -1
+                cells[r1:r1 + 2, c] = 100
+            elif side == 2:
+                c0, r = n + depth, n + i
+                cells[r, :c0] = -1
+                cells[r, c0 - 2:c0] = 100
+            else:
+                c1, r = n + w + depth, n + i
+                cells[r, c1:] = -1
+                cells[r, c1:c1 + 2] = 100
+    wall = cells == 100
+    gaps = wall & (rng.random(cells.shape) < 0.08)  # the laser through the wall: free beyond
+    for r, c in zip(*np.nonzero(gaps), strict=True):
+        cells[r, c] = 0
+        dr, dc = (1 if r > cells.shape[0] // 2 else -1), (1 if c > cells.shape[1] // 2 else -1)
+        ray = int(rng.integers(1, 6))
+        if abs(r - cells.shape[0] // 2) * w > abs(c - cells.shape[1] // 2) * h:
+            cells[r + dr * np.arange(1, ray), c] = 0
+        else:
+            cells[r, c + dc * np.arange(1, ray)] = 0
+    if shelves:
+        depth, length = int(round(0.8 / resolution)), int(round(5.0 / resolution))
+        r = n + int(round(2.0 / resolution))
+        while r + depth < n + h - int(round(2.0 / resolution)):
+            c = n + int(round(2.0 / resolution))
+            while c + length < n + w - int(round(2.0 / resolution)):
+                block = cells[r:r + depth, c:c + length]
+                block[:] = 100
+                block[2:-2, 2:-2] = 0 if rng.random() < 0.3 else -1
+                c += length + int(round(rng.uniform(1.5, 3.0) / resolution))
+            r += depth + int(round(rng.uniform(0.9, 1.8) / resolution))
+    for _ in range(6):  # pillars of 0.4 m
+        p = int(round(0.4 / resolution))
+        r, c = rng.integers(n + p, n + h - 2 * p), rng.integers(n + p, n + w - 2 * p)
+        cells[r:r + p, c:c + p] = 100
+    floor = cells == 0
+    speck = floor & (rng.random(cells.shape) < 0.002)
+    cells[speck] = 100
+    cells[floor & (rng.random(cells.shape) < 0.002)] = -1
+    grid = GridGeometry(0.0, 0.0, resolution, cells.shape[1], cells.shape[0])
+    return OccupancyMap(grid, cells)

@@ -66,7 +66,7 @@ from sngnn_ros.msg_adapters.occupancy_grid import (
 from sngnn_ros.msg_adapters.registry import MessagePackageMissing, map_update_type
 
 from ..core.costmap import FREE, Costmap, GridGeometry
-from ..core.map_room import RoomError
+from ..core.map_room import DerivedRoom, RoomError
 from ..core.resources import ResourceError, default_model_path
 from ..core.scene import SceneError
 from ..estimator.clock import JUMP_AHEAD_S, JUMP_BACK_S, ClockJumps
@@ -228,7 +228,7 @@ class SocialCostmapNode(LifecycleNode):
         if cfg.room_source == "map":  # the room the robot is in, from the building map
             self._estimation.rooms = MapRooms(self.inputs, cfg.room_settings,
                                               lambda: self.get_clock().now().nanoseconds,
-                                              self._room_derived)
+                                              self._room_derived, name=cfg.map_topic)
         self._subs = self._subscribe()
         room = cfg.room_points
         if room is not None:  # the configured room, until a `room` message replaces it
@@ -430,11 +430,15 @@ class SocialCostmapNode(LifecycleNode):
         except MapUpdateError as exc:  # counted as rejected map_updates (kind)
             raise InputError(exc.kind, str(exc)) from exc
 
-    def _room_derived(self, seconds: float, error: RoomError | None) -> None:
+    def _room_derived(self, seconds: float, error: RoomError | None,
+                      fallback: DerivedRoom | None) -> None:
         """room_source map: a derivation ended (its thread); the next map uses its room."""
         if error is not None:
-            self._log("room/map", f"no room from the map: {error}")
-        else:
+            topic = self.config.map_topic
+            self._log("room/map", f"no room from the map '{topic}': {error}" + (
+                f"; the room is the fallback, a {self.config.room_settings.fallback_m:g} m "
+                "square around the robot cut by the map's walls" if fallback else ""))
+        if error is None or fallback is not None:
             self.get_logger().debug(f"room derived from the map in {1e3 * seconds:.1f} ms")
             if self._subs is not None:  # the room input, though no message brought it
                 self._subs.given(ROOM, self.get_clock().now().nanoseconds)
@@ -665,6 +669,8 @@ class SocialCostmapNode(LifecycleNode):
                        names: set[str]) -> None:
         if self._estimation is not None:
             self._estimation.reconfigured(chunk_changed=new.chunk != old.chunk)
+            if self._estimation.rooms is not None:
+                self._estimation.rooms.set_settings(new.room_settings)
         if self._scheduler is not None:
             self._scheduler.set_period(1.0 / new.rate_hz)
         self.inputs.touch()  # recompute with the new settings
