@@ -7,11 +7,11 @@ and re-exported here.
 from __future__ import annotations
 
 import math
-
-from builtin_interfaces.msg import Time
-from std_msgs.msg import Header
+from typing import Any
 
 from sngnn_ros.estimator.pipeline import Stamped
+
+from .classes import MessageClasses, ros_class
 
 __all__ = ["AdapterError", "Stamped", "header_of", "make_header", "ns_to_stamp", "stamp_to_ns"]
 
@@ -19,18 +19,18 @@ class AdapterError(ValueError):
     """A message that cannot be converted, with the reason (name the field and the value)."""
 
 
-def stamp_to_ns(stamp: Time) -> int:
+def stamp_to_ns(stamp: Any) -> int:
     """builtin_interfaces/Time -> integer nanoseconds."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def ns_to_stamp(ns: int) -> Time:
+def ns_to_stamp(ns: int, classes: MessageClasses = ros_class) -> Any:
     """Integer nanoseconds (>= 0) -> builtin_interfaces/Time."""
     sec, nanosec = divmod(int(ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nanosec)
+    return classes("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
 
 
-def header_of(header: Header, what: str) -> tuple[str, int]:
+def header_of(header: Any, what: str) -> tuple[str, int]:
     """(frame_id, stamp_ns) of a header; `AdapterError` when the frame is empty."""
     frame = header.frame_id.strip()
     if not frame:
@@ -38,8 +38,10 @@ def header_of(header: Header, what: str) -> tuple[str, int]:
     return frame, stamp_to_ns(header.stamp)
 
 
-def make_header(frame_id: str, stamp_ns: int) -> Header:
-    return Header(frame_id=frame_id, stamp=ns_to_stamp(stamp_ns))
+def make_header(frame_id: str, stamp_ns: int, classes: MessageClasses = ros_class) -> Any:
+    """A std_msgs/Header of `frame_id` at `stamp_ns` [ns]."""
+    return classes("std_msgs/msg/Header")(frame_id=frame_id,
+                                          stamp=ns_to_stamp(stamp_ns, classes))
 
 
 def finite(*vals: float) -> bool:

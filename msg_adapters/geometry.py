@@ -9,22 +9,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import (
-    Point,
-    Point32,
-    Polygon,
-    PolygonStamped,
-    Pose,
-    PoseArray,
-    PoseStamped,
-    Quaternion,
-)
 from numpy.typing import NDArray
 
 from sngnn_ros.core.scene import Entity, polygon_problem
 
+from .classes import MessageClasses, ros_class
 from .common import AdapterError, Stamped, finite, header_of, make_header
 
 __all__ = [
@@ -35,6 +27,7 @@ __all__ = [
     "pose_stamped_to_xyyaw",
     "pose_to_xyyaw",
     "quaternion_to_yaw",
+    "planar_pose",
     "room_to_polygon",
     "xyyaw_to_pose_stamped",
     "yaw_to_quaternion",
@@ -44,7 +37,7 @@ __all__ = [
 QUATERNION_TOLERANCE = 1e-2
 
 
-def quaternion_to_yaw(q: Quaternion, what: str = "orientation") -> float:
+def quaternion_to_yaw(q: Any, what: str = "orientation") -> float:
     """Yaw [rad] (rotation about z, in (-pi, pi]) of a unit quaternion.
 
     Raises:
@@ -62,12 +55,21 @@ def quaternion_to_yaw(q: Quaternion, what: str = "orientation") -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def yaw_to_quaternion(yaw: float) -> Quaternion:
-    """The rotation by `yaw` [rad] about z."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+def yaw_to_quaternion(yaw: float, classes: MessageClasses = ros_class) -> Any:
+    """The rotation by `yaw` [rad] about z (geometry_msgs/Quaternion)."""
+    return classes("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=math.sin(0.5 * yaw),
+                                                   w=math.cos(0.5 * yaw))
 
 
-def pose_to_xyyaw(pose: Pose, what: str = "pose") -> tuple[float, float, float]:
+def planar_pose(x: float, y: float, yaw: float, classes: MessageClasses = ros_class,
+                z: float = 0.0) -> Any:
+    """The geometry_msgs/Pose at (x, y, z) [m] facing `yaw` [rad]."""
+    return classes("geometry_msgs/msg/Pose")(
+        position=classes("geometry_msgs/msg/Point")(x=float(x), y=float(y), z=float(z)),
+        orientation=yaw_to_quaternion(yaw, classes))
+
+
+def pose_to_xyyaw(pose: Any, what: str = "pose") -> tuple[float, float, float]:
     """(x [m], y [m], yaw [rad]) of a Pose; `AdapterError` on NaN/inf or a bad quaternion."""
     p = pose.position
     if not finite(p.x, p.y):
@@ -75,7 +77,7 @@ def pose_to_xyyaw(pose: Pose, what: str = "pose") -> tuple[float, float, float]:
     return float(p.x), float(p.y), quaternion_to_yaw(pose.orientation, what)
 
 
-def pose_array_to_entities(msg: PoseArray, what: str = "PoseArray",
+def pose_array_to_entities(msg: Any, what: str = "PoseArray",
                            first_id: int = 0) -> Stamped[tuple[Entity, ...]]:
     """People or objects from a PoseArray: entity k has id ``first_id + k``.
 
@@ -91,15 +93,16 @@ def pose_array_to_entities(msg: PoseArray, what: str = "PoseArray",
     return Stamped(ents, frame, stamp)
 
 
-def entities_to_pose_array(entities: Sequence[Entity], frame_id: str, stamp_ns: int) -> PoseArray:
-    return PoseArray(
-        header=make_header(frame_id, stamp_ns),
-        poses=[Pose(position=Point(x=float(e.x), y=float(e.y), z=0.0),
-                    orientation=yaw_to_quaternion(e.yaw)) for e in entities],
+def entities_to_pose_array(entities: Sequence[Entity], frame_id: str, stamp_ns: int,
+                           classes: MessageClasses = ros_class) -> Any:
+    """A geometry_msgs/PoseArray of the entities' poses (planar, z = 0)."""
+    return classes("geometry_msgs/msg/PoseArray")(
+        header=make_header(frame_id, stamp_ns, classes),
+        poses=[planar_pose(e.x, e.y, e.yaw, classes) for e in entities],
     )
 
 
-def pose_stamped_to_xyyaw(msg: PoseStamped,
+def pose_stamped_to_xyyaw(msg: Any,
                           what: str = "PoseStamped") -> Stamped[tuple[float, float, float]]:
     """(x, y, yaw) of a PoseStamped with its frame and stamp."""
     frame, stamp = header_of(msg.header, what)
@@ -107,15 +110,13 @@ def pose_stamped_to_xyyaw(msg: PoseStamped,
 
 
 def xyyaw_to_pose_stamped(x: float, y: float, yaw: float, frame_id: str,
-                          stamp_ns: int) -> PoseStamped:
-    return PoseStamped(
-        header=make_header(frame_id, stamp_ns),
-        pose=Pose(position=Point(x=float(x), y=float(y), z=0.0),
-                  orientation=yaw_to_quaternion(yaw)),
-    )
+                          stamp_ns: int, classes: MessageClasses = ros_class) -> Any:
+    """A geometry_msgs/PoseStamped of (x [m], y [m], yaw [rad])."""
+    return classes("geometry_msgs/msg/PoseStamped")(
+        header=make_header(frame_id, stamp_ns, classes), pose=planar_pose(x, y, yaw, classes))
 
 
-def polygon_to_room(msg: PolygonStamped,
+def polygon_to_room(msg: Any,
                     what: str = "PolygonStamped") -> Stamped[NDArray[np.float64]]:
     """The room boundary (M, 2) [m], closed or not, from a PolygonStamped.
 
@@ -131,9 +132,13 @@ def polygon_to_room(msg: PolygonStamped,
     return Stamped(pts, frame, stamp)
 
 
-def room_to_polygon(room: NDArray[np.float64], frame_id: str, stamp_ns: int) -> PolygonStamped:
+def room_to_polygon(room: NDArray[np.float64], frame_id: str, stamp_ns: int,
+                    classes: MessageClasses = ros_class) -> Any:
+    """A geometry_msgs/PolygonStamped of the room's corners (M, 2) [m]."""
     pts = np.asarray(room, dtype=np.float64).reshape(-1, 2)
-    return PolygonStamped(
-        header=make_header(frame_id, stamp_ns),
-        polygon=Polygon(points=[Point32(x=float(x), y=float(y), z=0.0) for x, y in pts]),
+    point = classes("geometry_msgs/msg/Point32")
+    return classes("geometry_msgs/msg/PolygonStamped")(
+        header=make_header(frame_id, stamp_ns, classes),
+        polygon=classes("geometry_msgs/msg/Polygon")(
+            points=[point(x=float(x), y=float(y), z=0.0) for x, y in pts]),
     )

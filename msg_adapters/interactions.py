@@ -22,17 +22,17 @@ no header: it carries no frame and ages from its arrival.
 from __future__ import annotations
 
 from collections.abc import Sequence
-
-from std_msgs.msg import Int32MultiArray
+from typing import Any
 
 from sngnn_ros.estimator.pipeline import InteractionRef
 
+from .classes import MessageClasses, ros_class
 from .common import AdapterError
 
 __all__ = ["interactions_from_msg", "interactions_to_msg"]
 
 
-def interactions_from_msg(msg: Int32MultiArray,
+def interactions_from_msg(msg: Any,
                           what: str = "interactions") -> tuple[InteractionRef, ...]:
     """Decode index pairs (see module doc); `AdapterError` on an odd length or a bad pair."""
     data = [int(v) for v in msg.data]
@@ -52,8 +52,10 @@ def interactions_from_msg(msg: Int32MultiArray,
     return tuple(out)
 
 
-def interactions_to_msg(refs: Sequence[InteractionRef]) -> Int32MultiArray:
+def interactions_to_msg(refs: Sequence[InteractionRef],
+                        classes: MessageClasses = ros_class) -> Any:
+    """The std_msgs/Int32MultiArray of explicit interactions (see module doc)."""
     data: list[int] = []
     for r in refs:
         data += [r.person, -r.other - 1 if r.other_is_object else r.other]
-    return Int32MultiArray(data=data)
+    return classes("std_msgs/msg/Int32MultiArray")(data=data)

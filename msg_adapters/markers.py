@@ -21,15 +21,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-
-from geometry_msgs.msg import Point, Pose, Vector3
-from std_msgs.msg import ColorRGBA
-from visualization_msgs.msg import Marker, MarkerArray
+from typing import Any
 
 from sngnn_ros.core.scene import Scene
 
+from .classes import MessageClasses, ros_class
 from .common import make_header
-from .geometry import yaw_to_quaternion
+from .geometry import planar_pose
 
 __all__ = [
     "GIVEN_COLOUR",
@@ -59,21 +57,32 @@ VELOCITY_Z = 0.3  # [m] height of velocity arrows (below the heading arrows)
 VELOCITY_SECONDS = 1.0  # [s] a velocity arrow is as long as one second of walking
 
 
-def _colour(rgba: tuple[float, float, float, float]) -> ColorRGBA:
-    return ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+class _Builder:
+    """Markers of one array: their header and the message classes to build them with."""
 
+    def __init__(self, header: Any, classes: MessageClasses) -> None:
+        self.header = header
+        self.classes = classes
+        self.marker = classes("visualization_msgs/msg/Marker")  # its constants: ADD, ARROW...
 
-def _marker(ns: str, mid: int, mtype: int, header, colour, scale: tuple[float, float, float],
-            x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> Marker:
-    return Marker(header=header, ns=ns, id=mid, type=mtype, action=Marker.ADD,
-                  pose=Pose(position=Point(x=float(x), y=float(y), z=float(z)),
-                            orientation=yaw_to_quaternion(yaw)),
-                  scale=Vector3(x=scale[0], y=scale[1], z=scale[2]), color=_colour(colour))
+    def point(self, x: float, y: float, z: float) -> Any:
+        return self.classes("geometry_msgs/msg/Point")(x=float(x), y=float(y), z=float(z))
+
+    def __call__(self, ns: str, mid: int, mtype: int, colour: tuple[float, float, float, float],
+                 scale: tuple[float, float, float], x: float = 0.0, y: float = 0.0,
+                 z: float = 0.0, yaw: float = 0.0) -> Any:
+        c = self.classes
+        return self.marker(
+            header=self.header, ns=ns, id=mid, type=mtype, action=self.marker.ADD,
+            pose=planar_pose(x, y, yaw, c, z),
+            scale=c("geometry_msgs/msg/Vector3")(x=scale[0], y=scale[1], z=scale[2]),
+            color=c("std_msgs/msg/ColorRGBA")(r=colour[0], g=colour[1], b=colour[2],
+                                              a=colour[3]))
 
 
 def scene_markers(scene: Scene, frame_id: str, stamp_ns: int, interactions_given: bool,
-                  robot: Sequence[float] | None = None,
-                  labels: Sequence[str] = ()) -> MarkerArray:
+                  robot: Sequence[float] | None = None, labels: Sequence[str] = (),
+                  classes: MessageClasses = ros_class) -> Any:
     """The markers of `scene` in `frame_id` at `stamp_ns` [ns] (see module doc).
 
     Args:
@@ -82,45 +91,50 @@ def scene_markers(scene: Scene, frame_id: str, stamp_ns: int, interactions_given
         robot: (x [m], y [m], yaw [rad]) of the robot, or None to leave it out.
         labels: a text per person (same order as ``scene.humans``); '' or a
             short list draws no text for the rest.
+        classes: the message classes to build with (`sngnn_ros.msg_adapters.classes`).
     """
-    header = make_header(frame_id, stamp_ns)
-    out = [Marker(header=header, action=Marker.DELETEALL)]
+    mk = _Builder(make_header(frame_id, stamp_ns, classes), classes)
+    m = mk.marker
+    out = [_delete_all(mk)]
     for k, h in enumerate(scene.humans):
-        out.append(_marker("people", k, Marker.CYLINDER, header, PERSON_COLOUR,
-                           (2 * PERSON_RADIUS, 2 * PERSON_RADIUS, PERSON_HEIGHT),
-                           h.x, h.y, PERSON_HEIGHT / 2))
-        out.append(_marker("people_heading", k, Marker.ARROW, header, HEADING_COLOUR,
-                           (HEADING_LENGTH, 0.08, 0.08), h.x, h.y, LINE_Z, h.yaw))
+        out.append(mk("people", k, m.CYLINDER, PERSON_COLOUR,
+                      (2 * PERSON_RADIUS, 2 * PERSON_RADIUS, PERSON_HEIGHT),
+                      h.x, h.y, PERSON_HEIGHT / 2))
+        out.append(mk("people_heading", k, m.ARROW, HEADING_COLOUR,
+                      (HEADING_LENGTH, 0.08, 0.08), h.x, h.y, LINE_Z, h.yaw))
         if k < len(labels) and labels[k]:
-            text = _marker("people_labels", k, Marker.TEXT_VIEW_FACING, header, HEADING_COLOUR,
-                           (0.0, 0.0, 0.3), h.x, h.y, PERSON_HEIGHT + 0.3)
+            text = mk("people_labels", k, m.TEXT_VIEW_FACING, HEADING_COLOUR,
+                      (0.0, 0.0, 0.3), h.x, h.y, PERSON_HEIGHT + 0.3)
             text.text = str(labels[k])
             out.append(text)
         speed = math.hypot(h.vx, h.vy)
         if speed > 0.0:
-            out.append(_marker("people_velocity", k, Marker.ARROW, header, VELOCITY_COLOUR,
-                               (speed * VELOCITY_SECONDS, 0.1, 0.1), h.x, h.y, VELOCITY_Z,
-                               math.atan2(h.vy, h.vx)))
+            out.append(mk("people_velocity", k, m.ARROW, VELOCITY_COLOUR,
+                          (speed * VELOCITY_SECONDS, 0.1, 0.1), h.x, h.y, VELOCITY_Z,
+                          math.atan2(h.vy, h.vx)))
     for k, o in enumerate(scene.objects):
-        out.append(_marker("objects", k, Marker.CUBE, header, OBJECT_COLOUR,
-                           (OBJECT_SIZE, OBJECT_SIZE, OBJECT_SIZE), o.x, o.y, OBJECT_SIZE / 2,
-                           o.yaw))
+        out.append(mk("objects", k, m.CUBE, OBJECT_COLOUR,
+                      (OBJECT_SIZE, OBJECT_SIZE, OBJECT_SIZE), o.x, o.y, OBJECT_SIZE / 2, o.yaw))
     where = {e.id: (e.x, e.y) for e in (*scene.humans, *scene.objects)}
     pairs = [it for it in scene.unique_interactions() if it.a in where and it.b in where]
     if pairs:
-        lines = _marker("interactions", 0, Marker.LINE_LIST, header,
-                        GIVEN_COLOUR if interactions_given else INFERRED_COLOUR,
-                        (LINE_WIDTH, 0.0, 0.0))
-        lines.points = [Point(x=float(where[e][0]), y=float(where[e][1]), z=LINE_Z)
+        lines = mk("interactions", 0, m.LINE_LIST,
+                   GIVEN_COLOUR if interactions_given else INFERRED_COLOUR, (LINE_WIDTH, 0.0, 0.0))
+        lines.points = [mk.point(where[e][0], where[e][1], LINE_Z)
                         for it in pairs for e in (it.a, it.b)]
         out.append(lines)
     if len(scene.room):
-        room = _marker("room", 0, Marker.LINE_STRIP, header, ROOM_COLOUR, (LINE_WIDTH, 0.0, 0.0))
-        room.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in scene.room]  # closed
+        room = mk("room", 0, m.LINE_STRIP, ROOM_COLOUR, (LINE_WIDTH, 0.0, 0.0))
+        room.points = [mk.point(x, y, 0.0) for x, y in scene.room]  # closed
         out.append(room)
     if robot is not None:
         rx, ry, ryaw = (float(v) for v in robot)
         if all(math.isfinite(v) for v in (rx, ry, ryaw)):
-            out.append(_marker("robot", 0, Marker.ARROW, header, ROBOT_COLOUR,
-                               (0.8, 0.15, 0.15), rx, ry, 0.1, ryaw))
-    return MarkerArray(markers=out)
+            out.append(mk("robot", 0, m.ARROW, ROBOT_COLOUR, (0.8, 0.15, 0.15), rx, ry, 0.1,
+                          ryaw))
+    return classes("visualization_msgs/msg/MarkerArray")(markers=out)
+
+
+def _delete_all(mk: _Builder) -> Any:
+    """The array's first marker: RViz (and Foxglove) drop what the previous array drew."""
+    return mk.marker(header=mk.header, action=mk.marker.DELETEALL)

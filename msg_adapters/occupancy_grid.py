@@ -15,8 +15,6 @@ import array
 from typing import Any
 
 import numpy as np
-from geometry_msgs.msg import Point, Pose, Quaternion
-from nav_msgs.msg import MapMetaData, OccupancyGrid
 from numpy.typing import NDArray
 
 from sngnn_ros.core.costmap import Costmap, GridGeometry
@@ -24,13 +22,16 @@ from sngnn_ros.core.map_room import OccupancyMap
 from sngnn_ros.estimator.frames import normalize_frame
 from sngnn_ros.estimator.map_patch import MapUpdate
 
+from .classes import MessageClasses, ros_class
 from .common import AdapterError, header_of, make_header, ns_to_stamp
+from .geometry import planar_pose
 
 __all__ = ["costmap_to_occupancy_grid", "grid_of_map_info", "occupancy_grid_to_cost",
            "occupancy_grid_to_map", "occupancy_grid_update_to_update"]
 
 
-def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) -> OccupancyGrid:
+def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int,
+                              classes: MessageClasses = ros_class) -> Any:
     """The OccupancyGrid of a costmap (cost 0..100, -1 unknown), in `frame_id` at `stamp_ns`."""
     g = costmap.grid
     cost = np.ascontiguousarray(costmap.cost, dtype=np.int8)
@@ -38,20 +39,19 @@ def costmap_to_occupancy_grid(costmap: Costmap, frame_id: str, stamp_ns: int) ->
         raise AdapterError(f"cost has shape {cost.shape}, grid is {g.height}x{g.width}")
     if cost.size and (cost.min() < -1 or cost.max() > 100):
         raise AdapterError("cost values must be -1..100")
-    info = MapMetaData(
-        map_load_time=ns_to_stamp(stamp_ns),
+    info = classes("nav_msgs/msg/MapMetaData")(
+        map_load_time=ns_to_stamp(stamp_ns, classes),
         resolution=float(g.resolution),
         width=int(g.width),
         height=int(g.height),
-        origin=Pose(position=Point(x=float(g.origin_x), y=float(g.origin_y), z=0.0),
-                    orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+        origin=planar_pose(g.origin_x, g.origin_y, 0.0, classes),  # identity orientation
     )
-    msg = OccupancyGrid(header=make_header(frame_id, stamp_ns), info=info)
-    msg.data = array.array("b", cost.tobytes())  # row-major: index = row * width + col
-    return msg
+    return classes("nav_msgs/msg/OccupancyGrid")(
+        header=make_header(frame_id, stamp_ns, classes), info=info,
+        data=array.array("b", cost.tobytes()))  # row-major: index = row * width + col
 
 
-def occupancy_grid_to_cost(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np.int8]]:
+def occupancy_grid_to_cost(msg: Any) -> tuple[GridGeometry, NDArray[np.int8]]:
     """Inverse of `costmap_to_occupancy_grid`: the geometry and the (height, width) costs.
 
     Raises:
@@ -61,7 +61,7 @@ def occupancy_grid_to_cost(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np
     return grid, cells.copy()
 
 
-def occupancy_grid_to_map(msg: OccupancyGrid) -> OccupancyMap:
+def occupancy_grid_to_map(msg: Any) -> OccupancyMap:
     """A building map (map_server's ``map``) for `sngnn_ros.core.map_room`; its cells are a
     read-only view of the message's data (no copy of a large map).
 
@@ -73,7 +73,7 @@ def occupancy_grid_to_map(msg: OccupancyGrid) -> OccupancyMap:
     return OccupancyMap(grid, cells)
 
 
-def _grid_and_cells(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np.int8]]:
+def _grid_and_cells(msg: Any) -> tuple[GridGeometry, NDArray[np.int8]]:
     """The geometry and a (height, width) view of the data, checked against each other."""
     grid = grid_of_map_info(msg.info)
     w, h = grid.width, grid.height
@@ -83,7 +83,7 @@ def _grid_and_cells(msg: OccupancyGrid) -> tuple[GridGeometry, NDArray[np.int8]]
     return grid, data.reshape(h, w)
 
 
-def grid_of_map_info(info: MapMetaData) -> GridGeometry:
+def grid_of_map_info(info: Any) -> GridGeometry:
     """The grid an OccupancyGrid's ``info`` describes (origin, resolution, size).
 
     For ``grid_mode: map``: a social map with exactly the static map's geometry

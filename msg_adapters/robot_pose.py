@@ -10,8 +10,7 @@
 
 from __future__ import annotations
 
-from geometry_msgs.msg import PoseWithCovarianceStamped
-from nav_msgs.msg import Odometry
+from typing import Any
 
 from sngnn_ros.estimator.frames import normalize_frame
 
@@ -22,7 +21,7 @@ __all__ = ["odometry_to_xyyaw", "pose_with_covariance_to_xyyaw"]
 
 
 def pose_with_covariance_to_xyyaw(
-        msg: PoseWithCovarianceStamped,
+        msg: Any,
         what: str = "PoseWithCovarianceStamped") -> Stamped[tuple[float, float, float]]:
     """(x, y, yaw) of ``msg.pose.pose`` with the header's frame (no leading '/') and stamp.
 
@@ -33,7 +32,7 @@ def pose_with_covariance_to_xyyaw(
     return Stamped(pose_to_xyyaw(msg.pose.pose, what), normalize_frame(frame), stamp)
 
 
-def odometry_to_xyyaw(msg: Odometry, what: str = "Odometry") -> Stamped[tuple[float, float, float]]:
+def odometry_to_xyyaw(msg: Any, what: str = "Odometry") -> Stamped[tuple[float, float, float]]:
     """(x, y, yaw) of the robot (``child_frame_id``) in ``header.frame_id``, with the stamp.
 
     Raises:

@@ -8,17 +8,18 @@ part is kept: x, y and the yaw (`Transform2D.from_translation_quaternion`).
 
 from __future__ import annotations
 
-from geometry_msgs.msg import Quaternion, Transform, TransformStamped, Vector3
+from typing import Any
 
 from sngnn_ros.estimator.frames import Transform2D, normalize_frame
 
+from .classes import MessageClasses, ros_class
 from .common import AdapterError, make_header, stamp_to_ns
 from .geometry import yaw_to_quaternion
 
 __all__ = ["transform2d_to_transform_stamped", "transform_stamped_to_2d"]
 
 
-def transform_stamped_to_2d(msg: TransformStamped) -> Transform2D:
+def transform_stamped_to_2d(msg: Any) -> Transform2D:
     """``T_parent_child`` of a TransformStamped, with its stamp [ns].
 
     Raises:
@@ -33,13 +34,14 @@ def transform_stamped_to_2d(msg: TransformStamped) -> Transform2D:
                            f"{exc}") from exc
 
 
-def transform2d_to_transform_stamped(transform: Transform2D, parent: str,
-                                     child: str) -> TransformStamped:
+def transform2d_to_transform_stamped(transform: Transform2D, parent: str, child: str,
+                                     classes: MessageClasses = ros_class) -> Any:
     """A TransformStamped ``parent -> child`` of a planar transform (z = 0, its stamp)."""
-    q = yaw_to_quaternion(transform.yaw)
-    return TransformStamped(
-        header=make_header(normalize_frame(parent), transform.stamp_ns),
+    vector = classes("geometry_msgs/msg/Vector3")
+    return classes("geometry_msgs/msg/TransformStamped")(
+        header=make_header(normalize_frame(parent), transform.stamp_ns, classes),
         child_frame_id=normalize_frame(child),
-        transform=Transform(translation=Vector3(x=float(transform.x), y=float(transform.y), z=0.0),
-                            rotation=Quaternion(x=q.x, y=q.y, z=q.z, w=q.w)),
+        transform=classes("geometry_msgs/msg/Transform")(
+            translation=vector(x=float(transform.x), y=float(transform.y), z=0.0),
+            rotation=yaw_to_quaternion(transform.yaw, classes)),
     )
