@@ -6,7 +6,9 @@ Installed layout (colcon build, or ``pip install .`` into a venv):
   ``msg_adapters/``, mapped into the package so no generic top-level module is
   installed into a shared site-packages).
 * Data under ``share/sngnn_ros``: package.xml, ``models/`` (weights + model card,
-  found at run time through the ament index), ``config/``, ``launch/``, ``scenes/``.
+  found at run time through the ament index), ``config/``, ``launch/``, ``scenes/``,
+  ``msg/<package>/`` (the .msg files of tools/people_msgs, hri_msgs, vision_msgs, for
+  ``sngnn bag`` reading bags that carry no definitions).
 * ``sngnn_ros._gat_kernel``: a small C extension (csrc/gat_kernel.c, CPython
   API only): the engine's forward pass (features, matmuls, attention). It is
   optional: without a C compiler the package installs without it and the
@@ -22,6 +24,8 @@ from glob import glob
 from setuptools import Extension, find_packages, setup
 
 PACKAGE = "sngnn_ros"
+#: the optional message packages whose definitions tools/ ships (for sngnn bag)
+MESSAGE_PACKAGES = ("people_msgs", "hri_msgs", "vision_msgs")
 
 
 def files(*patterns: str) -> list[str]:
@@ -52,6 +56,9 @@ setup(
         (f"share/{PACKAGE}/config", files("config/*.yaml", "config/*.rviz")),
         (f"share/{PACKAGE}/launch", files("launch/*.py")),
         (f"share/{PACKAGE}/scenes", files("scenes/*.json")),
+        # message definitions `sngnn bag` falls back on for bags that carry none
+        *((f"share/{PACKAGE}/msg/{pkg}", files(f"tools/{pkg}/msg/*.msg", f"tools/{pkg}/*.md"))
+          for pkg in MESSAGE_PACKAGES),
     ],
     python_requires=">=3.11",
     # rclpy, the messages and torch come from ROS / tools/requirements.txt,
@@ -67,6 +74,8 @@ setup(
         "search": ["optuna", "psycopg[binary]"],
         # sngnn navigate (the closed-loop crowd benchmark's planner), never the node
         "bench": ["scikit-image"],
+        # sngnn bag (recorded bags in, social costmaps out, without ROS), never the node
+        "bag": ["rosbags==0.11.9", "tqdm"],
     },
     tests_require=["pytest"],
     maintainer="sngnn_ros maintainers",

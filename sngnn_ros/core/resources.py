@@ -60,3 +60,17 @@ def default_model_path() -> Path:
 
 def default_scene_path() -> Path:
     return find_resource("scenes", DEFAULT_SCENE)
+
+
+def find_message_definition(package: str, type_name: str) -> Path:
+    """The .msg file of ``package/msg/type_name`` shipped for bags that carry no definitions
+    (installed as share/sngnn_ros/msg/<package>/<type>.msg; in a source checkout,
+    tools/<package>/msg/); a `ResourceError` naming the places tried."""
+    name = f"{type_name}.msg"
+    try:
+        return find_resource("msg", f"{package}/{name}")
+    except ResourceError as exc:
+        source = Path(__file__).resolve().parents[2] / "tools" / package / "msg" / name
+        if source.is_file():
+            return source
+        raise ResourceError(f"{exc}, {source}") from None
