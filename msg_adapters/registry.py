@@ -137,6 +137,11 @@ class InputType:
     velocity_from_positions: bool = False
     default_topic: str = ""
 
+    @property
+    def ros_type(self) -> str:
+        """The ROS type name, as bags and DDS write it: ``'pkg/msg/Type'``."""
+        return f"{self.package}/msg/{self.type_name}"
+
     def message_type(self, what: str = "") -> type:
         """The message class (imported now); `MessagePackageMissing` names the package."""
         return _import(self.package, self.module, self.type_name,
@@ -239,6 +244,11 @@ class RobotPoseSource:
     adapt: Callable[[Any], Stamped[tuple[float, float, float]]] | None
     needs_tf: bool = False
     default_topic: str = ""
+
+    @property
+    def ros_type(self) -> str:
+        """The ROS type name ``'pkg/msg/Type'``; '' for 'tf' (no topic)."""
+        return f"{self.package}/msg/{self.type_name}" if self.module else ""
 
     def message_type(self, what: str = "") -> type | None:
         """The message class, None for 'tf'; `MessagePackageMissing` names the package."""

@@ -8,7 +8,9 @@ node publishes or answers:
   (`sngnn_ros.estimator.bounds`), build it, add the predicted positions of the
   people who walk (`sngnn_ros.core.motion`, ``motion_horizon_s``), and have
   the scorer make the costmap and
-  the score at the robot pose; `Cancelled` when ``should_stop`` turned True;
+  the score at the robot pose; `Cancelled` when ``should_stop`` turned True.
+  `prepare_map` is its first half (everything up to the `MapJob`), for a caller
+  that scores the job elsewhere (`sngnn bag --jobs`: in a pool of processes);
 - `score(poses, frames)`: the same scene, bounded to the poses, scored at them.
 
 Scenes are built once per (inputs version, configuration, region) and the
@@ -47,7 +49,7 @@ from .pipeline import (
 )
 from .scorer import MapJob, MapResult, Scorer, ScorerError, make_scorer
 
-__all__ = ["Estimation", "MadeMap", "RESTART_PERIOD_S", "map_job", "published"]
+__all__ = ["Estimation", "MadeMap", "PreparedMap", "RESTART_PERIOD_S", "map_job", "published"]
 
 RESTART_PERIOD_S = 5.0  # a dead inference process is restarted at most this often [s]
 
@@ -61,6 +63,16 @@ class _Prepared:
     scored: Scene  # what the network scores: `scene` with its walkers' predicted positions
     moving: int  # people treated as moving (core.motion)
     outline: NDArray[np.float64] | None  # the room as given, when the scene's is cut
+
+
+@dataclass(frozen=True)
+class PreparedMap:
+    """A map ready to be scored: its job, and the snapshot, scene and grid it is of."""
+
+    job: MapJob
+    snapshot: Snapshot
+    scene: Scene
+    grid: GridGeometry
 
 
 @dataclass(frozen=True)
@@ -232,14 +244,23 @@ class Estimation:
             Cancelled: ``should_stop()`` turned True.
             ScorerError: the inference process died.
         """
+        ready = self.prepare_map()
+        return MadeMap(self._retrying(lambda s: s.costmap(ready.job, should_stop)),
+                       ready.snapshot, ready.scene, ready.grid)
+
+    def prepare_map(self) -> PreparedMap:
+        """The job of the costmap of the latest inputs, not scored yet (`make_map`).
+
+        Raises:
+            InputError, SceneError: no map possible (the reason says why).
+        """
         cfg = self._config()
         snap = self._map_snapshot(cfg)
         grid = grid_for(cfg, snap.robot, self.map_grid)
         prep = self._scene(snap, grid_region(grid))
         self.stats.scene_people(len(prep.scene.humans), prep.moving)
         job = map_job(prep.key, prep.scored, grid, cfg, snap.robot, prep.outline)
-        return MadeMap(self._retrying(lambda s: s.costmap(job, should_stop)), snap, prep.scene,
-                       grid)
+        return PreparedMap(job, snap, prep.scene, grid)
 
     def _map_snapshot(self, cfg: EstimatorConfig) -> Snapshot:
         """The inputs of a map; with room_source 'map', the room is the one the robot is in

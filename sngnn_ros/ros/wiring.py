@@ -75,6 +75,9 @@ class RobotInputs:
         inputs: where the people/objects/interactions go.
         now_ns: the node's ROS clock [ns].
         current: returns the current configuration (adapter options may change).
+        import_types: import the message classes now (the node subscribes with them);
+            False leaves ``*_msg`` None: `sngnn bag` reads its messages without ROS and
+            takes the type names from ``*_kind`` (``ros_type``).
 
     Raises:
         MessagePackageMissing: a configured type's package cannot be imported.
@@ -82,7 +85,7 @@ class RobotInputs:
 
     def __init__(self, config: EstimatorConfig, transformer: FrameTransformer | None,
                  inputs: SceneInputs, now_ns: Callable[[], int],
-                 current: Callable[[], EstimatorConfig]) -> None:
+                 current: Callable[[], EstimatorConfig], import_types: bool = True) -> None:
         self.transformer = transformer
         self._inputs = inputs
         self._now_ns = now_ns
@@ -90,13 +93,16 @@ class RobotInputs:
         self.people_kind: InputType = people_input(config.people_type)
         self.objects_kind: InputType = objects_input(config.objects_type)
         self.robot_kind: RobotPoseSource = robot_pose_source(config.robot_pose_source)
-        self.people_msg = self.people_kind.message_type("people_type "
-                                                        f"'{config.people_type}'")
-        self.objects_msg = self.objects_kind.message_type("objects_type "
-                                                          f"'{config.objects_type}'")
-        self.robot_msg = self.robot_kind.message_type()
-        self.groups_msg = GROUPS_TYPE.message_type("people_type 'hri' (groups)") \
-            if config.people_type == "hri" else None
+        self.hri = config.people_type == "hri"  # ROS4HRI groups are read too
+        self.people_msg = self.objects_msg = self.robot_msg = self.groups_msg = None
+        if import_types:
+            self.people_msg = self.people_kind.message_type("people_type "
+                                                            f"'{config.people_type}'")
+            self.objects_msg = self.objects_kind.message_type("objects_type "
+                                                              f"'{config.objects_type}'")
+            self.robot_msg = self.robot_kind.message_type()
+            self.groups_msg = GROUPS_TYPE.message_type("people_type 'hri' (groups)") \
+                if self.hri else None
         self.people_topic = self.people_kind.default_topic
         self.objects_topic = OBJECT_TOPICS[config.objects_type]
         self.robot_topic = self.robot_kind.default_topic
@@ -111,7 +117,7 @@ class RobotInputs:
 
         self.people_tracker = tracker(self.people_kind)
         self.objects_tracker = tracker(self.objects_kind)
-        self.groups = Groups(config.track_timeout_s) if self.groups_msg is not None else None
+        self.groups = Groups(config.track_timeout_s) if self.hri else None
         self._groups_seen = False
         self._people_keys: tuple[str, ...] = ()
         self._shown: dict[str, tuple[tuple[str, ...], int]] = {}  # kind -> (keys, stamp)
