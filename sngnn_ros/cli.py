@@ -15,7 +15,7 @@ from . import __version__
 # The subcommands, in the order `sngnn --help` lists them: each is the module
 # sngnn_ros.commands.<name> (its HELP, add_arguments(parser) and run(args); see there).
 COMMANDS = ("train", "search", "compare", "table", "evaluate", "bench", "accuracy", "heatmap",
-            "interactions", "bounds", "soak", "orientation", "walkers", "navigate")
+            "interactions", "bounds", "soak", "orientation", "walkers", "navigate", "bag")
 
 
 def command(name: str) -> ModuleType:
