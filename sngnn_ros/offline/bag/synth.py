@@ -2,8 +2,9 @@
 
 A `Recording` is people walking straight at constant velocities from where a
 scene puts them, a room, and a robot moving slowly along x, sampled as a robot
-would record them: people (``geometry_msgs/PoseArray`` on ``/people`` or
-``people_msgs/People`` on ``/people``) at ``people_hz``, the robot either on
+would record them: people at ``people_hz`` as the node's ``people_type`` takes
+them (`PEOPLE_TOPICS`; ROS4HRI's ``person_<id>`` frames on ``/tf`` just before
+their ``IdsList``), the robot either on
 ``/tf`` (``odom -> base_link`` at ``robot_hz``, ``map -> odom`` once on
 ``/tf_static``) or as ``geometry_msgs/PoseStamped`` on ``/robot_pose``, and the
 room once, first, on ``/room``. Every message is built with the adapters'
@@ -103,9 +104,35 @@ def _ticks(rec: Recording, hz: float) -> Iterator[tuple[int, float]]:
         yield rec.t0_ns + k * step, k * step / SEC
 
 
-def _people(rec: Recording, c: RosbagsClasses, stamp: int, t_s: float) -> Any:
+#: people_type -> (topic, type) of a recording's people
+PEOPLE_TOPICS = {"pose_array": ("/people", "geometry_msgs/msg/PoseArray"),
+                 "people_msgs": ("/people", "people_msgs/msg/People"),
+                 "detection3d": ("/detections", "vision_msgs/msg/Detection3DArray"),
+                 "hri": ("/humans/persons/tracked", "hri_msgs/msg/IdsList")}
+
+
+def _people(rec: Recording, c: RosbagsClasses, stamp: int, t_s: float) -> list[tuple[str, Any]]:
+    """The people messages at `t_s`: (topic, message); ROS4HRI's persons are tf frames."""
     rows = rec.people_at(t_s)
     header = make_header(rec.frame, stamp, c)
+    topic = PEOPLE_TOPICS[rec.people_type][0]
+    if rec.people_type == "hri":
+        ids = c("hri_msgs/msg/IdsList")(header=header, ids=[f"p{k}" for k in range(len(rows))])
+        frames = [transform2d_to_transform_stamped(Transform2D(x, y, yaw, stamp), rec.frame,
+                                                   f"person_p{k}", c)
+                  for k, (x, y, yaw, _vx, _vy) in enumerate(rows)]
+        return [("/tf", c("tf2_msgs/msg/TFMessage")(transforms=frames)), (topic, ids)]
+    if rec.people_type == "detection3d":
+        hyp, det = c("vision_msgs/msg/ObjectHypothesisWithPose"), c("vision_msgs/msg/Detection3D")
+        box, label = c("vision_msgs/msg/BoundingBox3D"), c("vision_msgs/msg/ObjectHypothesis")
+        return [(topic, c("vision_msgs/msg/Detection3DArray")(header=header, detections=[
+            det(header=header, id=f"p{k}", bbox=box(center=planar_pose(x, y, 0.0, c)),
+                results=[hyp(hypothesis=label(class_id="person", score=0.9))])
+            for k, (x, y, _yaw, _vx, _vy) in enumerate(rows)]))]
+    return [(topic, _people_message(rec, c, header, rows))]
+
+
+def _people_message(rec: Recording, c: RosbagsClasses, header: Any, rows: list) -> Any:
     if rec.people_type == "people_msgs":
         person, point = c("people_msgs/msg/Person"), c("geometry_msgs/msg/Point")
         return c("people_msgs/msg/People")(header=header, people=[
@@ -139,8 +166,8 @@ def messages(rec: Recording, c: RosbagsClasses) -> list[tuple[int, str, Any]]:
         out.append((stamp, *_robot(rec, c, stamp, t_s)))
     for stamp, t_s in _ticks(rec, rec.people_hz):
         if not any(a <= t_s < b for a, b in rec.gaps):
-            out.append((stamp, "/people", _people(rec, c, stamp, t_s)))
-    return sorted(out, key=lambda m: m[0])
+            out += [(stamp, topic, msg) for topic, msg in _people(rec, c, stamp, t_s)]
+    return sorted(out, key=lambda m: m[0])  # stable: a stamp's tf before its ids
 
 
 TYPES = {"/room": "geometry_msgs/msg/PolygonStamped", "/tf": "tf2_msgs/msg/TFMessage",
@@ -157,9 +184,7 @@ def write_bag(folder: Path, rec: Recording, storage: str = "mcap",
     """
     store = bag_typestore()
     c = RosbagsClasses(store)
-    people_type = "people_msgs/msg/People" if rec.people_type == "people_msgs" \
-        else "geometry_msgs/msg/PoseArray"
-    types = TYPES | {"/people": people_type}
+    types = TYPES | dict([PEOPLE_TOPICS[rec.people_type]])
     plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
     rows = [(t, topic, types[topic], msg) for t, topic, msg in messages(rec, c)]
     rows = sorted([*rows, *extra], key=lambda r: r[0])
