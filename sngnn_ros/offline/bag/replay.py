@@ -14,7 +14,10 @@ the node publishes when the bag is played into it (``ros2 bag play --clock``,
   ``/tf`` and ``/tf_static`` fill the node's in-memory transform source;
 - **timers**, as the node's on its ROS clock: the robot pose from tf every 50 ms
   (``robot_pose_source: tf``), and every second the stale-input check, the tracks
-  that timed out and ``/diagnostics``;
+  that timed out and ``/diagnostics``. Both fire at the first ``/clock``, before
+  the first message; after that a timer due at a time runs after the messages
+  received at that time (a player publishes ``/clock`` past a message's time only
+  after the message);
 - **maps**: whenever an input changed, at most ``rate_hz`` times per second of
   this clock (the node's `MapScheduler`, on its clock instead of the wall's),
   made by `Estimation.prepare_map` and scored by a `MapPool` (`MapItem` holds the
@@ -301,10 +304,13 @@ class Replay:
         if room is not None:  # the configured room, until a `room` message replaces it
             self.inputs.put(ROOM, Stamped(room, self.cfg.target_frame, 0), t0)
             self.intake.given(ROOM, t0)
-        self._next_tf = self._next_diag = t0  # due at once (created at 0), then on the grid
         if self.cfg.target_frame and self.cfg.grid_mode != "map":
             grid = grid_for(self.cfg, (0.0, 0.0, 0.0))
             yield self._placeholder(grid, self.cfg.target_frame)
+        # the timers were created at clock 0: both are due at the first /clock, which the
+        # player publishes before its first message; then on their grid
+        self._next_tf = self._next_diag = t0
+        yield from self._advance(t0 + 1)
 
     def _map_due(self) -> int | None:
         if self._pending_since is None:
