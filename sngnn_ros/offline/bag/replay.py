@@ -328,7 +328,8 @@ class Replay:
                 return
             self.clock_ns = max(self.clock_ns, when)
             if what == 0:
-                self.intake.feed(ROBOT, None, self.wired.robot_from_tf)
+                if self.tf.frames():  # before any /tf the node's lookup fails: not counted
+                    self.intake.feed(ROBOT, None, self.wired.robot_from_tf)
                 self._next_tf = _next_tick(when, ROBOT_TF_PERIOD_NS)
             elif what == 1:
                 yield from self._diagnostics()
