@@ -7,6 +7,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 
 HELP = ("a recorded ROS 2 bag (.db3 or .mcap) in, the node's social costmaps, compliance, "
@@ -65,6 +66,7 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise _option_error("--jobs must be at least 1")
+    t0 = time.perf_counter()
     job = prepare(args.bag, args.params, args.files, args.remaps, show)
     with job.source:
         cfg = job.cfg
@@ -73,7 +75,9 @@ def _run(args: argparse.Namespace) -> int:
             start_replay(job, pool)
             if bar is not None:
                 bar.total = round(max(0.0, (job.source.end_ns - job.source.start_ns) * 1e-9), 1)
+            startup_s = time.perf_counter() - t0
             outcome = replay_into(job, args.out, args.copy, _updater(bar))
+            outcome.startup_s = startup_s
         except BaseException:
             pool.close(cancel=True)
             raise
@@ -85,7 +89,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"sngnn bag: warning: {note}", file=sys.stderr)
     print(f"sngnn bag: {args.out}: {outcome.maps} maps from {outcome.duration_s:.1f} s of bag "
           f"in {outcome.wall_s:.1f} s ({outcome.realtime_factor:.1f}x real time, "
-          f"--jobs {args.jobs})")
+          f"--jobs {args.jobs}; {outcome.startup_s:.1f} s to start)")
     if args.summary is not None:
         _summary(args.summary, outcome, cfg, args.bag)
     if args.json:

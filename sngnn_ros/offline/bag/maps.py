@@ -4,9 +4,9 @@ Tracking and the inputs are sequential (each message changes the state the next 
 meets), but once `Estimation.prepare_map` has made a map's `MapJob` from a snapshot,
 scoring it depends on nothing else. `MapPool.submit` scores a job and returns a
 future: with one job at once in this process (`LocalScorer`), with more in worker
-processes that each load the model once (``spawn``; they ignore Ctrl-C, which the
-parent handles). Every worker scores with the same number of threads, so a map is
-the same, byte for byte, whichever process made it.
+processes that each load the model once, when the pool starts (``spawn``; they
+ignore Ctrl-C, which the parent handles). Every worker scores with the same number
+of threads, so a map is the same, byte for byte, whichever process made it.
 
 `PoolScorer` is the pool as the `Scorer` an `Estimation` holds.
 """
@@ -14,7 +14,9 @@ the same, byte for byte, whichever process made it.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
+import time
 from collections.abc import Callable, Hashable
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
@@ -29,12 +31,19 @@ from ...estimator.scorer import LocalScorer, MapJob, MapResult
 __all__ = ["MapPool", "PoolScorer"]
 
 _WORKER: LocalScorer | None = None  # the model of a worker process
+WARM_HOLD_S = 0.3  # a start-up task holds its worker this long [s], so each worker gets one
 
 
 def _start_worker(model_path: str, chunk: int, threads: int, nearest: Nearest) -> None:
     global _WORKER
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops the pool
     _WORKER = LocalScorer(model_path, chunk, threads, nearest)
+
+
+def _ready(hold_s: float) -> int:
+    """A worker that has loaded its model (held a moment so that each worker gets one)."""
+    time.sleep(hold_s)
+    return os.getpid()
 
 
 def _score(job: MapJob) -> MapResult:
@@ -65,6 +74,14 @@ class MapPool:
                 self.jobs, mp_context=mp.get_context("spawn"), initializer=_start_worker,
                 initargs=(model_path, chunk, threads, nearest))
             self._info |= {"process": f"{self.jobs} worker processes"}
+            self._start()
+
+    def _start(self) -> None:
+        """Start every worker and load its model now (not during the first maps)."""
+        assert self._pool is not None
+        pids = {f.result() for f in [self._pool.submit(_ready, WARM_HOLD_S)
+                                     for _ in range(self.jobs)]}
+        self._info["pids"] = ",".join(map(str, sorted(pids)))
 
     def submit(self, job: MapJob) -> Future[MapResult]:
         """The map of `job`, being scored (done at once with one job)."""

@@ -48,7 +48,8 @@ class Outcome:
     """What a run did (`replay_into`)."""
 
     duration_s: float = 0.0
-    wall_s: float = 0.0
+    wall_s: float = 0.0  # the replay's, the model loaded [s]
+    startup_s: float = 0.0  # opening the bag, loading the model, starting the workers [s]
     maps: int = 0
     messages: int = 0
     most_people: int = 0
@@ -62,6 +63,7 @@ class Outcome:
 
     def as_json(self, jobs: int) -> dict[str, Any]:
         return {"duration_s": round(self.duration_s, 3), "wall_s": round(self.wall_s, 3),
+                "startup_s": round(self.startup_s, 3),
                 "realtime_factor": round(self.realtime_factor, 2), "maps": self.maps,
                 "messages": self.messages, "jobs": jobs, "most_people": self.most_people,
                 "rejected": self.rejected}

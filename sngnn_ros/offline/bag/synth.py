@@ -59,6 +59,7 @@ class Recording:
     frame: str = "map"
     t0_ns: int = T0_NS
     gaps: tuple[tuple[float, float], ...] = field(default=())  # (from, to) [s]: no people
+    bounce_m: float = 0.0  # > 0: people turn back at |x|, |y| = bounce_m (they stay around)
 
     @classmethod
     def of_scene(cls, scene: Scene, speed: float = 0.6, **kw: Any) -> Recording:
@@ -69,8 +70,12 @@ class Recording:
 
     def people_at(self, t_s: float) -> list[tuple[float, float, float, float, float]]:
         """(x, y, yaw, vx, vy) of every walker at `t_s` after the start."""
-        return [(x + vx * t_s, y + vy * t_s, math.atan2(vy, vx) if vx or vy else 0.0, vx, vy)
-                for x, y, vx, vy in self.walkers]
+        out = []
+        for x0, y0, vx0, vy0 in self.walkers:
+            x, vx = _walk(x0, vx0, t_s, self.bounce_m)
+            y, vy = _walk(y0, vy0, t_s, self.bounce_m)
+            out.append((x, y, math.atan2(vy, vx) if vx or vy else 0.0, vx, vy))
+        return out
 
     def robot_at(self, t_s: float) -> tuple[float, float, float]:
         """The robot (x, y, yaw) in ``frame`` at `t_s`."""
@@ -79,11 +84,22 @@ class Recording:
                 y + self.robot_speed * t_s * math.sin(yaw), yaw)
 
 
+def _walk(p0: float, v: float, t_s: float, bounce_m: float) -> tuple[float, float]:
+    """Position [m] and velocity [m/s] along one axis at `t_s`: straight on, or turning
+    back at ±`bounce_m` (a triangle wave)."""
+    p = p0 + v * t_s
+    if bounce_m <= 0:
+        return p, v
+    u = (p + bounce_m) % (4 * bounce_m)
+    return (u - bounce_m, v) if u <= 2 * bounce_m else (3 * bounce_m - u, -v)
+
+
 def walkers_recording(n: int, duration_s: float = 20.0, half_m: float = 5.0,
                       **kw: Any) -> Recording:
-    """`n` people walking straight at 0.6..1.4 m/s in varied directions, placed
-    deterministically 1..3 m around a standing robot, in a square room of side 2
-    `half_m` [m] (the benchmark's 8 walking people)."""
+    """`n` people walking at 0.6..1.4 m/s in varied directions, placed deterministically
+    1..3 m around a standing robot, turning back 3.5 m from it so that all of them stay
+    in its 8 m map, in a square room of side 2 `half_m` [m] (the benchmark's 8 walking
+    people)."""
     rng = np.random.default_rng(46)
     walkers = []
     for k in range(n):
@@ -95,7 +111,8 @@ def walkers_recording(n: int, duration_s: float = 20.0, half_m: float = 5.0,
                         speed * math.sin(heading)))
     room = np.array([[-half_m, -half_m], [half_m, -half_m], [half_m, half_m],
                      [-half_m, half_m]])
-    return Recording(tuple(walkers), room, duration_s=duration_s, robot_speed=0.0, **kw)
+    return Recording(tuple(walkers), room, duration_s=duration_s, robot_speed=0.0,
+                     bounce_m=3.5, **kw)
 
 
 def _ticks(rec: Recording, hz: float) -> Iterator[tuple[int, float]]:

@@ -126,21 +126,34 @@ class RosbagsClasses:
 
 
 class _Builder:
-    """Builds one message type from keyword fields; its constants are attributes."""
+    """Builds one message type from keyword fields; its constants are attributes.
+
+    A field left out gets its default: nested messages and empty numeric arrays are
+    made once and shared by every message built (read-only: they are only serialised),
+    lists of messages or strings are new each time.
+    """
 
     def __init__(self, classes: RosbagsClasses, name: str) -> None:
         self._classes = classes
         self._cls = classes.store.types[name]
         self._fields = classes.store.fielddefs[name][1]
+        self._defaults: dict[str, Any] | None = None  # made on first use (may recurse)
 
     def __getattr__(self, attr: str) -> Any:  # the constants: Marker.ADD, DiagnosticStatus.OK
+        if attr.startswith("_"):
+            raise AttributeError(attr)
         return getattr(self._cls, attr)
 
     def __call__(self, **given: Any) -> Any:
+        if self._defaults is None:
+            self._defaults = {fname: self._default(ftype) for fname, ftype in self._fields}
         values = {}
         for fname, ftype in self._fields:
-            values[fname] = self._convert(ftype, given.pop(fname)) if fname in given \
-                else self._default(ftype)
+            if fname in given:
+                values[fname] = _convert(ftype, given.pop(fname))
+            else:
+                value = self._defaults[fname]
+                values[fname] = [] if isinstance(value, list) and not value else value
         if given:
             raise TypeError(f"{self._cls.__msgtype__} has no fields {sorted(given)}")
         return self._cls(**values)
@@ -152,26 +165,33 @@ class _Builder:
         if node == Nodetype.NAME:
             return self._classes(arg)()
         (sub_node, sub_arg), length = arg
+        dtype = _numpy_of(sub_node, sub_arg)
         if node == Nodetype.SEQUENCE:
-            return _empty_sequence(sub_node, sub_arg)
-        return [self._default((sub_node, sub_arg)) for _ in range(length)] \
-            if _numpy_of(sub_node, sub_arg) is None \
-            else np.zeros(length, dtype=_numpy_of(sub_node, sub_arg))
+            return [] if dtype is None else _frozen(np.zeros(0, dtype=dtype))
+        if dtype is None:
+            return [self._default((sub_node, sub_arg)) for _ in range(length)]
+        return _frozen(np.zeros(length, dtype=dtype))
 
-    @staticmethod
-    def _convert(ftype: Any, value: Any) -> Any:
-        node, arg = ftype
-        if node == Nodetype.BASE:
-            if arg[0] in ("byte", "octet", "char") and isinstance(value, (bytes, bytearray)):
-                return value[0] if len(value) == 1 else int.from_bytes(value, "little")
-            return value
-        if node in (Nodetype.SEQUENCE, Nodetype.ARRAY):
-            dtype = _numpy_of(*arg[0])
-            if dtype is not None and not isinstance(value, np.ndarray):
-                return np.asarray(value, dtype=dtype)
-            if dtype is None:
-                return list(value)
+
+def _convert(ftype: Any, value: Any) -> Any:
+    """A field's value in rosbags' representation (module doc)."""
+    node, arg = ftype
+    if node == Nodetype.BASE:
+        if arg[0] in ("byte", "octet", "char") and isinstance(value, (bytes, bytearray)):
+            return value[0] if len(value) == 1 else int.from_bytes(value, "little")
         return value
+    if node in (Nodetype.SEQUENCE, Nodetype.ARRAY):
+        dtype = _numpy_of(*arg[0])
+        if dtype is None:
+            return value if isinstance(value, list) else list(value)
+        if not isinstance(value, np.ndarray):
+            return np.asarray(value, dtype=dtype)
+    return value
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def _base_default(kind: str) -> Any:
@@ -189,7 +209,3 @@ def _numpy_of(node: Any, arg: Any) -> Any:
     """The numpy dtype of a numeric element type, None for strings and messages."""
     return _NUMPY.get(arg[0]) if node == Nodetype.BASE else None
 
-
-def _empty_sequence(node: Any, arg: Any) -> Any:
-    dtype = _numpy_of(node, arg)
-    return [] if dtype is None else np.zeros(0, dtype=dtype)
