@@ -86,9 +86,9 @@ def test_normalize_frame(raw: str, norm: str) -> None:
 # ------------------------------------------------------------------ in-memory source
 
 
-def _tree() -> InMemoryTransformSource:
+def _tree(latest_common_time: bool = False) -> InMemoryTransformSource:
     """map -> odom (moving, stamped 1 s and 2 s) -> base_link (static), map -> person_1."""
-    src = InMemoryTransformSource()
+    src = InMemoryTransformSource(latest_common_time=latest_common_time)
     src.set_transform("map", "odom", Transform2D(1.0, 0.0, 0.0), stamp_ns=1 * S)
     src.set_transform("map", "odom", Transform2D(3.0, 0.0, math.pi / 2), stamp_ns=2 * S)
     src.set_transform("odom", "base_link", Transform2D(0.5, 0.0, 0.0), static=True)
@@ -125,6 +125,19 @@ def test_latest_lookup_uses_the_newest_samples_and_reports_the_common_time() -> 
     assert (t.x, t.stamp_ns) == (3.0, 2 * S)
     t2 = src.lookup("odom", "person_1", 0)
     assert t2.stamp_ns == 2 * S  # the older of the two edges' newest samples
+
+
+def test_latest_common_time_interpolates_every_edge_there_as_tf2_does() -> None:
+    """`latest_common_time` (sngnn bag): tf2's Time(0) lookup, each edge at the oldest of
+    the newest samples: person_1 halfway between its 2 s and 3 s samples is at 4.0 at 2 s."""
+    src = _tree(latest_common_time=True)
+    src.set_transform("map", "person_1", Transform2D(0.0, 5.0, 0.0), stamp_ns=3 * S)
+    t = src.lookup("odom", "person_1", 0)
+    assert t.stamp_ns == 2 * S
+    odom = src.lookup("map", "odom", 2 * S)
+    px, py = odom.apply_point(*t.apply_point(0.0, 0.0))
+    assert (px, py) == pytest.approx((0.0, 4.0))  # the plain source gives (0, 5)
+    assert src.lookup("map", "odom", 0).x == 3.0  # one moving edge: its newest sample
 
 
 def test_static_only_chain_has_stamp_zero_and_holds_at_any_time() -> None:

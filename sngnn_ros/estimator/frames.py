@@ -356,14 +356,18 @@ class InMemoryTransformSource:
     stamped lookup interpolates linearly between the two neighbouring samples
     of each edge (yaw along the shorter arc) and fails with 'extrapolation'
     outside an edge's history, as tf2 does; ``stamp_ns == 0`` uses the latest
-    sample of every edge. Static edges hold at every time. History older than
-    `cache_s` behind an edge's newest sample is dropped (tf2's default 10 s).
+    sample of every edge, or with `latest_common_time` (``sngnn bag``) what tf2's
+    ``lookup_transform(target, source, Time(0))`` gives: every edge of the chain
+    interpolated at the latest time they all have, the oldest of their newest
+    samples. Static edges hold at every time. History older than `cache_s`
+    behind an edge's newest sample is dropped (tf2's default 10 s).
     """
 
-    def __init__(self, cache_s: float = 10.0) -> None:
+    def __init__(self, cache_s: float = 10.0, latest_common_time: bool = False) -> None:
         self._edges: dict[tuple[str, str], _Edge] = {}  # (parent, child)
         self._parent: dict[str, str] = {}
         self._cache_ns = int(cache_s * 1e9)
+        self._common = latest_common_time
         self._lock = threading.Lock()
 
     def set_transform(self, parent: str, child: str, transform: Transform2D,
@@ -456,12 +460,6 @@ class InMemoryTransformSource:
                                  f"'{src}' and '{tgt}' are not part of the same tree")
             edges_src = self._edges_below(up_src, common)
             edges_tgt = self._edges_below(up_tgt, common)
-            t_c_s = Transform2D.identity()  # T_common_source
-            for parent, child in edges_src:
-                t_c_s = self._edge_at(parent, child, stamp_ns, tgt, src) @ t_c_s
-            t_c_t = Transform2D.identity()  # T_common_target
-            for parent, child in edges_tgt:
-                t_c_t = self._edge_at(parent, child, stamp_ns, tgt, src) @ t_c_t
             moving = [self._edges[e] for e in edges_src + edges_tgt if not self._edges[e].static]
             if not moving:
                 stamp = 0  # static transforms only
@@ -469,5 +467,12 @@ class InMemoryTransformSource:
                 stamp = stamp_ns
             else:  # as tf2: the latest common time, the oldest of the edges' newest samples
                 stamp = min(e.stamps[-1] for e in moving)
+            at = stamp if self._common else stamp_ns
+            t_c_s = Transform2D.identity()  # T_common_source
+            for parent, child in edges_src:
+                t_c_s = self._edge_at(parent, child, at, tgt, src) @ t_c_s
+            t_c_t = Transform2D.identity()  # T_common_target
+            for parent, child in edges_tgt:
+                t_c_t = self._edge_at(parent, child, at, tgt, src) @ t_c_t
             result = t_c_t.inverse() @ t_c_s
             return replace(result, stamp_ns=stamp)

@@ -198,7 +198,7 @@ class Replay:
         self.inputs = SceneInputs(cfg.target_frame)
         self.stats = MapStats()
         self.jumps = ClockJumps()
-        self.tf = InMemoryTransformSource()
+        self.tf = InMemoryTransformSource(latest_common_time=True)  # tf2's latest
         self.transformer = FrameTransformer(self.tf, cfg.target_frame, cfg.transform_tolerance) \
             if cfg.target_frame else None
         self.wired = RobotInputs(cfg, self.transformer, self.inputs, self.now_ns, lambda: cfg,
