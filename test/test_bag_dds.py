@@ -9,7 +9,9 @@ message over DDS and waits until the node has taken it (never faster than the
 node follows). ``/tf`` and ``/tf_static`` go into the node's in-memory transform
 source instead, as a tf2 listener fills its buffer (tf2_msgs and tf2_ros are not
 on PyPI). The node is the installed package's, in this process; its maps come
-back over DDS.
+back over DDS. At ``rate_hz`` 100 both make a map of (nearly) every state of the
+inputs, whatever the timing of the node's wall-clock rate limit, so that many
+stamps are common to both.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEC = 10**9
 PARAMS = {"global_frame": "map", "robot_pose_source": "tf", "grid_width_m": 4.0,
-          "grid_height_m": 4.0, "resolution": 0.2, "rate_hz": 10.0, "markers": False}
+          "grid_height_m": 4.0, "resolution": 0.2, "rate_hz": 100.0, "markers": False}
 INPUTS = {"/people": PoseArray, "/room": PolygonStamped}  # over DDS
 
 
@@ -146,7 +148,7 @@ def test_the_bag_tool_makes_the_maps_the_node_publishes(ros, tmp_path):  # noqa:
     finally:
         player.close()
     both = sorted(set(offline) & set(online))
-    assert len(both) >= 10, (len(offline), len(online), len(both))
+    assert len(both) >= 20, (len(offline), len(online), len(both))
     diffs = [np.abs(offline[t] - online[t]).mean() for t in both
              if offline[t].shape == online[t].shape]
     assert len(diffs) == len(both)

@@ -72,7 +72,7 @@ from ..core.scene import SceneError
 from ..estimator.clock import JUMP_AHEAD_S, JUMP_BACK_S, ClockJumps
 from ..estimator.estimation import Estimation, published
 from ..estimator.frames import FrameError, FrameTransformer, TransformSource, normalize_frame
-from ..estimator.health import InputTally, MapStats, assess
+from ..estimator.health import InputTally, MapStats
 from ..estimator.map_patch import MapUpdateError
 from ..estimator.map_rooms import MapRooms
 from ..estimator.node_config import MAX_CELLS, EstimatorConfig
@@ -86,6 +86,7 @@ from ..estimator.pipeline import (
     SceneInputs,
     grid_for,
 )
+from ..estimator.publishing import LastMap, node_statuses
 from ..estimator.scheduler import MapScheduler
 from ..estimator.scorer import Cancelled, ScorerError
 from .entry import init_ros, run_node
@@ -143,8 +144,7 @@ class SocialCostmapNode(LifecycleNode):
         self._stats_at, self._stats_count = time.monotonic(), 0
         self._configure_error = ""
         self._estimation: Estimation | None = None
-        self._last_map: tuple[GridGeometry, str] | None = None  # grid and frame of the last map
-        self._cleared = False  # the last map was replaced by a placeholder (stale inputs)
+        self._last_map = LastMap()  # its grid and frame; replaced by a placeholder?
         self._scheduler: MapScheduler | None = None
         self._subs: InputSubscriptions | None = None
         self.robot_inputs: RobotInputs | None = None
@@ -405,10 +405,9 @@ class SocialCostmapNode(LifecycleNode):
         if est is not None:
             est.map_grid = grid
         self.inputs.touch()
-        if self._last_map is None and frame and self._state == "active":
+        if self._last_map.where is None and frame and self._state == "active":
             self._publish_placeholder(grid, frame)  # Nav2 need not wait for people
-            self._last_map = (grid, frame)
-            self._cleared = True
+            self._last_map.published(grid, frame, placeholder=True)
 
     def _on_map_update(self, msg: Any) -> None:
         """A partial map update (map_subscribe_updates): patches the rooms' map, which
@@ -500,8 +499,7 @@ class SocialCostmapNode(LifecycleNode):
                 self._log("map/publish", f"costmap not published: {type(exc).__name__}: {exc}",
                           level="error")
             return True
-        self._last_map = (made.grid, snap.frame_id)
-        self._cleared = False
+        self._last_map.published(made.grid, snap.frame_id)
         now = time.monotonic()
         latency_s = (time.monotonic_ns() - snap.latest_arrival_ns) * 1e-9
         self.stats.map_done(now, result.compute_s, latency_s)
@@ -524,10 +522,9 @@ class SocialCostmapNode(LifecycleNode):
             return
         else:
             self._log(f"map/{exc.kind}", f"costmap not updated: {exc}")
-        if exc.kind in ("stale", "room") and self._last_map is not None and not self._cleared:
-            grid, frame = self._last_map
-            self._publish_placeholder(grid, frame)
-            self._cleared = True
+        empty = self._last_map.replace(exc.kind)
+        if empty is not None:
+            self._publish_placeholder(*empty)
             why = "no room" if exc.kind == "room" else "inputs are stale"
             self.get_logger().warning(f"{why} ({exc}): the last costmap was replaced by one "
                                       "with no social cost (all 0) until fresh inputs arrive")
@@ -546,7 +543,7 @@ class SocialCostmapNode(LifecycleNode):
     def _first_placeholder(self) -> None:
         """At activation, before any map: one with no social cost, so Nav2 need not wait."""
         self._placeholder_due = False
-        if self._last_map is not None:
+        if self._last_map.where is not None:
             return
         if not self.get_clock().now().nanoseconds:
             self._placeholder_due = True  # published at the first /clock (`_on_clock_jump`)
@@ -694,19 +691,11 @@ class SocialCostmapNode(LifecycleNode):
                     continue  # stale anyway: the snapshot says so
                 self._on_input(kind)
         tally = self._subs.counts() if self._subs else InputTally()
-        used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
-        model = self._estimation.describe() if self._estimation is not None else {}
-        statuses = assess(now, self._state, cfg, self.stats, tally, now_ns, model, used)
-        statuses.append(self.clock_jumps.status(now, self.get_clock().ros_time_is_active))
-        rooms = self._estimation.rooms if self._estimation is not None else None
-        if rooms is not None:  # room_source map: the derived room, or why there is none
-            next(st for st in statuses if st.name == "inputs").values.update(rooms.describe())
-        if self.transformer is not None:  # transforms into global_frame: how many fell back
-            tf = self.transformer.counts()
-            inputs = next(st for st in statuses if st.name == "inputs")
-            inputs.values["transforms failed"] = str(tf["errors"])
-            inputs.values["transforms from the latest instead of the stamp"] = str(
-                tf["fallbacks"])
+        est = self._estimation
+        statuses = node_statuses(now, self._state, cfg, self.stats, tally, now_ns,
+                                 est.describe() if est is not None else {}, self.clock_jumps,
+                                 self.get_clock().ros_time_is_active,
+                                 est.rooms if est is not None else None, self.transformer)
         self._diag_pub.publish(statuses_to_diagnostic_array(
             statuses, self.get_fully_qualified_name().lstrip("/"),
             self.get_clock().now().nanoseconds))

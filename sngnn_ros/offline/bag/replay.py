@@ -40,7 +40,7 @@ from ...core.scene import SceneError
 from ...estimator.clock import ClockJumps
 from ...estimator.estimation import Estimation, PreparedMap, published
 from ...estimator.frames import FrameTransformer, InMemoryTransformSource, normalize_frame
-from ...estimator.health import MapStats, assess
+from ...estimator.health import MapStats
 from ...estimator.intake import InputIntake
 from ...estimator.node_config import EstimatorConfig
 from ...estimator.pipeline import (
@@ -54,6 +54,7 @@ from ...estimator.pipeline import (
     Stamped,
     grid_for,
 )
+from ...estimator.publishing import LastMap, node_statuses
 from ...estimator.scorer import MapResult
 from ...msg_adapters import AdapterError, interactions_from_msg
 from ...msg_adapters.diagnostics import statuses_to_diagnostic_array
@@ -214,8 +215,7 @@ class Replay:
         self._pending_since: int | None = None  # clock when inputs changed since the last map
         self._last_start = -(1 << 62)
         self._period_ns = round(1e9 / cfg.rate_hz)
-        self._last_map: tuple[Any, str] | None = None
-        self._cleared = False
+        self._last_map = LastMap()
         self._next_tf = self._next_diag = 0
         self.late = 0  # messages received earlier than the clock (a bag out of order)
 
@@ -352,8 +352,7 @@ class Replay:
             self.report("map/scene", f"costmap not updated, unusable scene: {exc}")
             return
         stamp = ready.snapshot.data_stamp_ns or self.clock_ns
-        self._last_map = (ready.grid, ready.snapshot.frame_id)
-        self._cleared = False
+        self._last_map.published(ready.grid, ready.snapshot.frame_id)
         yield MapItem(self.clock_ns, stamp, ready, self.pool.submit(ready.job))
 
     def _no_map(self, exc: InputError) -> Iterator[Any]:
@@ -366,9 +365,9 @@ class Replay:
             return
         else:
             self.report(f"map/{exc.kind}", f"costmap not updated at {now * 1e-9:.3f} s: {exc}")
-        if exc.kind in ("stale", "room") and self._last_map is not None and not self._cleared:
-            self._cleared = True
-            yield self._placeholder(*self._last_map)
+        empty = self._last_map.replace(exc.kind)
+        if empty is not None:
+            yield self._placeholder(*empty)
 
     def _placeholder(self, grid: Any, frame: str) -> Message:
         return Message("social_costmap", self.clock_ns, costmap_to_occupancy_grid(
@@ -404,18 +403,9 @@ class Replay:
                 except InputError:
                     continue
                 self._changed(kind)
-        used = (PEOPLE, OBJECTS, ROOM) + ((ROBOT,) if cfg.needs_robot else ())
-        statuses = assess(now * 1e-9, "active", cfg, self.stats, self.intake.counts(), now,
-                          self.pool.describe(), used)
-        statuses.append(self.jumps.status(now * 1e-9, True))
-        inputs = next(st for st in statuses if st.name == "inputs")
-        if self.est.rooms is not None:
-            inputs.values.update(self.est.rooms.describe())
-        if self.transformer is not None:
-            tf = self.transformer.counts()
-            inputs.values["transforms failed"] = str(tf["errors"])
-            inputs.values["transforms from the latest instead of the stamp"] = str(
-                tf["fallbacks"])
+        statuses = node_statuses(now * 1e-9, "active", cfg, self.stats, self.intake.counts(),
+                                 now, self.pool.describe(), self.jumps, True, self.est.rooms,
+                                 self.transformer)
         yield Message("/diagnostics", now, statuses_to_diagnostic_array(
             statuses, NODE_NAME, now, self.classes))
 
