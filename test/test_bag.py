@@ -322,6 +322,15 @@ def test_ctrl_c_leaves_nothing_behind(bags, tmp_path, monkeypatch, capsys):
     assert "not written" in capsys.readouterr().err
 
 
+def test_the_node_never_imports_the_bag_tool(tmp_path):
+    probe = "import sys, sngnn_ros.ros.node; print(sorted(m for m in sys.modules " \
+            "if m.split('.')[0] in ('rosbags', 'tqdm') or m.startswith('sngnn_ros.offline')))"
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip().splitlines()[-1] == "[]"
+
+
 # -------------------------------------------------------------------------- no ROS
 def test_it_runs_with_no_ros_package_importable(bags, tmp_path):
     """rclpy and every message package made unimportable (as on a laptop without ROS):

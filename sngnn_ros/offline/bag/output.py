@@ -70,6 +70,7 @@ class BagOutput:
         self._copies: dict[int, Connection | None] = {}
         self._own: dict[str, Connection] = {}
         self.written = 0
+        self.not_copied: dict[str, str] = {}  # bag topic -> why it is not in OUT
 
     def __enter__(self) -> BagOutput:
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -107,6 +108,7 @@ class BagOutput:
 
     def _copy_connection(self, conn: Connection) -> Connection | None:
         if conn.topic in self.own_topics:
+            self.not_copied[conn.topic] = "this run's output of that name replaces it"
             return None
         assert self._writer is not None
         qos = list(getattr(conn.ext, "offered_qos_profiles", []) or [])
@@ -119,8 +121,9 @@ class BagOutput:
                     offered_qos_profiles=qos)
             return self._writer.add_connection(conn.topic, conn.msgtype, typestore=self.store,
                                                offered_qos_profiles=qos)
-        except (WriterError, KeyError, ValueError):
-            return None  # a second connection of one topic, or a type nobody defines
+        except (WriterError, KeyError, ValueError) as exc:  # a type nobody defines, ...
+            self.not_copied[conn.topic] = f"{conn.msgtype}: {exc}"
+            return None
 
     def publish(self, name: str, log_ns: int, msg: Any) -> None:
         """A message the node publishes on its output `name` (an `OUTPUTS` key)."""

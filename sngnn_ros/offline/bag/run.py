@@ -56,6 +56,7 @@ class Outcome:
     compliance: list[tuple[float, float]] = field(default_factory=list)  # (t [s], score)
     rejected: dict[str, int] = field(default_factory=dict)  # 'kind/reason' -> count
     late: int = 0
+    not_copied: dict[str, str] = field(default_factory=dict)  # bag topic -> why
 
     @property
     def realtime_factor(self) -> float:
@@ -128,6 +129,7 @@ def replay_into(job: BagJob, out: Path, copy: str = "all",
         error = no_map_error(outcome, job)
         if error:
             raise BagError(error)  # OUT is not written
+        outcome.not_copied = dict(bag_out.not_copied)
     outcome.wall_s = time.perf_counter() - t0
     outcome.duration_s = max(0.0, (job.source.end_ns - start) * 1e-9)
     outcome.late = replay.late
@@ -183,6 +185,8 @@ def warnings(outcome: Outcome, job: BagJob) -> list[str]:
     """What a finished run should say (docs/bags.md, "Bad input")."""
     notes = [f"{n} message(s) of {key} refused (the first: {job.report.first.get(key, '?')})"
              for key, n in outcome.rejected.items()]
+    notes += [f"{topic} of the bag is not in the output: {why}"
+              for topic, why in outcome.not_copied.items()]
     if outcome.late:
         notes.append(f"{outcome.late} message(s) out of receive-time order: read at the "
                      "clock of the message before")
