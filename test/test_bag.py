@@ -309,6 +309,10 @@ def test_a_params_file_is_read(tmp_path):
     assert (cfg.rate_hz, cfg.markers, cfg.resolution) == (2.0, False, 0.1)
     repo_defaults = Path(__file__).resolve().parents[1] / "config" / "estimator.yaml"
     assert bag_config([], [repo_defaults]).rate_hz == 5.0
+    f.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    typo_hz: 3.0\n")
+    notes: list[str] = []
+    assert bag_config(["use_sim_time:=true"], [f], notes).rate_hz == 5.0
+    assert len(notes) == 1 and "typo_hz is not a parameter of the node" in notes[0]
 
 
 def test_ctrl_c_leaves_nothing_behind(bags, tmp_path, monkeypatch, capsys):

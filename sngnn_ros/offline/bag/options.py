@@ -15,6 +15,7 @@ default differs from the node's: ``markers`` is true, since a viewer is the poin
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -28,6 +29,8 @@ __all__ = ["OptionError", "bag_config", "parse_assignments", "remap", "resolve"]
 
 NODE = "sngnn_estimator"
 _SPECS = {s.name: s for s in PARAMETERS}
+#: rclpy's own parameters, which a parameters file may hold: the bag's clock is the clock
+ROS_OWN = ("use_sim_time",)
 #: what `sngnn bag` sets unless told otherwise (its own process runs the network)
 BAG_DEFAULTS: dict[str, Any] = {"markers": True}
 
@@ -70,8 +73,6 @@ def _typed(name: str, value: Any) -> Any:
 
 def _flow(value: list) -> str:
     """A YAML list given where a string is expected (``room_polygon``): as its JSON text."""
-    import json
-
     return json.dumps(value)
 
 
@@ -98,16 +99,27 @@ def params_file(path: Path) -> dict[str, Any]:
     return out
 
 
-def bag_config(params: Sequence[str] = (), files: Sequence[Path] = ()) -> EstimatorConfig:
+def bag_config(params: Sequence[str] = (), files: Sequence[Path] = (),
+               notes: list[str] | None = None) -> EstimatorConfig:
     """The node's configuration from parameters files, then ``-p`` items (module doc).
 
+    A file's parameters that the node does not declare are left out, as the node leaves
+    them (`notes` says which; ``use_sim_time`` silently: the bag's clock is always used).
+
     Raises:
-        OptionError: an unknown parameter or a value the node would refuse.
+        OptionError: an unknown ``-p`` parameter, or a value the node would refuse.
     """
     values: dict[str, Any] = dict(BAG_DEFAULTS)
     for path in files:
-        values |= params_file(Path(path))
+        for name, value in params_file(Path(path)).items():
+            if name in _SPECS:
+                values[name] = value
+            elif name not in ROS_OWN and notes is not None:
+                notes.append(f"--params {path}: {name} is not a parameter of the node: "
+                             "not used")
     for name, text in parse_assignments(params, "-p"):
+        if name in ROS_OWN:
+            continue
         values[name] = _yaml_value(text)
     typed = {name: _typed(name, value) for name, value in values.items()}
     try:

@@ -78,7 +78,10 @@ def prepare(bag: Path, params: list[str], files: list[Path], rules: list[str],
         OptionError, BagError: a bad parameter or remapping, an unreadable bag, a missing
             or misnamed topic (the message lists the bag's topics).
     """
-    cfg = bag_config(params, files)
+    notes: list[str] = []
+    cfg = bag_config(params, files, notes)
+    for note in notes:
+        show(note)
     remaps = remap(rules)
     model_path = str(cfg.model_path or default_model_path())
     source = BagSource(bag)
