@@ -15,13 +15,15 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ...core.costmap import compliance_to_cost
+
 __all__ = ["cost_of", "draw_summary", "share_above"]
 
 
 def cost_of(compliance: NDArray[np.float64], exponent: float, max_cost: int) -> NDArray:
     """The published cost [0..max_cost] of compliance scores (`Costmap.shaped`, capped)."""
-    c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
-    return np.minimum(100.0 * (1.0 - c) ** exponent, max_cost)
+    c = np.asarray(compliance, dtype=np.float32)
+    return np.minimum(compliance_to_cost(c, exponent).astype(np.float64), max_cost)
 
 
 def share_above(times_s: NDArray[np.float64], costs: NDArray[np.float64],
