@@ -292,3 +292,24 @@ def test_socnav1_rooms_drawn_on_a_grid_come_back(fixture_scenes):
         assert np.array_equal(got.inside, free), ls.identifier
         learned = room_as_learned(got.polygon, SOCNAV1_MAX_CORNERS, 0.1)
         assert polygon_area(learned) == pytest.approx(polygon_area(room), rel=0.03)
+
+
+def test_inline_map_rooms_derive_on_the_callers_thread_at_once():
+    """MapRooms(inline=True), as `sngnn bag` uses it: the first call gives the room (or the
+    fallback) with no thread and no waiting, the same rooms as the node's thread derives."""
+    inputs = SceneInputs("map")
+    occ = two_rooms(0.8)
+    derived = []
+    rooms = MapRooms(inputs, RoomSettings(), lambda: 0, lambda s, e, f: derived.append(e),
+                     inline=True)
+    try:
+        rooms.set_map(occ, "map")
+        left = rooms.room_for((1.0, 1.0, 0.0))
+        assert np.array_equal(left, derive_room(occ, 1.0, 1.0).polygon)
+        assert inputs.latest(ROOM) is left and rooms.derivations == 1 and derived == [None]
+        assert rooms.room_for((2.0, 2.0, 0.0)) is left and rooms.derivations == 1
+        outside = rooms.room_for((-0.8, 1.0, 0.0))  # unknown space: the fallback, at once
+        assert rooms.describe()["room"].startswith("fallback:") and outside is not left
+        assert isinstance(derived[-1], RoomError)
+    finally:
+        rooms.close()

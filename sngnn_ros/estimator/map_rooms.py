@@ -83,13 +83,16 @@ class MapRooms:
         derived: called after a derivation (``(seconds, error or None, the fallback room
             given for the error or None)``): logs, counts.
         name: the map's name in messages (the node's map_topic).
+        inline: derive on the caller's thread, at once (a bag's replay, which must give the
+            same rooms every run), instead of on a thread of its own.
     """
 
     def __init__(self, inputs: SceneInputs, settings: RoomSettings, now_ns: Callable[[], int],
                  derived: Callable[[float, RoomError | None, DerivedRoom | None], None]
-                 | None = None, name: str = "map") -> None:
+                 | None = None, name: str = "map", inline: bool = False) -> None:
         self._inputs = inputs
         self.name = name
+        self._inline = inline
         self._settings = settings
         self._now_ns = now_ns
         self._derived = derived
@@ -112,8 +115,10 @@ class MapRooms:
         self.updates_applied = 0
         self.updates_refused = 0
         self._refusal = ""
-        self._thread = threading.Thread(target=self._run, name="sngnn-rooms", daemon=True)
-        self._thread.start()
+        self._thread = None if inline else threading.Thread(target=self._run,
+                                                            name="sngnn-rooms", daemon=True)
+        if self._thread is not None:
+            self._thread.start()
 
     # ------------------------------------------------------------ any thread
     def set_map(self, occupancy: OccupancyMap, frame_id: str) -> None:
@@ -173,12 +178,25 @@ class MapRooms:
             self._refusal = reason
 
     def room_for(self, robot: tuple[float, float, float] | None) -> NDArray[np.float64]:
-        """The polygon of the room the robot is in (module doc).
+        """The polygon of the room the robot is in (module doc); inline, any derivation it
+        asks for is made first.
 
         Raises:
             InputError: 'missing' (no map, no pose, or a derivation pending), 'room'
                 (no room can be derived here: the reason).
         """
+        try:
+            polygon = self._room_for(robot)
+        except InputError as exc:
+            if not (self._inline and exc.kind == "missing"):
+                raise
+            return self._room_for(robot)  # derived meanwhile (or still no map, no pose)
+        if self._inline and self._request is not None:  # the fallback, a move to derive
+            self._drain()
+            polygon = self._room_for(robot)
+        return polygon
+
+    def _room_for(self, robot: tuple[float, float, float] | None) -> NDArray[np.float64]:
         if robot is None:
             raise InputError("missing", "waiting for robot_pose (room_source 'map' needs it)")
         x, y = float(robot[0]), float(robot[1])
@@ -256,7 +274,8 @@ class MapRooms:
         with self._cond:
             self._stopped = True
             self._cond.notify_all()
-        self._thread.join(timeout=2.0)
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
 
     # --------------------------------------------------------------- internal
     def _cell(self, x: float, y: float) -> tuple[int, int]:
@@ -291,6 +310,8 @@ class MapRooms:
         with self._cond:
             self._request = (self._map_version, x, y)
             self._cond.notify_all()
+        if self._inline:
+            self._drain()
 
     def _publish(self, room: DerivedRoom) -> None:
         """The room becomes the ``room`` input (the next map uses it); a map in another
@@ -300,6 +321,20 @@ class MapRooms:
         except InputError:
             self._inputs.touch()
 
+    def _take(self) -> tuple[int, float, float, OccupancyMap] | None:
+        """The request to derive, taken (under the lock); None when there is none to make."""
+        while self._request is not None:
+            version, x, y = self._request
+            self._request = None
+            occupancy = self._map
+            if occupancy is None or version != self._map_version:
+                continue
+            if any(r.contains(x, y) for r in self._rooms):
+                continue  # derived meanwhile
+            self._running, self._running_stale = (x, y), False
+            return version, x, y, occupancy
+        return None
+
     def _next(self) -> tuple[int, float, float, OccupancyMap] | None:
         """The next request to derive (waits for one); None when stopped."""
         with self._cond:
@@ -308,39 +343,45 @@ class MapRooms:
                     self._cond.wait()
                 if self._stopped:
                     return None
-                version, x, y = self._request  # type: ignore[misc]
-                self._request = None
-                occupancy = self._map
-                if occupancy is None or version != self._map_version:
-                    continue
-                if any(r.contains(x, y) for r in self._rooms):
-                    continue  # derived meanwhile
-                self._running, self._running_stale = (x, y), False
-                return version, x, y, occupancy
+                job = self._take()
+                if job is not None:
+                    return job
+
+    def _drain(self) -> None:
+        """Inline: make the derivations asked for, one after another."""
+        while True:
+            with self._cond:
+                job = self._take()
+            if job is None:
+                return
+            self._work(*job)
 
     def _run(self) -> None:
         while (job := self._next()) is not None:
-            version, x, y, occupancy = job
-            t = time.perf_counter()
-            error: RoomError | None = None
-            fallback: DerivedRoom | None = None
+            self._work(*job)
+
+    def _work(self, version: int, x: float, y: float, occupancy: OccupancyMap) -> None:
+        """One derivation: the room (or the reason and the fallback), stored and given."""
+        t = time.perf_counter()
+        error: RoomError | None = None
+        fallback: DerivedRoom | None = None
+        try:
+            room: DerivedRoom | None = derive_room(occupancy, x, y, self._settings)
+        except RoomError as exc:
+            room, error = None, exc
             try:
-                room: DerivedRoom | None = derive_room(occupancy, x, y, self._settings)
-            except RoomError as exc:
-                room, error = None, exc
-                try:
-                    fallback = fallback_room(occupancy, x, y, self._settings)
-                except RoomError:
-                    pass  # not finite: no room at all
-            seconds = time.perf_counter() - t
-            if not self._store(version, x, y, room, error, fallback, seconds):
-                continue
-            if room is not None:
-                self._publish(room)
-            else:
-                self._inputs.touch()  # the next map takes the fallback or reports the reason
-            if self._derived is not None:
-                self._derived(seconds, error, fallback)
+                fallback = fallback_room(occupancy, x, y, self._settings)
+            except RoomError:
+                pass  # not finite: no room at all
+        seconds = time.perf_counter() - t
+        if not self._store(version, x, y, room, error, fallback, seconds):
+            return
+        if room is not None:
+            self._publish(room)
+        else:
+            self._inputs.touch()  # the next map takes the fallback or reports the reason
+        if self._derived is not None:
+            self._derived(seconds, error, fallback)
 
     def _store(self, version: int, x: float, y: float, room: DerivedRoom | None,
                error: RoomError | None, fallback: DerivedRoom | None, seconds: float) -> bool:

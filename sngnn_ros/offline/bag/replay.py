@@ -35,13 +35,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from ...core.costmap import FREE, Costmap
-from ...core.map_room import RoomError, RoomSettings, derive_room
+from ...core.map_room import DerivedRoom, RoomError
 from ...core.scene import SceneError
 from ...estimator.clock import ClockJumps
 from ...estimator.estimation import Estimation, PreparedMap, published
 from ...estimator.frames import FrameTransformer, InMemoryTransformSource, normalize_frame
 from ...estimator.health import MapStats
 from ...estimator.intake import InputIntake
+from ...estimator.map_rooms import MapRooms
 from ...estimator.node_config import EstimatorConfig
 from ...estimator.pipeline import (
     INTERACTIONS,
@@ -74,7 +75,6 @@ __all__ = ["NODE_NAME", "Copy", "MapItem", "Message", "Replay", "Report"]
 NODE_NAME = "sngnn_estimator"
 ROBOT_TF_PERIOD_NS = 50_000_000  # the node's ROBOT_TF_PERIOD_S
 DIAGNOSTICS_PERIOD_NS = 1_000_000_000  # the node's DIAGNOSTICS_PERIOD_S
-KEEP_ROOMS = 4  # rooms of the map kept (a robot in a doorway switches without deriving)
 
 
 @dataclass(frozen=True)
@@ -121,64 +121,6 @@ class Report:
                 self._show(message)
 
 
-class RoomsNow:
-    """``room_source: map`` derived at once, on the replay's thread (deterministic; the node
-    derives on a thread of its own). Duck-types the `MapRooms` an `Estimation` asks."""
-
-    def __init__(self, inputs: SceneInputs, settings: RoomSettings,
-                 now_ns: Callable[[], int]) -> None:
-        self._inputs, self._settings, self._now_ns = inputs, settings, now_ns
-        self._map: Any = None
-        self._frame = ""
-        self._rooms: list[Any] = []
-        self._current: Any = None
-        self._error: tuple[tuple[int, int], RoomError] | None = None
-        self.derivations = 0
-
-    def set_map(self, occupancy: Any, frame: str) -> None:
-        self._map, self._frame = occupancy, frame
-        self._rooms, self._current, self._error = [], None, None
-
-    def room_for(self, robot: tuple[float, float, float] | None) -> Any:
-        """The polygon of the robot's room, derived now if needed (`MapRooms.room_for`)."""
-        if robot is None:
-            raise InputError("missing", "waiting for robot_pose (room_source 'map' needs it)")
-        if self._map is None:
-            raise InputError("missing", "waiting for the map (room_source 'map')")
-        x, y = float(robot[0]), float(robot[1])
-        room = next((r for r in self._rooms if r.contains(x, y)), None)
-        if room is None:
-            room = self._derive(x, y)
-        if room is not self._current:
-            self._current = room
-            self._inputs.put(ROOM, Stamped(room.polygon, self._frame, 0), self._now_ns())
-        return room.polygon
-
-    def _derive(self, x: float, y: float) -> Any:
-        g = self._map.grid
-        cell = (int((x - g.origin_x) // g.resolution), int((y - g.origin_y) // g.resolution))
-        if self._error is not None and self._error[0] == cell:
-            raise InputError("room", f"no room from the map: {self._error[1]}")
-        self.derivations += 1
-        try:
-            room = derive_room(self._map, x, y, self._settings)
-        except RoomError as exc:
-            self._error = (cell, exc)
-            raise InputError("room", f"no room from the map: {exc}") from exc
-        self._error = None
-        self._rooms = [room] + self._rooms[:KEEP_ROOMS - 1]
-        return room
-
-    def describe(self) -> dict[str, str]:
-        room = self._current
-        return {"room source": "map", "room derivations": str(self.derivations),
-                "room": "none yet" if room is None else
-                f"{len(room.polygon) - 1} corners, {room.area_m2:.1f} m2 (from the map)"}
-
-    def close(self) -> None:
-        pass
-
-
 class Replay:
     """See the module docstring.
 
@@ -209,8 +151,9 @@ class Replay:
         self.est = Estimation(model_path, self.inputs, self.stats, lambda: cfg, self.now_ns,
                               report, lambda msg: report("scorer", msg),
                               scorer_factory=lambda _cfg: PoolScorer(pool))
-        if cfg.room_source == "map":
-            self.est.rooms = RoomsNow(self.inputs, cfg.room_settings, self.now_ns)  # type: ignore[assignment]
+        if cfg.room_source == "map":  # derived at once, on this thread: the same every run
+            self.est.rooms = MapRooms(self.inputs, cfg.room_settings, self.now_ns,
+                                      self._room_derived, name=cfg.map_topic, inline=True)
         self._handlers: dict[str, Callable[[Any], None]] = {}
         self._pending_since: int | None = None  # clock when inputs changed since the last map
         self._last_start = -(1 << 62)
@@ -221,6 +164,14 @@ class Replay:
 
     def now_ns(self) -> int:
         return self.clock_ns
+
+    def _room_derived(self, seconds: float, error: RoomError | None,
+                      fallback: DerivedRoom | None) -> None:
+        """room_source map: a derivation that found no room is reported, as the node logs it."""
+        if error is not None:
+            self.report("room/map", f"no room from the map '{self.cfg.map_topic}': {error}" + (
+                f"; the room is the fallback, a {self.cfg.room_settings.fallback_m:g} m square "
+                "around the robot cut by the map's walls" if fallback else ""))
 
     # ------------------------------------------------------------------- topics
     def plan(self, remaps: dict[str, str]) -> TopicPlan:
