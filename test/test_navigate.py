@@ -315,7 +315,7 @@ def test_cli_refuses_an_unknown_layer(tmp_path, capsys):
         assert main(["navigate", "--data", str(tmp_path / "seq")]) == 2
         assert "scikit-image" in capsys.readouterr().err
         return
-    assert main(["navigate", "--data", str(tmp_path / "seq"), "--layer", "gaussian"]) == 2
+    assert main(["navigate", "--data", str(tmp_path / "seq"), "--layer", "kalman"]) == 2
     assert "none, proxemics, gat" in capsys.readouterr().err
 
 
@@ -524,3 +524,16 @@ def test_cli_compares_each_sequence_on_its_own_with_by_sequence(tmp_path, capsys
     assert all(r["low"] > 0 for r in gap if r["folder"] == "s")
     twin = [r for r in gap if r["folder"] == "t"]
     assert twin and all(r["low"] < 0 < r["high"] for r in twin)
+
+
+@needs_skimage
+@pytest.mark.slow
+def test_a_crowd_run_on_two_processes_gives_the_records_of_one(gap_run, tmp_path_factory):
+    from sngnn_ros.offline.navigate.layers import Layer
+    from sngnn_ros.offline.navigate.run import run_benchmark
+
+    folder = gap_crowd(tmp_path_factory.mktemp("crowd2") / "seq")
+    layers = [Layer.parse(s) for s in ("none", "proxemics", "gat")]
+    two = run_benchmark(folder, layers, [20.0], keep=0, jobs=2, quiet=True)
+    assert json.dumps(two["records"]) == json.dumps(gap_run["records"])  # NaN == NaN
+    assert two["kept"] == gap_run["kept"]

@@ -6,29 +6,43 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
-HELP = ("closed-loop crowd benchmark: a robot replaces a real walker (obsmat.txt), plans on "
-        "each social layer's map at several cost factors; success, clearance, group passes "
-        "(issue 34); --ros: the same through the installed estimator over DDS")
+HELP = ("closed-loop benchmarks: a robot replaces a real walker in a crowd (--data, "
+        "obsmat.txt) or crosses SocNav1 rooms through interactions (--scenes), planning on "
+        "each social layer's map at several cost factors; success, clearance, crossings "
+        "(issues 34, 44); --ros: the same through the installed estimator over DDS")
+
+
+ROOM_LAYERS = ("none", "gaussian", "proxemics", "gat", "gat{links=inferred}", "gat{links=none}")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from ..offline.navigate.layers import DEFAULT_LAYERS
     from ..offline.navigate.run import DEFAULT_FACTORS
 
-    p.add_argument("--data", help="a sequence folder with obsmat.txt (and groups.txt), or a "
-                   "folder of them")
-    p.add_argument("--layer", nargs="+", default=list(DEFAULT_LAYERS),
-                   help="layers side by side: none, proxemics, gat or a checkpoint .pt, each "
-                   "with or without +motion, ^K for the node's cost_exponent K (e.g. "
-                   "gat+motion^2), and last {NAME=VALUE,...} for other node parameters (e.g. "
-                   "'gat+motion{nearest_people=4}'; default: " + " ".join(DEFAULT_LAYERS) + ")")
+    data = p.add_mutually_exclusive_group()
+    data.add_argument("--data", help="crowds: a sequence folder with obsmat.txt (and "
+                      "groups.txt), or a folder of them")
+    data.add_argument("--scenes", help="rooms: a SocNav1-format file (JSON lines); the robot "
+                      "crosses each scene through an interaction (docs/navigation.md, Rooms)")
+    p.add_argument("--layer", nargs="+", default=None,
+                   help="layers side by side: none, proxemics, gaussian (personal spaces "
+                   "without interaction terms), gat or a checkpoint .pt, each with or "
+                   "without +motion, ^K for the node's cost_exponent K (e.g. gat+motion^2), "
+                   "and last {NAME=VALUE,...} for other node parameters (e.g. "
+                   "'gat+motion{nearest_people=4}') or links=given|inferred|none (what the "
+                   "layer is told of who interacts); default: " + " ".join(DEFAULT_LAYERS)
+                   + "; with --scenes: " + " ".join(ROOM_LAYERS))
+    p.add_argument("--jobs", type=int, default=None, help="processes to run the episodes on "
+                   "(default: the CPUs this process may use; the same records as 1)")
     p.add_argument("--factors", type=float, nargs="+", default=list(DEFAULT_FACTORS),
                    help="the planner's social cost factors W: cell cost 1 + W * cost / 252 "
                    "(default " + " ".join(f"{f:g}" for f in DEFAULT_FACTORS) + ")")
     p.add_argument("--episodes", type=int, default=0,
-                   help="at most this many episodes, spread over the sequences (default 0: all)")
+                   help="at most this many episodes (room tasks), spread over the sequences "
+                   "(the scenes file) (default 0: all)")
     p.add_argument("--rest", action="store_true",
                    help="run the episodes that --episodes N leaves out instead (to choose "
                    "settings on episodes a run of N does not report)")
@@ -36,8 +50,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run only the K-th of N interleaved parts of the episodes (0-based; "
                    "default 0/1: all), to split a run over processes; join the parts' --out "
                    "files with --from A.json B.json ...")
-    p.add_argument("--figure", help="draw one episode (the crowd, each layer's path at the "
-                   "first factor) to this PNG")
+    p.add_argument("--figure", help="draw one episode (the crowd or the room, each layer's "
+                   "path at the first factor) to this PNG")
     p.add_argument("--figure-episode", type=int, default=0,
                    help="which of the run's episodes --figure draws (default 0: the first)")
     p.add_argument("--out", help="write the JSON result (every episode's record) to this "
@@ -50,9 +64,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "--curves, --figure, --compare")
     p.add_argument("--compare", nargs=2, action="append", metavar=("A", "B"),
                    help="layer A's curve minus layer B's at equal SPL (the time within 0.5 m "
-                   "and 1.2 m of anyone), paired over the episodes both ran; may repeat")
+                   "and 1.2 m of anyone; for rooms also the crossings and their ratio A / B), "
+                   "paired over the episodes both ran; may repeat")
     p.add_argument("--by-sequence", action="store_true", help="with --compare: also each "
-                   "sequence's episodes on their own")
+                   "sequence's episodes (each kind of room task) on their own")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -67,7 +82,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "and the estimator's paths; default: people_msgs importable as it is")
 
 
+def is_rooms(result: dict) -> bool:
+    """Whether a result (run now or read by --from) is of the room benchmark."""
+    return "scenes" in result
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..offline.navigate.pool import Interrupted
     from ..offline.navigate.run import format_table, summarise
 
     try:
@@ -79,25 +100,32 @@ def run(args: argparse.Namespace) -> int:
             result = _through_ros(args) if args.ros else _simulate(args)
         if result is None:
             return 2
-        summary = summarise(result["records"])
+        rooms = is_rooms(result)
+        summary = summarise(result["records"], _metrics(rooms))
         if args.figure:
             _draw(args, result)
         if args.curves:
             from ..offline.navigate.figure import draw_curves
 
-            print(f"wrote {draw_curves(summary, args.curves)}")
+            metrics = ("crosses", "within_1.2") if rooms else ("within_1.2", "within_0.5")
+            print(f"wrote {draw_curves(summary, args.curves, metrics=metrics)}")
+    except Interrupted as exc:
+        print(f"sngnn navigate: interrupted; {len(exc.done)} finished" +
+              (f", kept in {args.out}" if args.out else ""), file=sys.stderr)
+        return 130
     except (OSError, ValueError, RuntimeError, KeyError) as exc:
         print(f"sngnn navigate: {exc}", file=sys.stderr)
         return 2
     result["summary"] = summary
     done = "partial: " if result.get("partial") else ""
-    print(f"{done}{result['episodes']} episodes of {result.get('data', '?')} in "
-          f"{result.get('seconds', math.nan):.0f} s; mean [bootstrap 95 % interval] over "
+    what = "room tasks of" if rooms else "episodes of"
+    print(f"{done}{result['episodes']} {what} {result.get('scenes', result.get('data', '?'))} "
+          f"in {result.get('seconds', math.nan):.0f} s; mean [bootstrap 95 % interval] over "
           "episodes:")
     for folder in dict.fromkeys(row["folder"] for row in summary):
-        print(f"\n{folder}:\n" + format_table(summary, folder))
+        print(f"\n{folder}:\n" + _table(summary, folder, rooms, format_table))
     if args.compare:
-        result["compare"] = _compare(result["records"], args.compare, args.by_sequence)
+        result["compare"] = _compare(result["records"], args.compare, args.by_sequence, rooms)
     if "ros" in result:
         from .navigate_ros import report
 
@@ -111,10 +139,33 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False) -> list[dict]:
+def _metrics(rooms: bool) -> tuple[str, ...]:
+    from ..offline.navigate.metrics import METRICS
+    from ..offline.navigate.room_metrics import ROOM_METRICS
+
+    return ROOM_METRICS if rooms else METRICS
+
+
+def _table(summary: list, folder: str, rooms: bool, format_table) -> str:  # noqa: ANN001
+    if not rooms:
+        return format_table(summary, folder)
+    from ..offline.navigate.room_run import format_room_table
+
+    return format_room_table(summary, folder)
+
+
+#: --compare's metrics: the differences, and (rooms) the crossings' ratios A / B
+CROWD_COMPARED = ("within_0.5", "within_1.2")
+ROOM_COMPARED = ("crosses", "crosses_people", "crosses_object", "crosses_pair", "o_space",
+                 "within_0.5", "within_1.2")
+ROOM_RATIOS = ("crosses", "crosses_people", "crosses_object")
+
+
+def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
+             rooms: bool = False) -> list[dict]:
     """--compare: print each pair's differences at equal SPL, over all episodes and (with
-    `by_sequence`) each sequence's; their rows for --json (``folder``: the sequence or
-    ``all``)."""
+    `by_sequence`) each sequence's (each task kind's); their rows for --json (``folder``: the
+    sequence or ``all``; ``ratio``: whether the row is A / B instead of A - B)."""
     from dataclasses import asdict
 
     from ..offline.navigate.curves import compare_curves, format_differences
@@ -126,12 +177,18 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False) -
     rows = []
     for a, b in pairs:
         for folder, mine in groups:
-            diffs = [d for metric in ("within_0.5", "within_1.2")
-                     for d in compare_curves(mine, a, b, metric)]
             where = "" if folder == "all" else f", {folder} only"
+            diffs = [d for metric in (ROOM_COMPARED if rooms else CROWD_COMPARED)
+                     for d in compare_curves(mine, a, b, metric)]
             print(f"\n{a} minus {b} at equal SPL{where}, percentage points [paired bootstrap "
                   "95 % interval]:\n" + format_differences(diffs))
-            rows.extend(asdict(d) | {"folder": folder} for d in diffs)
+            rows.extend(asdict(d) | {"folder": folder, "ratio": False} for d in diffs)
+            if rooms and folder in ("all", "people", "object"):
+                ratios = [d for metric in ROOM_RATIOS
+                          for d in compare_curves(mine, a, b, metric, ratio=True)]
+                print(f"\n{a} / {b} at equal SPL{where} [paired bootstrap 95 % interval]:\n"
+                      + format_differences(ratios, ratio=True))
+                rows.extend(asdict(d) | {"folder": folder, "ratio": True} for d in ratios)
     return rows
 
 
@@ -144,27 +201,52 @@ def _simulate(args: argparse.Namespace) -> dict | None:
     except ModuleNotFoundError:
         print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
         return None
-    from ..offline.navigate.layers import Layer
-    from ..offline.navigate.run import BenchSettings, run_benchmark
+    from ..offline.navigate.layers import DEFAULT_LAYERS, Layer
 
-    if not args.data:
-        raise ValueError("--data is needed (or --from a saved result)")
-    from ..offline.navigate.simulate import SimSettings
-
-    layers = [Layer.parse(s) for s in args.layer]
+    if not (args.data or args.scenes):
+        raise ValueError("--data (crowds) or --scenes (rooms) is needed (or --from a saved "
+                         "result)")
+    specs = args.layer or list(ROOM_LAYERS if args.scenes else DEFAULT_LAYERS)
+    layers = [Layer.parse(s) for s in specs]
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
     shard = parse_shard(args.shard)
+    jobs = args.jobs if args.jobs is not None else len(os.sched_getaffinity(0))
+    if jobs < 1:
+        raise ValueError("--jobs must be at least 1")
     names = [layer.name for layer in layers]
-    sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
-    result = run_benchmark(args.data, layers, args.factors,
-                           BenchSettings(sim=sim, episodes=args.episodes, shard=shard,
-                                         rest=args.rest),
-                           lambda done, total, records: _progress(args, names, shard, done,
-                                                                  total, records),
-                           keep=args.figure_episode)
+    if args.scenes:
+        result = _rooms(args, layers, shard, jobs, names)
+    else:
+        result = _crowds(args, layers, shard, jobs, names)
     result["partial"] = False
     return result
+
+
+def _crowds(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs: int,
+            names: list[str]) -> dict:
+    from ..offline.navigate.run import BenchSettings, run_benchmark
+    from ..offline.navigate.simulate import SimSettings
+
+    sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
+    return run_benchmark(args.data, layers, args.factors,
+                         BenchSettings(sim=sim, episodes=args.episodes, shard=shard,
+                                       rest=args.rest),
+                         lambda done, total, records: _progress(args, names, shard, done,
+                                                                records),
+                         keep=args.figure_episode, jobs=jobs)
+
+
+def _rooms(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs: int,
+           names: list[str]) -> dict:
+    from ..offline.navigate.room_run import RoomBench, TaskSettings, run_rooms
+
+    sim = TaskSettings(rate_hz=args.rate_hz or TaskSettings.rate_hz)
+    return run_rooms(args.scenes, layers, args.factors,
+                     RoomBench(sim=sim, tasks=args.episodes, shard=shard, rest=args.rest),
+                     jobs, lambda records, done, total: _progress(args, names, shard, done,
+                                                                  records),
+                     keep=args.figure_episode)
 
 
 def _through_ros(args: argparse.Namespace) -> dict | None:
@@ -225,25 +307,36 @@ def _load(paths: list[str]) -> dict:
 
 
 def _progress(args: argparse.Namespace, names: list[str], shard: tuple[int, int], done: int,
-              total: int, records: list) -> None:
-    print(f"episode {done}/{total}", file=sys.stderr, flush=True)
+              records: list) -> None:
+    """After each episode: the partial --out (what has finished)."""
     if args.out:
+        source = {"scenes": args.scenes} if args.scenes else {"data": args.data}
         with open(args.out, "w", encoding="utf-8") as f:
-            f.write(json.dumps({"partial": True, "data": args.data, "episodes": done,
-                                "layers": names, "factors": args.factors,
-                                "shard": list(shard), "records": records}) + "\n")
+            f.write(json.dumps({"partial": True, **source, "episodes": done, "layers": names,
+                                "factors": args.factors, "shard": list(shard),
+                                "records": records}) + "\n")
 
 
 def _draw(args: argparse.Namespace, result: dict) -> None:
-    from ..offline.navigate.episodes import EpisodeRule
-    from ..offline.navigate.figure import draw_episode
-    from ..offline.navigate.run import load
-
     kept = result.get("kept")
     if not kept:
         raise ValueError("--figure: the result keeps no episode's paths (a partial one, or "
                          f"--figure-episode past its {result['episodes']} episodes)")
-    rule = EpisodeRule(**result["settings"]["rule"])
-    crowds, _ = load(args.data or result["data"], rule)
-    draw_episode(kept, crowds[kept["episode"]["folder"]], result["factors"][0], args.figure)
+    if is_rooms(result):
+        from ..core.scene import read_socnav1
+        from ..offline.navigate.figure import draw_room_task
+
+        ident = kept["task"]["task"].split("/")[0]
+        scene = next(ls.scene for ls in read_socnav1(args.scenes or result["scenes"])
+                     if ls.identifier == ident)
+        draw_room_task(kept, scene, result["factors"][0], args.figure)
+    else:
+        from ..offline.navigate.episodes import EpisodeRule
+        from ..offline.navigate.figure import draw_episode
+        from ..offline.navigate.run import load
+
+        rule = EpisodeRule(**result["settings"]["rule"])
+        crowds, _ = load(args.data or result["data"], rule)
+        draw_episode(kept, crowds[kept["episode"]["folder"]], result["factors"][0],
+                     args.figure)
     print(f"wrote {args.figure}")

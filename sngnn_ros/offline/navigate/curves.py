@@ -78,9 +78,10 @@ def curve_at(x: NDArray[np.float64], y: NDArray[np.float64], level: float) -> fl
 
 
 def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: str,
-                   levels: Sequence[float] | None = None, samples: int = 1000, seed: int = 0
-                   ) -> list[CurveDifference]:
-    """`metric` of `a` minus `b` at equal SPL over the episodes both ran (module doc).
+                   levels: Sequence[float] | None = None, samples: int = 1000, seed: int = 0,
+                   ratio: bool = False) -> list[CurveDifference]:
+    """`metric` of `a` minus `b` (with `ratio`: `a` over `b`) at equal SPL over the episodes
+    both ran (module doc).
 
     `levels`: the SPL levels (default: 0.05 apart, within the range both curves cover in
     the full sample)."""
@@ -104,10 +105,17 @@ def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: st
     rng = np.random.default_rng(seed)
     resampled = [curves(pick) for pick in rng.integers(0, len(common),
                                                        size=(samples, len(common)))]
+
+    def between(c: tuple[NDArray[np.float64], ...]) -> float:
+        ya, yb = curve_at(c[0], c[1], level), curve_at(c[2], c[3], level)
+        if not ratio:
+            return ya - yb
+        return ya / yb if yb > 0 else math.nan
+
     out = []
     for level in levels:
-        mean = curve_at(full[0], full[1], level) - curve_at(full[2], full[3], level)
-        boot = [curve_at(c[0], c[1], level) - curve_at(c[2], c[3], level) for c in resampled]
+        mean = between(full)
+        boot = [between(c) for c in resampled]
         finite = np.asarray(boot)[np.isfinite(boot)]
         low, high = (np.percentile(finite, [2.5, 97.5]) if len(finite) > 0.95 * samples
                      else (math.nan, math.nan))  # the level falls off too many resamples
@@ -115,10 +123,10 @@ def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: st
     return out
 
 
-def format_differences(diffs: Sequence[CurveDifference]) -> str:
+def format_differences(diffs: Sequence[CurveDifference], ratio: bool = False) -> str:
     """A markdown table: one row per metric, one column per SPL level, in percentage
-    points; ``<`` marks an interval wholly below zero (a lower metric: a better curve), ``>``
-    one wholly above."""
+    points (with `ratio`: ratios); ``<`` marks an interval wholly below zero (1 for a ratio:
+    a lower metric, a better curve), ``>`` one wholly above."""
     levels = sorted({d.level for d in diffs})
     head = "| metric | " + " | ".join(f"SPL {v:.2f}" for v in levels) + " |"
     lines = [head, "|" + " --- |" * (len(levels) + 1)]
@@ -129,6 +137,13 @@ def format_differences(diffs: Sequence[CurveDifference]) -> str:
             d = at.get(v)
             if d is None or not math.isfinite(d.mean):
                 cells.append("")
+                continue
+            if ratio:
+                if not math.isfinite(d.low):
+                    cells.append(f"{d.mean:.2f} [end]")
+                    continue
+                mark = "<" if d.high < 1 else ">" if d.low > 1 else ""
+                cells.append(f"{mark}{d.mean:.2f} [{d.low:.2f}, {d.high:.2f}]")
                 continue
             if not math.isfinite(d.low):  # the curve's end: off it in many resamples
                 cells.append(f"{100 * d.mean:+.1f} [end]")

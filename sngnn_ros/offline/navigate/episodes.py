@@ -107,8 +107,11 @@ class Episode:
         return crowd.xy[self.walker, self.start:self.start + self.steps + 1]
 
 
-def record_key(record: dict[str, Any]) -> tuple[str, int, int]:
-    """The episode a record of `sngnn navigate` is of: its (folder, person, start)."""
+def record_key(record: dict[str, Any]) -> tuple[Any, ...]:
+    """The episode a record of `sngnn navigate` is of: its (folder, person, start), or for a
+    room task (`tasks.RoomTask.key`) its (kind, task)."""
+    if "task" in record:
+        return record["folder"], record["task"]
     return record["folder"], record["person"], record["start"]
 
 

@@ -4,15 +4,22 @@ A `Layer` is one of:
 
 - ``none``: no social layer (only people's bodies are obstacles, in the planner);
 - ``gat``: the shipped network (or ``PATH.pt``, any checkpoint);
-- ``proxemics``: the fitted Gaussian personal spaces (`sngnn_ros.core.proxemics`),
-  what users of Gaussian people layers get;
+- ``proxemics``: the fitted Gaussian personal spaces with their interaction terms
+  (`sngnn_ros.core.proxemics`: a cost along the segment between interacting parties,
+  the interaction-aware kind of Vega 2019 / social_nav2);
+- ``gaussian``: the same personal spaces with the interaction terms off: what the common
+  people layers give;
 
 each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
 default 1.2 s) or without it (horizon 0), with ``^K`` for the node's
 ``cost_exponent`` K (cost ``100 (1 - compliance) ** K``; default 1), e.g.
 ``gat+motion^2``, and last with ``{NAME=VALUE,...}`` for other parameters of the
 node, e.g. ``gat+motion{nearest_people=4}`` (values as JSON, checked as the node
-checks them). `SocialMap` makes the map of one
+checks them); there ``links=given|inferred|none`` says what the layer is told of who
+interacts where the data has links (SocNav1 scenes): their links on the node's
+``interactions`` input (``given``, the default), none so that the node infers them from
+the geometry (``inferred``: what a tracker gives), or none at all (``none``: the node's
+``infer_interactions`` off). `SocialMap` makes the map of one
 layer with the estimator's own code, without ROS: `SceneInputs` given the
 tracked people (with their velocities, as people_msgs carries them), the
 room and the robot's pose, then `Estimation.make_map` with an in-process
@@ -39,15 +46,26 @@ from ...core.scene import Entity, Scene
 from ...estimator.estimation import Estimation, published
 from ...estimator.health import MapStats
 from ...estimator.node_config import EstimatorConfig, validate
-from ...estimator.pipeline import PEOPLE, ROBOT, ROOM, SceneInputs, Stamped
+from ...estimator.pipeline import (
+    INTERACTIONS,
+    OBJECTS,
+    PEOPLE,
+    ROBOT,
+    ROOM,
+    InteractionRef,
+    SceneInputs,
+    Stamped,
+)
 from ...estimator.scorer import MapJob, MapResult
 
 __all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap", "layer_config"]
 
 DEFAULT_LAYERS = ("none", "proxemics+motion", "gat", "gat+motion")
+MODELS = ("none", "proxemics", "gaussian", "gat")  # and a checkpoint .pt
 MOTION = "+motion"
 #: what a layer's name sets (+motion, ^K) or the benchmark does (the network in process)
 OWN_PARAMS = ("motion_horizon_s", "cost_exponent", "inference_process")
+LINKS = ("given", "inferred", "none")  # the layer's {links=...}: what it is told of who interacts
 FRAME = "map"
 
 
@@ -60,10 +78,13 @@ class Layer:
     motion: bool
     exponent: float = 1.0  # the node's cost_exponent
     params: tuple[tuple[str, Any], ...] = ()  # other parameters of the node, {NAME=VALUE}
+    links: str = "given"  # {links=...} (module docstring)
 
     @classmethod
     def parse(cls, spec: str) -> Layer:
         head, params = _params(spec)
+        links = dict(params).pop("links", "given")
+        params = tuple((k, v) for k, v in params if k != "links")
         base, _, power = head.partition("^")
         exponent = _exponent(spec, power) if power else 1.0
         if (power or params) and base == "none":
@@ -73,10 +94,13 @@ class Layer:
             raise ValueError(f"layer {spec!r}: name a model (none, proxemics, gat or a .pt)")
         if model == "none" and model != head:
             raise ValueError("layer 'none+motion': no social layer has no motion to predict")
-        if model not in ("none", "proxemics", "gat") and not model.endswith(".pt"):
-            raise ValueError(f"layer {spec!r}: none, proxemics, gat or a checkpoint .pt, "
-                             "each with +motion or without")
-        return cls(spec, model, base.endswith(MOTION), exponent, params)
+        if model not in MODELS and not model.endswith(".pt"):
+            raise ValueError(f"layer {spec!r}: none, proxemics, gat, gaussian or a checkpoint "
+                             ".pt, each with +motion or without")
+        if model in ("proxemics", "gaussian") and links == "none":
+            raise ValueError(f"layer {spec!r}: links=none is for the network (the node's "
+                             "infer_interactions off)")
+        return cls(spec, model, base.endswith(MOTION), exponent, params, links)
 
 
 def _params(spec: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
@@ -95,11 +119,17 @@ def _params(spec: str) -> tuple[str, tuple[tuple[str, Any], ...]]:
         if name in OWN_PARAMS:
             raise ValueError(f"layer {spec!r}: {name} is set by the layer's name "
                              "(+motion, ^K) or by the benchmark")
+        if name == "links":
+            if text not in LINKS:
+                raise ValueError(f"layer {spec!r}: links={text} is not one of "
+                                 f"{', '.join(LINKS)}")
+            params[name] = text
+            continue
         try:
             params[name] = json.loads(text)
         except json.JSONDecodeError:
             params[name] = text
-    reason = validate(params)
+    reason = validate({k: v for k, v in params.items() if k != "links"})
     if reason:
         raise ValueError(f"layer {spec!r}: {reason}")
     return head, tuple(params.items())
@@ -155,14 +185,24 @@ class ProxemicsScorer:
         pass
 
 
+def _personal_spaces(model: str) -> ProxemicsModel:
+    """The fitted proxemics baseline; for ``gaussian`` with its interaction terms off."""
+    fitted = ProxemicsModel.load_default()
+    if model == "proxemics":
+        return fitted
+    return ProxemicsModel(replace(fitted.params, interaction_amplitude=0.0),
+                          {"what": "the fitted personal spaces, interaction terms off"})
+
+
 def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> EstimatorConfig:
     """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
     thread) with the layer's parameters, motion horizon and cost exponent, the network in
     this process."""
     base = replace(base if base is not None else EstimatorConfig(threads=1), **dict(layer.params))
     horizon = base.motion_horizon_s if layer.motion else 0.0
+    infer = base.infer_interactions and layer.links != "none"
     return replace(base, inference_process=False, motion_horizon_s=horizon,
-                   cost_exponent=layer.exponent)
+                   cost_exponent=layer.exponent, infer_interactions=infer)
 
 
 class SocialMap:
@@ -176,16 +216,21 @@ class SocialMap:
         self.inputs = SceneInputs(FRAME)
         self._est: Estimation | None = None
         if layer.model != "none":
-            path = str(default_model_path()) if layer.model in ("gat", "proxemics") \
-                else layer.model
-            factory = (lambda cfg: ProxemicsScorer()) if layer.model == "proxemics" else None
+            path = str(default_model_path()) if layer.model in MODELS else layer.model
+            factory = (lambda cfg: ProxemicsScorer(_personal_spaces(layer.model))) \
+                if layer.model in ("proxemics", "gaussian") else None
             self._est = Estimation(path, self.inputs, MapStats(), lambda: self.config,
                                    lambda: 0, lambda key, msg: None, lambda msg: None,
                                    scorer_factory=factory)
 
-    def start(self, room: NDArray[np.float64]) -> None:
-        """A new episode in `room` (M, 2) [m]."""
+    def start(self, room: NDArray[np.float64], objects: tuple[Entity, ...] = (),
+              links: tuple[InteractionRef, ...] | None = None) -> None:
+        """A new episode in `room` (M, 2) [m], with `objects` standing in it and, for a layer
+        that is given them (``links=given``), who interacts (`links`, by index)."""
         self.inputs.put(ROOM, Stamped(np.asarray(room, np.float64), FRAME, 0), now_ns=0)
+        self.inputs.put(OBJECTS, Stamped(tuple(objects), FRAME, 0), now_ns=0)
+        if links is not None and self.layer.links == "given":
+            self.inputs.put(INTERACTIONS, Stamped(tuple(links), FRAME, 0), now_ns=0)
 
     def costs(self, people: NDArray[np.float64], robot: tuple[float, float, float]
               ) -> tuple[GridGeometry, NDArray[np.int8]] | None:

@@ -31,8 +31,8 @@ from numpy.typing import NDArray
 from .episodes import Crowd, Episode
 from .simulate import Trajectory
 
-__all__ = ["CONTACT_M", "METRICS", "bootstrap_mean", "episode_metrics", "nearest_distances",
-           "segments_cross"]
+__all__ = ["CONTACT_M", "METRICS", "NEAR_M", "bootstrap_mean", "episode_metrics",
+           "motion_metrics", "nearest_distances", "segments_cross"]
 
 STALL_SPEED = 0.05  # [m/s] slower is stalled
 CONTACT_M = 0.45  # [m] robot radius 0.25 + person radius 0.2
@@ -85,7 +85,8 @@ def group_passes(traj: Trajectory, crowd: Crowd, walker: int) -> int:
     return count
 
 
-def _motion(xy: NDArray[np.float64], dt: float, length: float) -> tuple[float, float, float]:
+def motion_metrics(xy: NDArray[np.float64], dt: float,
+                   length: float) -> tuple[float, float, float]:
     """(stalled [s], heading changes [rad/m], mean jerk [m/s^3]) of positions at period dt."""
     step = np.diff(xy, axis=0)
     speed = np.hypot(*step.T) / dt
@@ -104,7 +105,7 @@ def episode_metrics(traj: Trajectory, ep: Episode, crowd: Crowd) -> dict[str, fl
     length = float(np.hypot(*np.diff(traj.xy, axis=0).T).sum())
     straight = math.dist(ep.start_xy, ep.goal_xy)
     near = nearest_distances(traj, crowd, ep.walker)
-    stalled, chc, jerk = _motion(traj.xy, dt, length)
+    stalled, chc, jerk = motion_metrics(traj.xy, dt, length)
     ok = float(traj.reached)
     return {
         "success": ok, "timeout": 1.0 - ok,

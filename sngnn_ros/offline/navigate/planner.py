@@ -78,12 +78,16 @@ def social_layer(plan: GridGeometry, window: GridGeometry | None,
 
 
 def cell_costs(plan: GridGeometry, social: NDArray[np.uint8], people: NDArray[np.float64],
-               settings: PlannerSettings) -> NDArray[np.float64]:
+               settings: PlannerSettings, blocked: NDArray[np.bool_] | None = None
+               ) -> NDArray[np.float64]:
     """(height, width) cost of each cell: neutral + factor · c / 252; inf where lethal (a Nav2
-    cost of 253 or more, or within `lethal_radius` of a person at (M, 2+) [m])."""
+    cost of 253 or more, within `lethal_radius` of a person at (M, 2+) [m], or `blocked`:
+    walls and objects)."""
     costs = settings.neutral + settings.factor * np.minimum(social, MAX_NON_OBSTACLE) \
         / MAX_NON_OBSTACLE
     costs[social > MAX_NON_OBSTACLE] = np.inf
+    if blocked is not None:
+        costs[blocked] = np.inf
     res, r = plan.resolution, settings.lethal_radius
     reach = int(math.ceil(r / res)) + 1
     for x, y in np.asarray(people, np.float64)[:, :2]:

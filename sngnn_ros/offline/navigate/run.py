@@ -28,6 +28,7 @@ from .episodes import (
 from .layers import Layer, SocialMap
 from .metrics import METRICS, bootstrap_mean, episode_metrics
 from .planner import PlannerSettings
+from .pool import run_items
 from .simulate import SimSettings, simulate, walker_trajectory
 
 __all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
@@ -82,48 +83,71 @@ def select(data: str | Path, settings: BenchSettings
 
 def _episode(ep: Episode, crowd: Crowd, maps: Sequence[SocialMap], factors: Sequence[float],
              settings: BenchSettings) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """The records of one episode (the walker's first) and its paths (key 'LAYER@W')."""
+    """The records of one episode (the walker's first; a layer without a map once: its path
+    is the same at every factor) and its paths (key 'LAYER@W')."""
     key = ep.key()
     walk = walker_trajectory(ep, crowd, settings.sim)
     records = [key | {"layer": WALKER, "factor": None} | episode_metrics(walk, ep, crowd)]
     paths = {WALKER: walk.xy.tolist()}
     for social in maps:
-        for w in factors:
+        once = getattr(social.layer, "model", "") == "none"
+        for w in factors[:1] if once else factors:
             traj = simulate(ep, crowd, social, replace(settings.planner, factor=w), settings.sim)
-            records.append(key | {"layer": social.layer.name, "factor": w}
-                           | episode_metrics(traj, ep, crowd))
-            paths[f"{social.layer.name}@{w:g}"] = traj.xy.tolist()
+            metrics = episode_metrics(traj, ep, crowd)
+            for v in factors if once else (w,):
+                records.append(key | {"layer": social.layer.name, "factor": v} | metrics)
+                paths[f"{social.layer.name}@{v:g}"] = traj.xy.tolist()
     return records, {"episode": asdict(ep), "paths": paths}
+
+
+class _Context:
+    """A worker's crowds (by sequence) and maps (the layers', then any made ones)."""
+
+    def __init__(self, data: str, rule: EpisodeRule, layers: Sequence[str],
+                 made: Sequence[SocialMap] = ()) -> None:
+        self.crowds = {folder.name: crowd_of(read_obsmat(folder / OBSMAT),
+                                             read_groups(folder / "groups.txt"),
+                                             rule.annotation_s) for folder in folders(data)}
+        self.maps = [SocialMap(Layer.parse(spec)) for spec in layers] + list(made)
+
+    def close(self) -> None:
+        for social in self.maps:
+            social.close()
+
+
+def _drive(context: _Context, job: tuple[Episode, Sequence[float], BenchSettings]
+           ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    ep, factors, settings = job
+    return _episode(ep, context.crowds[ep.folder], context.maps, factors, settings)
 
 
 def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[float],
                   settings: BenchSettings = BenchSettings(),
                   progress: Callable[[int, int, list[dict[str, Any]]], None] | None = None,
-                  keep: int = 0, maps: Sequence[SocialMap] = ()) -> dict[str, Any]:
+                  keep: int = 0, maps: Sequence[SocialMap] = (), jobs: int = 1,
+                  quiet: bool = False) -> dict[str, Any]:
     """One record per (episode, layer, factor) and one per episode for the walker; the paths
     of episode number `keep` (for `figure.draw_episode`). `progress(done, total, records)`
     after each episode. `maps`: made maps to run after the layers' (anything with
-    `SocialMap`'s layer.name, start, costs and close, e.g. a diagnostic's), closed here."""
-    crowds, all_eps, eps = select(data, settings)
-    maps = [SocialMap(layer) for layer in layers] + list(maps)
-    records: list[dict[str, Any]] = []
-    kept: dict[str, Any] = {}
+    `SocialMap`'s layer.name, start, costs and close, e.g. a diagnostic's), closed here;
+    only in this process. `jobs`: processes (`pool.run_items`: the same records)."""
+    if maps and jobs > 1:
+        raise ValueError("made maps run in this process only: jobs 1")
+    _, all_eps, eps = select(data, settings)
     t0 = time.monotonic()
-    try:
-        for n, ep in enumerate(eps):
-            mine, paths = _episode(ep, crowds[ep.folder], maps, factors, settings)
-            records.extend(mine)
-            kept = paths if n == keep else kept
-            if progress is not None:
-                progress(n + 1, len(eps), records)
-    finally:
-        for social in maps:
-            social.close()
+
+    def report(done: dict[int, Any]) -> None:
+        if progress is not None:
+            progress(len(done), len(eps), [r for i in sorted(done) for r in done[i][0]])
+
+    out = run_items([(ep, tuple(factors), settings) for ep in eps], _Context,
+                    (str(data), settings.rule, [layer.name for layer in layers], tuple(maps)),
+                    _drive, jobs, report, quiet)
     return {"data": str(data), "settings": asdict(settings), "episodes_available": len(all_eps),
             "episodes": len(eps), "layers": [layer.name for layer in layers],
-            "factors": list(factors), "shard": list(settings.shard),
-            "seconds": time.monotonic() - t0, "records": records,
-            "kept": kept}
+            "factors": list(factors), "shard": list(settings.shard), "jobs": jobs,
+            "seconds": time.monotonic() - t0, "records": [r for mine, _ in out for r in mine],
+            "kept": out[keep][1] if 0 <= keep < len(out) else {}}
 
 
 def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -204,16 +228,17 @@ def _rows(records: Sequence[dict[str, Any]]) -> list[tuple[str, float | None]]:
     return [k for k in seen if k[0] != WALKER] + [k for k in seen if k[0] == WALKER]
 
 
-def summarise(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per (layer, factor), per sequence and overall ('all'): n and each metric's
-    (mean, low, high) over episodes (`bootstrap_mean`)."""
+def summarise(records: Sequence[dict[str, Any]],
+              metrics: Sequence[str] = METRICS) -> list[dict[str, Any]]:
+    """Per (layer, factor), per sequence (a room task's kind) and overall ('all'): n and each
+    metric's (mean, low, high) over episodes (`bootstrap_mean`)."""
     out = []
     for layer, factor in _rows(records):
         mine = [r for r in records if r["layer"] == layer and r["factor"] == factor]
         for folder in [*sorted({r["folder"] for r in mine}), "all"]:
             sel = [r for r in mine if folder in ("all", r["folder"])]
             out.append({"layer": layer, "factor": factor, "folder": folder, "n": len(sel),
-                        **{m: bootstrap_mean([r[m] for r in sel]) for m in METRICS}})
+                        **{m: bootstrap_mean([r[m] for r in sel]) for m in metrics}})
     return out
 
 
@@ -230,15 +255,16 @@ def _cell(value: tuple[float, float, float], scale: float) -> str:
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def format_table(summary: Sequence[dict[str, Any]], folder: str = "all") -> str:
+def format_table(summary: Sequence[dict[str, Any]], folder: str = "all",
+                 columns: Sequence[tuple[str, str, float]] = COLUMNS) -> str:
     """A Markdown table of `summary`'s rows for one sequence (or 'all'): mean [95 % CI]."""
-    head = ["layer", "factor", "n", *[c[1] for c in COLUMNS]]
+    head = ["layer", "factor", "n", *[c[1] for c in columns]]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for row in summary:
         if row["folder"] != folder:
             continue
         factor = "—" if row["factor"] is None else f"{row['factor']:g}"
         cells = [row["layer"], factor, str(row["n"]),
-                 *[_cell(row[key], scale) for key, _, scale in COLUMNS]]
+                 *[_cell(row[key], scale) for key, _, scale in columns]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -27,7 +27,7 @@ from .layers import SocialMap
 from .planner import PlannerSettings, cell_costs, plan_path, social_layer
 from .robot import RobotLimits, RobotState, drive
 
-__all__ = ["EpisodeRun", "SimSettings", "Trajectory", "room_of", "simulate",
+__all__ = ["Drive", "EpisodeRun", "SimSettings", "Trajectory", "room_of", "simulate",
            "walker_trajectory"]
 
 
@@ -67,24 +67,57 @@ def room_of(ep: Episode, sim: SimSettings) -> tuple[GridGeometry, NDArray[np.flo
     return GridGeometry(ox, oy, res, n, n), np.array([(ox, oy), (x1, oy), (x1, y1), (ox, y1)])
 
 
-class EpisodeRun:
-    """One episode's robot, period by period: what the in-process loop (`simulate`) and the
-    loop through ROS (`sngnn_ros.ros.navigate_replay`) share. Each period: `people` (the
-    crowd now, the walker left out), then `step` with the map to plan on."""
+class Drive:
+    """One robot's run, period by period, from `start` to `goal` [m] on the planning `grid`:
+    each period `step` plans on the map it is given (Nav2's reading, the people's bodies
+    and `blocked` cells impassable) from where the robot is and drives one period of
+    `dt` [s], from time `t0` [s], for at most `periods` periods (the timeout)."""
+
+    def __init__(self, grid: GridGeometry, start: tuple[float, float],
+                 goal: tuple[float, float], limits: RobotLimits, planner: PlannerSettings,
+                 dt: float, periods: int, t0: float = 0.0, goal_tolerance: float = 0.25,
+                 blocked: NDArray[np.bool_] | None = None) -> None:
+        self.grid, self.goal, self.limits, self.planner = grid, goal, limits, planner
+        self.dt, self.periods, self.goal_tolerance, self.blocked = dt, periods, \
+            goal_tolerance, blocked
+        (sx, sy), (gx, gy) = start, goal
+        self.state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
+        self.t = t0
+        self.times, self.xy = [self.t], [(sx, sy)]
+        self.reached = False
+
+    def step(self, made: tuple[GridGeometry, NDArray[np.int8]] | None,
+             people: NDArray[np.float64]) -> bool:
+        """Plan on `made` (the social map's grid and costs, None: no social layer) among
+        `people` from where the robot is, drive one period; True when the goal is reached."""
+        layer = social_layer(self.grid, *(made if made is not None else (None, None)))
+        costs = cell_costs(self.grid, layer, people, self.planner, self.blocked)
+        path = plan_path(self.grid, costs, (self.state.x, self.state.y), self.goal)
+        self.state = drive(self.state, path, self.goal, self.limits, self.dt)
+        self.t += self.dt
+        self.times.append(self.t)
+        self.xy.append((self.state.x, self.state.y))
+        self.reached = math.dist((self.state.x, self.state.y), self.goal) <= self.goal_tolerance
+        return self.reached
+
+    def trajectory(self) -> Trajectory:
+        return Trajectory(np.array(self.times), np.array(self.xy), self.reached)
+
+
+class EpisodeRun(Drive):
+    """One crowd episode's robot: what the in-process loop (`simulate`) and the loop through
+    ROS (`sngnn_ros.ros.navigate_replay`) share. Each period: `people` (the crowd now, the
+    walker left out), then `step` with the map to plan on."""
 
     def __init__(self, ep: Episode, crowd: Crowd, planner: PlannerSettings,
                  sim: SimSettings) -> None:
-        self.ep, self.crowd, self.planner, self.dt = ep, crowd, planner, sim.dt
-        self.grid, self.room = room_of(ep, sim)
-        self.limits = RobotLimits(max(ep.speed, sim.min_speed), sim.max_accel)
-        self.goal_tolerance = sim.goal_tolerance
-        (sx, sy), (gx, gy) = ep.start_xy, ep.goal_xy
-        self.state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
-        self.t = ep.start * crowd.dt
-        self.times, self.xy = [self.t], [(sx, sy)]
+        grid, self.room = room_of(ep, sim)
         #: the most periods the episode may last (the timeout)
-        self.periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / self.dt))
-        self.reached = False
+        periods = int(math.ceil(sim.timeout_factor * ep.steps * crowd.dt / sim.dt))
+        super().__init__(grid, ep.start_xy, ep.goal_xy,
+                         RobotLimits(max(ep.speed, sim.min_speed), sim.max_accel), planner,
+                         sim.dt, periods, ep.start * crowd.dt, sim.goal_tolerance)
+        self.ep, self.crowd = ep, crowd
 
     def present(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """The others now: their rows of the crowd (M,) and state (M, 5: x, y, vx, vy, yaw)."""
@@ -93,24 +126,6 @@ class EpisodeRun:
     def people(self) -> NDArray[np.float64]:
         """The others' state now (M, 5: x, y, vx, vy, yaw)."""
         return self.present()[1]
-
-    def step(self, made: tuple[GridGeometry, NDArray[np.int8]] | None,
-             people: NDArray[np.float64]) -> bool:
-        """Plan on `made` (the social map's grid and costs, None: no social layer) among
-        `people` from where the robot is, drive one period; True when the goal is reached."""
-        layer = social_layer(self.grid, *(made if made is not None else (None, None)))
-        path = plan_path(self.grid, cell_costs(self.grid, layer, people, self.planner),
-                         (self.state.x, self.state.y), self.ep.goal_xy)
-        self.state = drive(self.state, path, self.ep.goal_xy, self.limits, self.dt)
-        self.t += self.dt
-        self.times.append(self.t)
-        self.xy.append((self.state.x, self.state.y))
-        self.reached = math.dist((self.state.x, self.state.y),
-                                 self.ep.goal_xy) <= self.goal_tolerance
-        return self.reached
-
-    def trajectory(self) -> Trajectory:
-        return Trajectory(np.array(self.times), np.array(self.xy), self.reached)
 
 
 def simulate(ep: Episode, crowd: Crowd, social: SocialMap, planner: PlannerSettings,
