@@ -72,8 +72,9 @@ setup(
         # PostgreSQL driver the pinned SQLAlchemy uses for postgresql:// and
         # postgresql+psycopg:// storage URLs (workers on several machines)
         "search": ["optuna", "psycopg[binary]"],
-        # sngnn navigate (the closed-loop crowd benchmark's planner), never the node
-        "bench": ["scikit-image"],
+        # sngnn navigate (the closed-loop benchmarks' planner, the pool's progress bar),
+        # never the node
+        "bench": ["scikit-image", "tqdm"],
         # sngnn bag (recorded bags in, social costmaps out, without ROS), never the node
         "bag": ["rosbags==0.11.9", "tqdm"],
     },
