@@ -253,7 +253,7 @@ def _through_ros(args: argparse.Namespace) -> dict | None:
     """--ros: the replay through ROS, then the in-process run of the same episodes."""
     from .navigate_ros import replay
 
-    if len(args.layer) != 1 or args.layer == ["none"]:
+    if not args.layer or len(args.layer) != 1 or args.layer == ["none"]:
         raise ValueError("--ros: name one --layer: gat or a checkpoint .pt, with or "
                          "without +motion")
     from ..offline.navigate.layers import Layer

@@ -45,9 +45,9 @@ def replay(args: argparse.Namespace) -> dict[str, Any] | None:
     """The replay's result (`run_replay`); None when it failed (its message printed)."""
     from .navigate import parse_shard
 
-    spec = {"data": args.data, "layer": args.layer[0], "factors": args.factors,
-            "episodes": args.episodes, "shard": parse_shard(args.shard), "rest": args.rest,
-            "rate_hz": args.rate_hz}
+    spec = {"data": args.data, "scenes": args.scenes, "layer": args.layer[0],
+            "factors": args.factors, "episodes": args.episodes,
+            "shard": parse_shard(args.shard), "rest": args.rest, "rate_hz": args.rate_hz}
     env = overlay_env(args.people_msgs)
     with tempfile.TemporaryDirectory(prefix="sngnn_navigate_ros_") as tmp:
         out = Path(tmp) / "replay.json"
@@ -64,15 +64,23 @@ def replay(args: argparse.Namespace) -> dict[str, Any] | None:
 
 def report(result: dict[str, Any]) -> str:
     """The agreement tables (one per factor) and the map's latency of a --ros result."""
-    from ..offline.navigate.agreement import agreement, format_agreement, format_means
+    from ..offline.navigate.agreement import (
+        COMPARED,
+        ROOM_COMPARED,
+        agreement,
+        format_agreement,
+        format_means,
+    )
     from ..ros.navigate_replay import LATENCY_METRICS
+
+    compared = ROOM_COMPARED if "scenes" in result else COMPARED
 
     ros_layer = next(name for name in result["layers"] if name.endswith(" (ros)"))
     offline = ros_layer[:-len(" (ros)")]
     parts = [f"\nthrough ROS ({result['ros']['seconds']:.0f} s; the estimator with "
              + " ".join(result["ros"]["node_params"]) + "):"]
     for w in result["factors"]:
-        rows = agreement(result["records"], offline, ros_layer, w)
+        rows = agreement(result["records"], offline, ros_layer, w, compared)
         agree = sum(r["agree"] for r in rows)
         parts += [f"\nfactor {w:g}: in process vs through ROS, mean [bootstrap 95 %] over the "
                   f"same episodes; difference = ROS - in process, per episode; {agree} of "

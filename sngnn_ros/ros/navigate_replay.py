@@ -29,6 +29,14 @@ Per run, besides the benchmark's metrics: the maps received, their latency (rece
 minus ``header.stamp``, the stamp of the newest input they were made from: mean and p95,
 ms), the age of the map each period planned on (ms, and in periods), and the share of
 periods that started more than half a period late (an overloaded replay).
+
+Room tasks (`sngnn navigate --scenes --ros`, issue 44) go the same way with the inputs
+a room has: the people standing as rated as a geometry_msgs/PoseArray (so no tracks to
+time out between runs, and the links index them as the messages list them), the objects
+as a PoseArray on ``objects``, the room as a PolygonStamped (latched) and, for a layer
+with ``links=given``, the scene's links on ``interactions`` (std_msgs/Int32MultiArray),
+every period with one stamp; the node infers links for ``links=inferred`` and has
+``infer_interactions`` off for ``links=none``.
 """
 
 from __future__ import annotations
@@ -48,7 +56,7 @@ from ..offline.navigate.episodes import Crowd, Episode
 from ..offline.navigate.layers import Layer, layer_config
 from ..offline.navigate.metrics import episode_metrics
 from ..offline.navigate.run import BenchSettings, select
-from ..offline.navigate.simulate import EpisodeRun, SimSettings
+from ..offline.navigate.simulate import Drive, EpisodeRun, SimSettings
 from .spinning import spin_in_thread
 
 __all__ = ["LATENCY_METRICS", "ROS_SUFFIX", "ReplaySettings", "main", "node_params",
@@ -87,7 +95,8 @@ def _value(v: Any) -> str:
     return str(v)
 
 
-def node_params(layer: Layer, rate_hz: float, track_timeout_s: float) -> list[str]:
+def node_params(layer: Layer, rate_hz: float, track_timeout_s: float,
+                people_type: str = "people_msgs") -> list[str]:
     """'name:=value' of the estimator that makes `layer`'s maps as `SocialMap` does."""
     if layer.model in ("none", "proxemics"):
         raise ValueError(f"--ros: layer {layer.name!r} is not the estimator's network: "
@@ -97,7 +106,7 @@ def node_params(layer: Layer, rate_hz: float, track_timeout_s: float) -> list[st
     params = [f"{k}:={_value(cfg[k])}" for k in names]
     if layer.model != "gat":
         params.append(f"model_path:={layer.model}")
-    return params + [f"rate_hz:={_value(float(rate_hz))}", "people_type:=people_msgs",
+    return params + [f"rate_hz:={_value(float(rate_hz))}", f"people_type:={people_type}",
                      f"global_frame:={FRAME}", f"track_timeout_s:={_value(track_timeout_s)}"]
 
 
@@ -111,20 +120,30 @@ class Received:
 
 
 class Link:
-    """The replay's node: publishes people, the robot's pose and the room; receives the
+    """The replay's node: publishes people (people_msgs tracks, or with `rooms` a PoseArray
+    beside the objects and the links), the robot's pose and the room; receives the
     costmaps in a thread of its own (`latest`, `received`)."""
 
-    def __init__(self, namespace: str) -> None:
+    def __init__(self, namespace: str, rooms: bool = False) -> None:
         import rclpy
-        from geometry_msgs.msg import PolygonStamped, PoseStamped
+        from geometry_msgs.msg import PolygonStamped, PoseArray, PoseStamped
         from nav_msgs.msg import OccupancyGrid
+        from std_msgs.msg import Int32MultiArray
 
-        from ..msg_adapters.people import people_message_maker
         from .qos import LATCHED_QOS, MAP_QOS, STREAM_QOS
 
-        self.People, self._message = people_message_maker("sngnn navigate --ros")  # noqa: N815
         self.node = rclpy.create_node("sngnn_navigate_replay", namespace=namespace)
-        self._people = self.node.create_publisher(self.People, "people", STREAM_QOS)
+        if rooms:
+            self._people = self.node.create_publisher(PoseArray, "people", STREAM_QOS)
+            self._objects = self.node.create_publisher(PoseArray, "objects", STREAM_QOS)
+            self._links = self.node.create_publisher(Int32MultiArray, "interactions",
+                                                     STREAM_QOS)
+        else:
+            from ..msg_adapters.people import people_message_maker
+
+            self.People, self._message = people_message_maker(  # noqa: N815
+                "sngnn navigate --ros")
+            self._people = self.node.create_publisher(self.People, "people", STREAM_QOS)
         self._robot = self.node.create_publisher(PoseStamped, "robot_pose", STREAM_QOS)
         self._room = self.node.create_publisher(PolygonStamped, "room", LATCHED_QOS)
         self._lock = threading.Lock()
@@ -160,6 +179,25 @@ class Link:
         self._robot.publish(xyyaw_to_pose_stamped(*pose, FRAME, stamp))
         return stamp
 
+    def send_room_scene(self, world: Any, pose: tuple[float, float, float],
+                        links: bool) -> int:
+        """A room task's people (PoseArray), objects, links (with `links`) and the robot's
+        pose, one stamp (returned)."""
+        from ..msg_adapters import (
+            entities_to_pose_array,
+            interactions_to_msg,
+            xyyaw_to_pose_stamped,
+        )
+
+        stamp = time.time_ns()
+        scene = world.scene
+        self._people.publish(entities_to_pose_array(scene.humans, FRAME, stamp))
+        self._objects.publish(entities_to_pose_array(scene.objects, FRAME, stamp))
+        if links:
+            self._links.publish(interactions_to_msg(world.links()))
+        self._robot.publish(xyyaw_to_pose_stamped(*pose, FRAME, stamp))
+        return stamp
+
     def close(self) -> None:
         self._executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
@@ -172,24 +210,28 @@ def _publish_now(link: Link, run: EpisodeRun, tag: str) -> tuple[int, np.ndarray
     return link.send(names, people, run.state.pose), people
 
 
-def _preroll(link: Link, run: EpisodeRun, tag: str, after_ns: int, timeout_s: float) -> None:
+Publish = Callable[[], tuple[int, np.ndarray]]  # the inputs now, sent: (stamp, the people)
+
+
+def _preroll(link: Link, room: np.ndarray, publish: Publish, dt: float, tag: str,
+             after_ns: int, timeout_s: float) -> None:
     """Publish the run's first instant every period until a map made from it arrives:
     stamped with one of those messages' stamps (not the node's placeholder map, stamped
     with its own clock) and after `after_ns` (the previous run's tracks gone)."""
-    link.send_room(run.room)
+    link.send_room(room)
     sent: set[int] = set()
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        sent.add(_publish_now(link, run, tag)[0])
+        sent.add(publish()[0])
         got = link.latest()
         if got is not None and got.stamp_ns in sent and got.stamp_ns > after_ns:
             return
-        time.sleep(run.dt)
+        time.sleep(dt)
     raise RuntimeError(f"sngnn navigate --ros: no costmap from the estimator within "
                        f"{timeout_s:g} s (run {tag}); is it running? (--verbose shows its log)")
 
 
-def _drive(link: Link, run: EpisodeRun, tag: str) -> dict[str, float]:
+def _drive(link: Link, run: Drive, publish: Publish) -> dict[str, float]:
     """The run's periods in real time on the latest received map; the latency metrics."""
     dt_ns = int(round(run.dt * NS))
     first = len(link.received)
@@ -200,7 +242,7 @@ def _drive(link: Link, run: EpisodeRun, tag: str) -> dict[str, float]:
         if wait > 0:
             time.sleep(wait)
         late += wait < -0.5 * run.dt
-        last, people = _publish_now(link, run, tag)
+        last, people = publish()
         used = link.latest()
         assert used is not None  # the pre-roll received one
         ages.append(time.time_ns() - used.stamp_ns)
@@ -226,9 +268,13 @@ def _episode(link: Link, ep: Episode, crowd: Crowd, layer: Layer, factors: Seque
         tag = f"r{state['runs']}"
         state["runs"] += 1
         after = state["last_ns"] + int(replay.track_timeout_s * NS) + int(run.dt * NS)
-        _preroll(link, run, tag, after,
+
+        def publish(run: EpisodeRun = run, tag: str = tag) -> tuple[int, np.ndarray]:
+            return _publish_now(link, run, tag)
+
+        _preroll(link, run.room, publish, run.dt, tag, after,
                  replay.map_timeout_s if state["runs"] > 1 else replay.start_timeout_s)
-        latency = _drive(link, run, tag)
+        latency = _drive(link, run, publish)
         state["last_ns"] = int(latency.pop("_last_ns"))
         records.append(ep.key() | {"layer": layer.name + ROS_SUFFIX, "factor": w}
                        | episode_metrics(run.trajectory(), ep, crowd) | latency)
@@ -283,9 +329,71 @@ def run_replay(data: str, layer: Layer, factors: Sequence[float],
             "records": records, "kept": {}}
 
 
+def _task(link: Link, task: Any, layer: Layer, factors: Sequence[float], bench: Any,
+          replay: ReplaySettings, state: dict[str, Any]) -> list[dict[str, Any]]:
+    """The records of one room task through ROS, a run per factor."""
+    from ..offline.navigate.room_metrics import task_metrics
+    from ..offline.navigate.room_run import task_run
+    from ..offline.navigate.rooms import RoomWorld
+
+    world = RoomWorld(task.scene, bench.world)
+    records = []
+    for w in factors:
+        run = task_run(task, world, replace(bench.planner, factor=w), bench.sim)
+        tag = f"r{state['runs']}"
+        state["runs"] += 1
+
+        def publish(run: Drive = run) -> tuple[int, np.ndarray]:
+            stamp = link.send_room_scene(world, run.state.pose, layer.links == "given")
+            return stamp, np.zeros((0, 5))  # the bodies are in world.blocked
+
+        _preroll(link, task.scene.room, publish, run.dt, tag, state["last_ns"],
+                 replay.map_timeout_s if state["runs"] > 1 else replay.start_timeout_s)
+        latency = _drive(link, run, publish)
+        state["last_ns"] = int(latency.pop("_last_ns"))
+        records.append(task.key() | {"layer": layer.name + ROS_SUFFIX, "factor": w}
+                       | task_metrics(run.trajectory(), task, world) | latency)
+    return records
+
+
+def run_room_replay(scenes: str, layer: Layer, factors: Sequence[float], bench: Any,
+                    replay: ReplaySettings = ReplaySettings(),
+                    progress: Callable[[int, int, list[dict[str, Any]]], None] | None = None
+                    ) -> dict[str, Any]:
+    """`room_run.run_rooms`'s result for `layer` through the estimator over DDS (module
+    docstring): the same tasks (`bench.tasks`, `bench.shard`)."""
+    import rclpy
+
+    from ..offline.navigate.room_run import select_tasks
+    from .soak import estimator_process, isolation
+
+    params = node_params(layer, bench.sim.rate_hz, replay.track_timeout_s, "pose_array")
+    every, tasks = select_tasks(scenes, bench)
+    namespace, env = isolation("sngnn_navigate")
+    records: list[dict[str, Any]] = []
+    state = {"runs": 0, "last_ns": 0}
+    t0 = time.monotonic()
+    with estimator_process(params, namespace, env, verbose=replay.verbose):
+        rclpy.init(args=[])
+        link = Link(namespace, rooms=True)
+        try:
+            for n, task in enumerate(tasks):
+                records += _task(link, task, layer, factors, bench, replay, state)
+                if progress is not None:
+                    progress(n + 1, len(tasks), records)
+        finally:
+            link.close()
+            rclpy.try_shutdown()
+    return {"scenes": str(scenes), "settings": asdict(bench), "replay": asdict(replay),
+            "node_params": params, "tasks_available": len(every), "tasks": len(tasks),
+            "episodes": len(tasks), "layers": [layer.name + ROS_SUFFIX],
+            "factors": list(factors), "shard": list(bench.shard),
+            "seconds": time.monotonic() - t0, "records": records, "kept": {}}
+
+
 @dataclass(frozen=True)
 class _Args:
-    data: str
+    data: str | None
     layer: str
     factors: list[float] = field(default_factory=lambda: [3.0])
     episodes: int = 0
@@ -293,6 +401,7 @@ class _Args:
     rest: bool = False
     rate_hz: float = 10.0
     verbose: bool = False
+    scenes: str | None = None  # room tasks instead of the crowd's episodes
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -303,15 +412,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("usage: python -m sngnn_ros.ros.navigate_replay ARGS_JSON OUT", file=sys.stderr)
         return 2
     a = _Args(**json.loads(argv[0]))
-    settings = BenchSettings(sim=SimSettings(rate_hz=a.rate_hz), episodes=a.episodes,
-                             shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
 
     def progress(done: int, total: int, records: list[dict[str, Any]]) -> None:
         print(f"ros: episode {done}/{total}", file=sys.stderr, flush=True)
 
     try:
-        result = run_replay(a.data, Layer.parse(a.layer), a.factors, settings,
-                            ReplaySettings(verbose=a.verbose), progress=progress)
+        if a.scenes:
+            from ..offline.navigate.room_run import RoomBench, TaskSettings
+
+            bench = RoomBench(sim=TaskSettings(rate_hz=a.rate_hz), tasks=a.episodes,
+                              shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
+            result = run_room_replay(a.scenes, Layer.parse(a.layer), a.factors, bench,
+                                     ReplaySettings(verbose=a.verbose), progress=progress)
+        else:
+            settings = BenchSettings(sim=SimSettings(rate_hz=a.rate_hz), episodes=a.episodes,
+                                     shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
+            result = run_replay(a.data, Layer.parse(a.layer), a.factors, settings,
+                                ReplaySettings(verbose=a.verbose), progress=progress)
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"sngnn navigate --ros: {exc}", file=sys.stderr)
         return 2

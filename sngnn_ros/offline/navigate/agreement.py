@@ -19,12 +19,17 @@ import numpy as np
 from .episodes import record_key
 from .metrics import bootstrap_mean
 
-__all__ = ["COMPARED", "agreement", "format_agreement", "format_means"]
+__all__ = ["COMPARED", "ROOM_COMPARED", "agreement", "format_agreement", "format_means"]
 
 #: the metrics compared (success as a share; time to goal over the runs both reached)
 COMPARED = ("success", "time_to_goal", "path_length", "spl", "stalled_s", "min_dist",
             "within_0.5", "within_1.2", "group_passes", "jerk")
-_PERCENT = {"success", "within_0.5", "within_1.2"}
+#: the same for room tasks: the crossings and the o-space instead of group passes
+ROOM_COMPARED = ("success", "time_to_goal", "path_length", "spl", "stalled_s", "min_dist",
+                 "within_0.5", "within_1.2", "crosses", "crosses_people", "crosses_object",
+                 "o_space", "jerk")
+_PERCENT = {"success", "within_0.5", "within_1.2", "crosses", "crosses_people",
+            "crosses_object", "o_space"}
 
 
 def _by_episode(records: Sequence[dict[str, Any]], layer: str, factor: float
