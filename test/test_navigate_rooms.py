@@ -234,3 +234,13 @@ def living(group: int) -> list[str]:
         if int(fields[2]) == group and fields[0] != "Z":
             out.append(name)
     return out
+
+
+def test_a_comparison_is_read_over_the_spl_range_a_layer_covers_between_two_factors():
+    from sngnn_ros.offline.navigate.curves import levels_between
+
+    rng = np.random.default_rng(1)
+    records = _ratio_records(rng, 200, 0.5)  # 'a' at SPL 0.98 / 0.9 / 0.8 / 0.7 over W
+    assert levels_between(records, "a", 3.0, 8.0) == [0.8, 0.85, 0.9]
+    with pytest.raises(ValueError, match="no run at factor 5"):
+        levels_between(records, "a", 3.0, 5.0)

@@ -68,6 +68,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "paired over the episodes both ran; may repeat")
     p.add_argument("--by-sequence", action="store_true", help="with --compare: also each "
                    "sequence's episodes (each kind of room task) on their own")
+    p.add_argument("--spl-between", nargs=2, type=float, metavar=("W1", "W2"),
+                   help="with --compare: only the SPL levels layer B's curve covers between "
+                   "its cost factors W1 and W2 (e.g. 3 8)")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -125,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
     for folder in dict.fromkeys(row["folder"] for row in summary):
         print(f"\n{folder}:\n" + _table(summary, folder, rooms, format_table))
     if args.compare:
-        result["compare"] = _compare(result["records"], args.compare, args.by_sequence, rooms)
+        result["compare"] = _compare(result["records"], args.compare, args.by_sequence, rooms,
+                                     args.spl_between)
     if "ros" in result:
         from .navigate_ros import report
 
@@ -162,13 +166,14 @@ ROOM_RATIOS = ("crosses", "crosses_people", "crosses_object")
 
 
 def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
-             rooms: bool = False) -> list[dict]:
+             rooms: bool = False, between: list[float] | None = None) -> list[dict]:
     """--compare: print each pair's differences at equal SPL, over all episodes and (with
     `by_sequence`) each sequence's (each task kind's); their rows for --json (``folder``: the
-    sequence or ``all``; ``ratio``: whether the row is A / B instead of A - B)."""
+    sequence or ``all``; ``ratio``: whether the row is A / B instead of A - B). `between`:
+    only the levels B covers between those two factors (`curves.levels_between`)."""
     from dataclasses import asdict
 
-    from ..offline.navigate.curves import compare_curves, format_differences
+    from ..offline.navigate.curves import compare_curves, format_differences, levels_between
 
     groups = [("all", records)]
     if by_sequence:
@@ -178,14 +183,15 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
     for a, b in pairs:
         for folder, mine in groups:
             where = "" if folder == "all" else f", {folder} only"
+            levels = levels_between(mine, b, *between) if between else None
             diffs = [d for metric in (ROOM_COMPARED if rooms else CROWD_COMPARED)
-                     for d in compare_curves(mine, a, b, metric)]
+                     for d in compare_curves(mine, a, b, metric, levels)]
             print(f"\n{a} minus {b} at equal SPL{where}, percentage points [paired bootstrap "
                   "95 % interval]:\n" + format_differences(diffs))
             rows.extend(asdict(d) | {"folder": folder, "ratio": False} for d in diffs)
             if rooms and folder in ("all", "people", "object"):
                 ratios = [d for metric in ROOM_RATIOS
-                          for d in compare_curves(mine, a, b, metric, ratio=True)]
+                          for d in compare_curves(mine, a, b, metric, levels, ratio=True)]
                 print(f"\n{a} / {b} at equal SPL{where} [paired bootstrap 95 % interval]:\n"
                       + format_differences(ratios, ratio=True))
                 rows.extend(asdict(d) | {"folder": folder, "ratio": True} for d in ratios)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from .episodes import record_key
 
 __all__ = ["CurveDifference", "compare_curves", "curve_at", "format_differences",
-           "paired_table"]
+           "levels_between", "paired_table"]
 
 AXIS = "spl"
 
@@ -121,6 +121,20 @@ def compare_curves(records: Sequence[dict[str, Any]], a: str, b: str, metric: st
                      else (math.nan, math.nan))  # the level falls off too many resamples
         out.append(CurveDifference(a, b, metric, float(level), mean, float(low), float(high)))
     return out
+
+
+def levels_between(records: Sequence[dict[str, Any]], layer: str, w1: float, w2: float,
+                   step: float = 0.05) -> list[float]:
+    """The SPL levels `step` apart that `layer`'s mean curve covers between its cost factors
+    `w1` and `w2` (the range a comparison is read over, e.g. the people-only Gaussian's
+    between W = 3 and W = 8)."""
+    _, factors, axis, _ = paired_table(records, layer, AXIS)
+    missing = [w for w in (w1, w2) if w not in factors]
+    if missing:
+        raise ValueError(f"layer {layer!r} has no run at factor {missing[0]:g}")
+    means = np.nanmean(axis, axis=0)
+    lo, hi = sorted(float(means[factors.index(w)]) for w in (w1, w2))
+    return [float(v) for v in np.round(np.arange(0.0, 1.0001, step), 2) if lo <= v <= hi]
 
 
 def format_differences(diffs: Sequence[CurveDifference], ratio: bool = False) -> str:
