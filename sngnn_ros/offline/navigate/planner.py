@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from ...core.costmap import GridGeometry
 
 __all__ = ["LETHAL", "MAX_NON_OBSTACLE", "NEEDS_SKIMAGE", "PlannerSettings", "cell_costs",
-           "nav2_cost", "plan_path", "social_layer"]
+           "nav2_cost", "nearest_passable", "plan_path", "social_layer"]
 
 LETHAL = 254  # nav2_costmap_2d::LETHAL_OBSTACLE
 MAX_NON_OBSTACLE = 252  # nav2_costmap_2d::MAX_NON_OBSTACLE
@@ -119,3 +119,27 @@ def plan_path(plan: GridGeometry, costs: NDArray[np.float64], start: tuple[float
     cells = np.asarray(mcp.traceback(b), dtype=np.float64)  # (L, 2) row, col
     return np.column_stack([plan.origin_x + (cells[:, 1] + 0.5) * plan.resolution,
                             plan.origin_y + (cells[:, 0] + 0.5) * plan.resolution])
+
+
+def nearest_passable(plan: GridGeometry, costs: NDArray[np.float64], xy: tuple[float, float],
+                     within_m: float) -> tuple[float, float] | None:
+    """`xy` when its cell is passable, else the centre of the nearest passable cell within
+    `within_m` [m] (a robot whose controller cut a corner into a body's or a wall's
+    inflation plans from where it can leave it, as Nav2 clears the robot's footprint); None
+    when there is none."""
+    cell = plan.cell_of(*xy)
+    if cell is None:
+        return None
+    if np.isfinite(costs[cell]):
+        return xy
+    n = int(math.ceil(within_m / plan.resolution))
+    r0, c0 = max(cell[0] - n, 0), max(cell[1] - n, 0)
+    box = costs[r0:cell[0] + n + 1, c0:cell[1] + n + 1]
+    rr, cc = np.nonzero(np.isfinite(box))
+    if not len(rr):
+        return None
+    cx = plan.origin_x + (cc + c0 + 0.5) * plan.resolution
+    cy = plan.origin_y + (rr + r0 + 0.5) * plan.resolution
+    d = np.hypot(cx - xy[0], cy - xy[1])
+    k = int(np.argmin(d))
+    return (float(cx[k]), float(cy[k])) if d[k] <= within_m else None

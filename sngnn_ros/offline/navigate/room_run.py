@@ -45,6 +45,8 @@ class TaskSettings:
     max_accel: float = 1.0  # [m/s^2] the crowd benchmark's
     timeout_factor: float = 3.0  # a run times out after this times the straight line's time
     goal_tolerance: float = 0.25  # [m] Nav2's xy_goal_tolerance
+    clearing_m: float = 0.5  # [m] a robot in a body's or a wall's inflation plans from the
+    #                          nearest cell it may be in (Nav2 clears the robot's footprint)
 
     @property
     def dt(self) -> float:
@@ -74,7 +76,8 @@ def task_run(task: RoomTask, world: RoomWorld, planner: PlannerSettings,
     """The robot of one task at the start, heading for the goal."""
     periods = int(math.ceil(sim.timeout_factor * task.straight / sim.speed / sim.dt))
     return Drive(world.grid, task.start_xy, task.goal_xy, RobotLimits(sim.speed, sim.max_accel),
-                 planner, sim.dt, periods, 0.0, sim.goal_tolerance, world.blocked)
+                 planner, sim.dt, periods, 0.0, sim.goal_tolerance, world.blocked,
+                 sim.clearing_m)
 
 
 def simulate_task(task: RoomTask, world: RoomWorld, social: SocialMap,

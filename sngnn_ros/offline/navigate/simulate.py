@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from ...core.costmap import GridGeometry
 from .episodes import Crowd, Episode
 from .layers import SocialMap
-from .planner import PlannerSettings, cell_costs, plan_path, social_layer
+from .planner import PlannerSettings, cell_costs, nearest_passable, plan_path, social_layer
 from .robot import RobotLimits, RobotState, drive
 
 __all__ = ["Drive", "EpisodeRun", "SimSettings", "Trajectory", "room_of", "simulate",
@@ -71,15 +71,19 @@ class Drive:
     """One robot's run, period by period, from `start` to `goal` [m] on the planning `grid`:
     each period `step` plans on the map it is given (Nav2's reading, the people's bodies
     and `blocked` cells impassable) from where the robot is and drives one period of
-    `dt` [s], from time `t0` [s], for at most `periods` periods (the timeout)."""
+    `dt` [s], from time `t0` [s], for at most `periods` periods (the timeout). With
+    `clearing_m` a robot in an impassable cell plans from the nearest passable one within
+    that distance (`planner.nearest_passable`; the crowds' people move away, the rooms'
+    do not)."""
 
     def __init__(self, grid: GridGeometry, start: tuple[float, float],
                  goal: tuple[float, float], limits: RobotLimits, planner: PlannerSettings,
                  dt: float, periods: int, t0: float = 0.0, goal_tolerance: float = 0.25,
-                 blocked: NDArray[np.bool_] | None = None) -> None:
+                 blocked: NDArray[np.bool_] | None = None, clearing_m: float = 0.0) -> None:
         self.grid, self.goal, self.limits, self.planner = grid, goal, limits, planner
         self.dt, self.periods, self.goal_tolerance, self.blocked = dt, periods, \
             goal_tolerance, blocked
+        self.clearing_m = clearing_m
         (sx, sy), (gx, gy) = start, goal
         self.state = RobotState(sx, sy, 0.0, 0.0, math.atan2(gy - sy, gx - sx))
         self.t = t0
@@ -92,7 +96,10 @@ class Drive:
         `people` from where the robot is, drive one period; True when the goal is reached."""
         layer = social_layer(self.grid, *(made if made is not None else (None, None)))
         costs = cell_costs(self.grid, layer, people, self.planner, self.blocked)
-        path = plan_path(self.grid, costs, (self.state.x, self.state.y), self.goal)
+        here: tuple[float, float] | None = (self.state.x, self.state.y)
+        if self.clearing_m > 0:
+            here = nearest_passable(self.grid, costs, here, self.clearing_m)
+        path = None if here is None else plan_path(self.grid, costs, here, self.goal)
         self.state = drive(self.state, path, self.goal, self.limits, self.dt)
         self.t += self.dt
         self.times.append(self.t)
