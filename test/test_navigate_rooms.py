@@ -244,3 +244,15 @@ def test_a_comparison_is_read_over_the_spl_range_a_layer_covers_between_two_fact
     assert levels_between(records, "a", 3.0, 8.0) == [0.8, 0.85, 0.9]
     with pytest.raises(ValueError, match="no run at factor 5"):
         levels_between(records, "a", 3.0, 5.0)
+
+
+def test_a_robot_in_an_inflated_cell_plans_from_the_nearest_passable_one():
+    from sngnn_ros.core.costmap import GridGeometry
+    from sngnn_ros.offline.navigate.planner import nearest_passable
+
+    grid = GridGeometry(0.0, 0.0, 0.1, 20, 20)
+    costs = np.ones((20, 20))
+    costs[5:15, 5:15] = np.inf  # a body's inflation, 1 m wide
+    assert nearest_passable(grid, costs, (0.25, 0.25), 0.5) == (0.25, 0.25)
+    assert nearest_passable(grid, costs, (0.62, 1.0), 0.5) == pytest.approx((0.45, 0.95))
+    assert nearest_passable(grid, costs, (1.0, 1.0), 0.3) is None  # in the middle: too far
