@@ -24,7 +24,8 @@ sngnn_estimator:
     heading_mode: "robot"     # robot: robot's yaw at every cell | min | mean over n_headings yaws
     n_headings: 8
     max_cost: 99              # highest social cost published; 99 = never Nav2-lethal, 100 allows lethal
-    cost_exponent: 1.0        # cost = 100 * (1 - compliance) ** cost_exponent (docs/navigation.md)
+    cost_exponent: 1.0        # cost = 100 * s ** cost_exponent (docs/navigation.md)
+    cost_shape: "power"       # s = 1 - compliance (power) | the chance a SocNav1 rater calls the pose disturbing (disturbing)
     outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
     # --- interactions -------------------------------------------------------
     infer_interactions: true  # infer from geometry when no `interactions` message is in use

@@ -118,6 +118,24 @@ def test_a_cost_exponent_keeps_the_high_costs_and_lowers_the_low_ones():
             cm.shaped(bad)
 
 
+def test_the_disturbing_shape_is_the_chance_a_rater_labels_the_pose_below_the_middle():
+    """Phi((0.5 - c) / 0.126): half at the scale's middle, symmetric about it, almost all
+    where the network scores 0.14 (between two talking people), almost none at 0.8."""
+    c = np.array([0.0, 0.14, 0.3, 0.5, 0.7, 0.8, 1.0])
+    assert compliance_to_cost(c, 1.0, "disturbing").tolist() == [100, 100, 94, 50, 6, 1, 0]
+    sd = math.sqrt(0.0158)
+    for v in (0.35, 0.45, 0.62):
+        want = 100 * 0.5 * (1 + math.erf((0.5 - v) / (sd * math.sqrt(2))))
+        assert compliance_to_cost(np.array([v]), 1.0, "disturbing")[0] == round(want)
+    grid = GridGeometry(0.0, 0.0, 1.0, 3, 1)
+    cm = Costmap(grid, np.array([[0.3, 0.5, 0.9]], np.float32),
+                 np.array([[70, 50, 10]], np.int8), np.ones((1, 3), bool))
+    assert cm.shaped(1.0, "disturbing").cost.tolist() == [[94, 50, 0]]
+    assert cm.shaped(2.0, "disturbing").cost.tolist() == [[89, 25, 0]]
+    with pytest.raises(ValueError, match="shape"):
+        cm.shaped(1.0, "steep")
+
+
 def test_headings():
     h = HeadingPolicy.around(4, "mean")
     assert h.yaws == pytest.approx((0, math.pi / 2, math.pi, 3 * math.pi / 2))

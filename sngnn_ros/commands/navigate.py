@@ -176,6 +176,8 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
     from ..offline.navigate.curves import compare_curves, format_differences, levels_between
 
     groups = [("all", records)]
+    if rooms:  # the tasks through an interaction (not the controls): the targets' tasks
+        groups.append(("interactions", [r for r in records if r["folder"] != "control"]))
     if by_sequence:
         groups += [(folder, [r for r in records if r["folder"] == folder])
                    for folder in dict.fromkeys(r["folder"] for r in records)]
@@ -189,7 +191,7 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
             print(f"\n{a} minus {b} at equal SPL{where}, percentage points [paired bootstrap "
                   "95 % interval]:\n" + format_differences(diffs))
             rows.extend(asdict(d) | {"folder": folder, "ratio": False} for d in diffs)
-            if rooms and folder in ("all", "people", "object"):
+            if rooms and folder in ("interactions", "people", "object"):
                 ratios = [d for metric in ROOM_RATIOS
                           for d in compare_curves(mine, a, b, metric, levels, ratio=True)]
                 print(f"\n{a} / {b} at equal SPL{where} [paired bootstrap 95 % interval]:\n"

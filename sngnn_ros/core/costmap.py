@@ -139,11 +139,35 @@ class HeadingPolicy:
             raise ValueError(f"aggregate must be 'min' or 'mean', got {self.aggregate!r}")
 
 
-def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0
-                       ) -> NDArray[np.int8]:
-    """Cost 0..100 = round(100 * (1 - compliance) ** exponent), compliance clipped to 0..1."""
+COST_SHAPES = ("power", "disturbing")
+#: [0..1] SocNav1's labels: the middle of the raters' scale, and the spread of one rater's
+#: label about the scene's (the pooled within-scenario variance 0.0158, shared/socnav1)
+LABEL_MIDDLE, LABEL_SD = 0.5, math.sqrt(0.0158)
+
+
+def _disturbing(c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The chance that a rater labels a pose of compliance `c` below the middle of the scale:
+    Phi((0.5 - c) / sd), with SocNav1's spread of one rater's label (`LABEL_SD`)."""
+    z = (LABEL_MIDDLE - c) / (LABEL_SD * math.sqrt(2.0))
+    return 0.5 * (1.0 + _erf(z))
+
+
+def _erf(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """erf (numpy has none): Abramowitz and Stegun 7.1.26, |error| < 1.5e-7."""
+    t = 1.0 / (1.0 + 0.3275911 * np.abs(x))
+    poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (
+        -1.453152027 + t * 1.061405429))))
+    return np.sign(x) * (1.0 - poly * np.exp(-x * x))
+
+
+def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0,
+                       shape: str = "power") -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * s ** exponent), compliance c clipped to 0..1, where s is
+    1 - c (``power``) or the chance that a SocNav1 rater calls the pose disturbing
+    (``disturbing``: the label below the middle of the scale, `_disturbing`)."""
     c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
-    return np.rint(100.0 * (1.0 - c) ** exponent).astype(np.int8)
+    s = 1.0 - c if shape == "power" else _disturbing(c)
+    return np.rint(100.0 * s ** exponent).astype(np.int8)
 
 
 @dataclass(frozen=True)
@@ -179,16 +203,18 @@ class Costmap:
         return cls(grid, np.full(shape, np.nan, np.float32), np.full(shape, cost, np.int8),
                    np.zeros(shape, np.bool_))
 
-    def shaped(self, exponent: float) -> Costmap:
-        """This map with the cost of every evaluated cell made from its compliance as
-        ``100 * (1 - compliance) ** exponent`` (1: the map as computed). An exponent above
-        1 keeps the costs beside people and lowers the low ones far from them."""
+    def shaped(self, exponent: float, shape: str = "power") -> Costmap:
+        """This map with the cost of every evaluated cell made from its compliance by
+        `compliance_to_cost` (exponent 1, shape ``power``: the map as computed). An exponent
+        above 1 keeps the costs beside people and lowers the low ones far from them."""
         if not (math.isfinite(exponent) and exponent > 0):
             raise ValueError(f"exponent must be finite and > 0, got {exponent}")
-        if exponent == 1.0 or not self.inside.any():
+        if shape not in COST_SHAPES:
+            raise ValueError(f"shape must be one of {COST_SHAPES}, got {shape!r}")
+        if (exponent == 1.0 and shape == "power") or not self.inside.any():
             return self
         cost = self.cost.copy()
-        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent)
+        cost[self.inside] = compliance_to_cost(self.compliance[self.inside], exponent, shape)
         return replace(self, cost=cost)
 
     def capped(self, max_cost: int) -> Costmap:

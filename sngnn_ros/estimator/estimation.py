@@ -86,9 +86,9 @@ class MadeMap:
 
 
 def published(costmap: Costmap, cfg: EstimatorConfig) -> Costmap:
-    """The map as the node publishes it: costs shaped by ``cost_exponent``, then limited to
-    ``max_cost``."""
-    return costmap.shaped(cfg.cost_exponent).capped(cfg.max_cost)
+    """The map as the node publishes it: costs shaped by ``cost_shape`` and ``cost_exponent``,
+    then limited to ``max_cost``."""
+    return costmap.shaped(cfg.cost_exponent, cfg.cost_shape).capped(cfg.max_cost)
 
 
 def grid_region(grid: GridGeometry) -> Region:
