@@ -118,10 +118,15 @@ def profile(data: str, specs: list[str], n_episodes: int, walkers: bool = False
 def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
                ) -> dict[str, float]:
     """MSE against the labels' cost / 100 of the network's cost / 100 as published linear,
-    with ``cost_exponent`` 2, and stretched by a ramp (costs up to `ramp[0]` free, from
+    with ``cost_exponent`` 2 and 3, with ``cost_shape`` disturbing, and stretched by a ramp (costs up to `ramp[0]` free, from
     `ramp[1]` on full, between stretched to 0..100; docs/navigation.md, "a cost ramp")."""
+    from sngnn_ros.core.costmap import cost_fraction
+
     low, high = ramp
+    compliance = 1.0 - model / 100.0
     shapes = {"linear": model, "cost_exponent 2": 100.0 * (model / 100.0) ** 2,
+              "cost_exponent 3": 100.0 * (model / 100.0) ** 3,
+              "cost_shape disturbing": 100.0 * cost_fraction(compliance, 1.0, "disturbing"),
               f"ramp {low:g}..{high:g}": 100.0 * np.clip((model - low) / (high - low), 0, 1)}
     return {name: float(np.mean(((c - label) / 100.0) ** 2)) for name, c in shapes.items()}
 

@@ -160,14 +160,20 @@ def _erf(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.sign(x) * (1.0 - poly * np.exp(-x * x))
 
 
-def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0,
-                       shape: str = "power") -> NDArray[np.int8]:
-    """Cost 0..100 = round(100 * s ** exponent), compliance c clipped to 0..1, where s is
-    1 - c (``power``) or the chance that a SocNav1 rater calls the pose disturbing
-    (``disturbing``: the label below the middle of the scale, `_disturbing`)."""
+def cost_fraction(compliance: NDArray[np.floating], exponent: float = 1.0,
+                  shape: str = "power") -> NDArray[np.float64]:
+    """s ** exponent (0..1), compliance c clipped to 0..1, where s is 1 - c (``power``) or the
+    chance that a SocNav1 rater calls the pose disturbing (``disturbing``: the label below
+    the middle of the scale, `_disturbing`)."""
     c = np.clip(np.asarray(compliance, dtype=np.float64), 0.0, 1.0)
     s = 1.0 - c if shape == "power" else _disturbing(c)
-    return np.rint(100.0 * s ** exponent).astype(np.int8)
+    return s ** exponent
+
+
+def compliance_to_cost(compliance: NDArray[np.floating], exponent: float = 1.0,
+                       shape: str = "power") -> NDArray[np.int8]:
+    """Cost 0..100 = round(100 * `cost_fraction`)."""
+    return np.rint(100.0 * cost_fraction(compliance, exponent, shape)).astype(np.int8)
 
 
 @dataclass(frozen=True)
