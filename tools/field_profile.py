@@ -118,8 +118,9 @@ def profile(data: str, specs: list[str], n_episodes: int, walkers: bool = False
 def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
                ) -> dict[str, float]:
     """MSE against the labels' cost / 100 of the network's cost / 100 as published linear,
-    with ``cost_exponent`` 2 and 3, with ``cost_shape`` disturbing, and stretched by a ramp (costs up to `ramp[0]` free, from
-    `ramp[1]` on full, between stretched to 0..100; docs/navigation.md, "a cost ramp")."""
+    with ``cost_exponent`` 2 and 3, with ``cost_shape`` disturbing, and stretched by a ramp
+    (costs up to `ramp[0]` free, from `ramp[1]` on full, between stretched to 0..100;
+    docs/navigation.md, "a cost ramp")."""
     from sngnn_ros.core.costmap import cost_fraction
 
     low, high = ramp
