@@ -176,20 +176,21 @@ def test_cli_runs_the_rooms_and_reports_a_saved_run_with_ratios(tmp_path):
 
     out = io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
-        rc = main(["navigate", "--scenes", str(FIXTURE), "--episodes", "2", "--jobs", "1",
+        rc = main(["navigate", "--scenes", str(FIXTURE), "--episodes", "4", "--jobs", "1",
                    "--layer", "none", "gaussian", "--factors", "3", "--json",
                    "--figure", str(tmp_path / "room.png"), "--out", str(tmp_path / "r.json")])
     assert rc == 0
     result = json.loads(out.getvalue().strip().splitlines()[-1])
-    assert result["episodes"] == 2 and result["scenes"] == str(FIXTURE)
+    assert result["episodes"] == 4 and result["scenes"] == str(FIXTURE)
     assert "crosses an interaction %" in out.getvalue()
     assert (tmp_path / "room.png").stat().st_size > 0
     again = io.StringIO()
     with contextlib.redirect_stdout(again):
         assert main(["navigate", "--from", str(tmp_path / "r.json"), "--compare", "gaussian",
                      "none", "--curves", str(tmp_path / "curves.png")]) == 0
-    assert "gaussian / none at equal SPL" in again.getvalue() or \
-        "gaussian minus none at equal SPL" in again.getvalue()
+    assert "gaussian minus none at equal SPL" in again.getvalue()
+    # the targets' reading: the tasks through an interaction, the controls left out
+    assert "gaussian / none at equal SPL, interactions only" in again.getvalue()
     assert (tmp_path / "curves.png").stat().st_size > 0
 
 

@@ -103,11 +103,12 @@ ROOM_FIXTURE = Path(__file__).resolve().parent / "data" / "socnav1_fixture.json"
 
 @pytest.fixture(scope="module")
 def room_run() -> dict:
-    """Three room tasks of the SocNav1 fixture through the installed node: the room as a
-    PolygonStamped, the objects as a PoseArray, SocNav1's links on `interactions`."""
+    """Four room tasks of the SocNav1 fixture (two controls, two through a conversation)
+    through the installed node: the room as a PolygonStamped, the objects as a PoseArray,
+    SocNav1's links on `interactions`."""
     sngnn = Path(sys.executable).parent / "sngnn"
     proc = subprocess.run([str(sngnn), "navigate", "--scenes", str(ROOM_FIXTURE), "--ros",
-                           "--layer", "gat", "--episodes", "3", "--factors", "3", "--jobs",
+                           "--layer", "gat", "--episodes", "4", "--factors", "3", "--jobs",
                            "1", "--json"], env=installed_env(), capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -118,7 +119,8 @@ def test_room_tasks_through_ros_agree_with_the_in_process_run(room_run):
     assert any("people_type:=pose_array" == p for p in room_run["ros"]["node_params"])
     offline = {r["task"]: r for r in room_run["records"] if r["layer"] == "gat"}
     ros = {r["task"]: r for r in room_run["records"] if r["layer"] == "gat (ros)"}
-    assert sorted(offline) == sorted(ros) and len(ros) == 3
+    assert sorted(offline) == sorted(ros) and len(ros) == 4
+    assert {r["folder"] for r in room_run["records"]} >= {"control", "people"}
     for task, b in ros.items():
         a = offline[task]
         assert a["success"] == b["success"] == 1.0

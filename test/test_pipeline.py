@@ -180,6 +180,21 @@ def test_versions_and_latest_arrival() -> None:
     assert inp.version == v0 + 3
 
 
+def test_a_map_is_stamped_with_its_people_not_with_a_later_unstamped_interactions_list():
+    """Int32MultiArray links carry no stamp: arriving after the people they do not make the
+    map newer than the people it shows (a replay matches maps to what it sent by stamp)."""
+    inp = SceneInputs()
+    inp.put(PEOPLE, Stamped((Entity(1, 1.0, 0.0, 0.0), Entity(2, 2.0, 0.0, 0.0)), "map",
+                            5 * SEC), now_ns=5 * SEC + 1)
+    inp.put(ROOM, Stamped(ROOM_SQ, "map", 4 * SEC), now_ns=4 * SEC)
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 1, True),), "", 0), now_ns=5 * SEC + 9)
+    snap = inp.snapshot(5 * SEC + 10, max_age_s=2.0, need_robot=False)
+    assert snap.interactions is not None and snap.data_stamp_ns == 5 * SEC
+    inp.put(INTERACTIONS, Stamped((InteractionRef(0, 1, True),), "map", 6 * SEC),
+            now_ns=6 * SEC)  # a group message with a stamp dates the map as the others do
+    assert inp.snapshot(6 * SEC, max_age_s=2.0, need_robot=False).data_stamp_ns == 6 * SEC
+
+
 def test_explicit_interactions_age_from_arrival_on_the_node_clock() -> None:
     clock = FakeMonotonic()
     inp = SceneInputs(monotonic_ns=clock)

@@ -185,6 +185,9 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
     for a, b in pairs:
         for folder, mine in groups:
             where = "" if folder == "all" else f", {folder} only"
+            if not mine:
+                print(f"\n{a} minus {b}: no {folder} tasks in this run")
+                continue
             levels = levels_between(mine, b, *between) if between else None
             diffs = [d for metric in (ROOM_COMPARED if rooms else CROWD_COMPARED)
                      for d in compare_curves(mine, a, b, metric, levels)]

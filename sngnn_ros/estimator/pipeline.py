@@ -158,7 +158,7 @@ class Snapshot:
     robot: tuple[float, float, float] | None  # x [m], y [m], yaw [rad]
     interactions: tuple[InteractionRef, ...] | None  # None: no explicit interactions in use
     latest_arrival_ns: int  # monotonic arrival time of the newest input used
-    data_stamp_ns: int  # node-clock time of the newest input used (its stamp, or its arrival)
+    data_stamp_ns: int  # node-clock time of the newest input used (`_data_stamp`)
 
 
 class SceneInputs:
@@ -294,9 +294,8 @@ class SceneInputs:
         if inter is not None and max_age_s > 0:
             if (now_ns - inter.received_ns) * 1e-9 > max_age_s:  # on the node's clock
                 inter = None
-        used = [slots[k] for k in (PEOPLE, OBJECTS, ROOM, ROBOT) if k in slots]
-        if inter is not None:
-            used.append(inter)
+        located = [slots[k] for k in (PEOPLE, OBJECTS, ROOM, ROBOT) if k in slots]
+        used = located + ([inter] if inter is not None else [])
         robot = slots[ROBOT].value if ROBOT in slots else None
         return Snapshot(
             version=version,
@@ -307,8 +306,19 @@ class SceneInputs:
             robot=tuple(robot) if robot is not None else None,
             interactions=tuple(inter.value) if inter is not None else None,
             latest_arrival_ns=max(s.arrival_ns for s in used),
-            data_stamp_ns=max(s.stamp_ns or s.received_ns for s in used),
+            data_stamp_ns=_data_stamp(located, inter),
         )
+
+
+def _data_stamp(located: list[_Slot], inter: _Slot | None) -> int:
+    """When a snapshot's data were taken: the newest stamp among the people, objects, room
+    and pose used (one without a stamp counting by its arrival on the node's clock), and
+    the interactions' only if they carry one: ``interactions`` (an Int32MultiArray) says
+    who interacts, not when, so a map is stamped with the time of what it shows."""
+    stamps = [s.stamp_ns or s.received_ns for s in located]
+    if inter is not None and inter.stamp_ns:
+        stamps.append(inter.stamp_ns)
+    return max(stamps)
 
 
 def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[str]]:

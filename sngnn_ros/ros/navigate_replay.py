@@ -78,6 +78,9 @@ NS = 10**9
 AT_10_HZ = BenchSettings(sim=SimSettings(rate_hz=10.0))
 
 
+ROOM_RESEND_S = 1.0  # [s] the pre-roll sends the (latched) room again this often
+
+
 @dataclass(frozen=True)
 class ReplaySettings:
     track_timeout_s: float = 0.3  # [s] the node's: a person gone from the messages leaves
@@ -218,10 +221,13 @@ def _preroll(link: Link, room: np.ndarray, publish: Publish, dt: float, tag: str
     """Publish the run's first instant every period until a map made from it arrives:
     stamped with one of those messages' stamps (not the node's placeholder map, stamped
     with its own clock) and after `after_ns` (the previous run's tracks gone)."""
-    link.send_room(room)
     sent: set[int] = set()
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    start = time.monotonic()
+    resent = -math.inf
+    while time.monotonic() < start + timeout_s:
+        if time.monotonic() - resent >= ROOM_RESEND_S:  # latched, and sent again: the same
+            link.send_room(room)
+            resent = time.monotonic()
         sent.add(publish()[0])
         got = link.latest()
         if got is not None and got.stamp_ns in sent and got.stamp_ns > after_ns:
@@ -292,6 +298,17 @@ def _people_msgs_or_why() -> None:
                            "(bash tools/build_people_msgs builds one and prints it)") from None
 
 
+def _explained(proc: Any, run: Callable[[], list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """`run()`'s records; a run that got no map says why the estimator gave none (its
+    status and the end of its log)."""
+    from .soak import log_tail
+
+    try:
+        return run()
+    except RuntimeError as err:
+        raise RuntimeError(f"{err}\n{log_tail(proc)}") from None
+
+
 def run_replay(data: str, layer: Layer, factors: Sequence[float],
                settings: BenchSettings = AT_10_HZ,
                replay: ReplaySettings = ReplaySettings(),
@@ -310,13 +327,13 @@ def run_replay(data: str, layer: Layer, factors: Sequence[float],
     records: list[dict[str, Any]] = []
     state = {"runs": 0, "last_ns": 0}
     t0 = time.monotonic()
-    with estimator_process(params, namespace, env, verbose=replay.verbose):
+    with estimator_process(params, namespace, env, verbose=replay.verbose) as proc:
         rclpy.init(args=[])
         link = Link(namespace)
         try:
             for n, ep in enumerate(eps):
-                records += _episode(link, ep, crowds[ep.folder], layer, factors, settings,
-                                    replay, state)
+                records += _explained(proc, lambda ep=ep: _episode(
+                    link, ep, crowds[ep.folder], layer, factors, settings, replay, state))
                 if progress is not None:
                     progress(n + 1, len(eps), records)
         finally:
@@ -373,12 +390,13 @@ def run_room_replay(scenes: str, layer: Layer, factors: Sequence[float], bench: 
     records: list[dict[str, Any]] = []
     state = {"runs": 0, "last_ns": 0}
     t0 = time.monotonic()
-    with estimator_process(params, namespace, env, verbose=replay.verbose):
+    with estimator_process(params, namespace, env, verbose=replay.verbose) as proc:
         rclpy.init(args=[])
         link = Link(namespace, rooms=True)
         try:
             for n, task in enumerate(tasks):
-                records += _task(link, task, layer, factors, bench, replay, state)
+                records += _explained(proc, lambda task=task: _task(
+                    link, task, layer, factors, bench, replay, state))
                 if progress is not None:
                     progress(n + 1, len(tasks), records)
         finally:

@@ -45,6 +45,7 @@ import multiprocessing as mp
 import os
 import random
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -516,9 +517,10 @@ def estimator_process(params: Sequence[str], namespace: str, env: dict[str, str]
            f"__ns:={namespace}", "-r", f"{tracked}:={namespace}{tracked}"]
     for p in params:
         cmd += ["-p", p]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL if not verbose else None,
+    log = None if verbose else tempfile.TemporaryFile("w+")  # its warnings, for log_tail
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=log,
                             start_new_session=True)
+    proc.log = log  # type: ignore[attr-defined]
     try:
         yield proc
     finally:
@@ -527,6 +529,24 @@ def estimator_process(params: Sequence[str], namespace: str, env: dict[str, str]
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
+        if log is not None:
+            log.close()
+
+
+def log_tail(proc: Any, lines: int = 15) -> str:
+    """Why an estimator of `estimator_process` gave no maps: its exit status if it has
+    stopped, and the last `lines` of its log (warnings and errors), for an error message."""
+    status = proc.poll()
+    head = f"the estimator exited with status {status}" if status is not None \
+        else "the estimator is still running"
+    log = getattr(proc, "log", None)
+    if log is None:  # verbose: its log went to the terminal
+        return head
+    log.flush()
+    log.seek(0)
+    tail = log.read().splitlines()[-lines:]
+    return head + ("; the end of its log:\n  " + "\n  ".join(tail) if tail
+                   else "; its log is empty")
 
 
 @contextlib.contextmanager
