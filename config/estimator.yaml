@@ -25,7 +25,7 @@ sngnn_estimator:
     n_headings: 8
     max_cost: 99              # highest social cost published; 99 = never Nav2-lethal, 100 allows lethal
     cost_exponent: 1.0        # cost = 100 * s ** cost_exponent (docs/navigation.md)
-    cost_shape: "power"       # s = 1 - compliance (power) | the chance a SocNav1 rater calls the pose disturbing (disturbing)
+    cost_shape: "disturbing"  # s = the chance a SocNav1 rater calls the pose disturbing (disturbing) | 1 - compliance (power)
     outside_room_cost: -1     # -1 unknown, 0 free, 100 lethal (cells outside the room polygon)
     # --- interactions -------------------------------------------------------
     infer_interactions: true  # infer from geometry when no `interactions` message is in use

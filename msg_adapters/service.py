@@ -7,6 +7,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sngnn_ros.core.costmap import cost_fraction
+
 from .common import header_of, stamp_to_ns
 from .geometry import pose_to_xyyaw
 
@@ -35,13 +37,16 @@ def pose_stamps_from_request(request: Any) -> list[int]:
 
 
 def fill_response(response: Any, success: bool, message: str = "",
-                  compliance: NDArray[np.floating] | None = None) -> Any:
-    """Fill a GetCompliance response; costs = 100 * (1 - compliance), compliance clipped to 0..1."""
+                  compliance: NDArray[np.floating] | None = None, exponent: float = 1.0,
+                  shape: str = "power") -> Any:
+    """Fill a GetCompliance response: compliance clipped to 0..1, and costs as the map
+    shapes them (100 * `cost_fraction` with the node's cost_exponent and cost_shape, not
+    rounded, not capped)."""
     comp = np.zeros(0, np.float32) if compliance is None else np.asarray(compliance, np.float32)
     comp = np.clip(comp, 0.0, 1.0)
     response.success = bool(success)
     response.message = message
     response.compliance = comp.tolist()
-    response.costs = (100.0 * (1.0 - comp)).astype(np.float32).tolist()
+    response.costs = (100.0 * cost_fraction(comp, exponent, shape)).astype(np.float32).tolist()
     return response
 

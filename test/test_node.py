@@ -40,7 +40,7 @@ from sngnn_ros.msg_adapters import (  # noqa: E402
 )
 from std_msgs.msg import Float32, Int32MultiArray  # noqa: E402
 
-from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap  # noqa: E402
+from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap, cost_fraction  # noqa: E402
 from sngnn_ros.core.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
 from sngnn_ros.core.scene import Entity, Interaction, Scene  # noqa: E402
@@ -304,7 +304,8 @@ def test_service_one_and_many_poses_equal_the_core(make, oracle) -> None:
     want = oracle.score(core_scene(), poses)
     assert many.success and len(many.compliance) == 300
     assert np.allclose(many.compliance, want, atol=1e-5)
-    assert np.allclose(many.costs, 100 * (1 - want), atol=1e-3)
+    # the costs as the map shapes them (the default cost_shape, disturbing), not rounded
+    assert np.allclose(many.costs, 100 * cost_fraction(want, 1.0, "disturbing"), atol=1e-2)
 
 
 def test_service_rejects_a_frame_mismatch_and_bad_poses(make) -> None:

@@ -84,3 +84,17 @@ def test_the_world_blocks_bodies_walls_and_outside(tasks):
     links = world.links()
     assert len(links) == len(world.segments)
     assert all(0 <= ref.person < len(t.scene.humans) for ref in links)
+
+
+def test_kinds_keeps_only_those_tasks_and_picks_among_them(tasks):
+    """--kinds people object: the tasks through an interaction, --episodes spread over
+    those (not over all, then filtered)."""
+    from pathlib import Path
+
+    from sngnn_ros.offline.navigate.room_run import RoomBench, select_tasks
+
+    fixture = Path(__file__).resolve().parent / "data" / "socnav1_fixture.json"
+    every, run = select_tasks(fixture, RoomBench(kinds=(PEOPLE, OBJECT), tasks=6))
+    through = [t.key() for t in tasks if t.kind != CONTROL]
+    assert [t.key() for t in every] == through
+    assert len(run) == 6 and {t.kind for t in run} <= {PEOPLE, OBJECT}

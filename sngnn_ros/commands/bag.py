@@ -135,7 +135,8 @@ def _summary(path: Path, outcome, cfg, bag: Path) -> None:
         return
     times, scores = zip(*outcome.compliance, strict=True)
     try:
-        draw_summary(path, times, scores, cfg.cost_exponent, cfg.max_cost, bag.name)
+        draw_summary(path, times, scores, cfg.cost_exponent, cfg.max_cost, bag.name,
+                     cfg.cost_shape)
     except ImportError:
         print("sngnn bag: warning: --summary needs matplotlib (the viz extra)", file=sys.stderr)
         return

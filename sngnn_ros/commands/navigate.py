@@ -43,6 +43,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--episodes", type=int, default=0,
                    help="at most this many episodes (room tasks), spread over the sequences "
                    "(the scenes file) (default 0: all)")
+    p.add_argument("--kinds", nargs="+", choices=("people", "object", "control"),
+                   help="with --scenes: only the room tasks of these kinds (default: all; "
+                   "'people object' for the tasks through an interaction)")
     p.add_argument("--rest", action="store_true",
                    help="run the episodes that --episodes N leaves out instead (to choose "
                    "settings on episodes a run of N does not report)")
@@ -219,6 +222,8 @@ def _simulate(args: argparse.Namespace) -> dict | None:
                          "result)")
     specs = args.layer or list(ROOM_LAYERS if args.scenes else DEFAULT_LAYERS)
     layers = [Layer.parse(s) for s in specs]
+    if args.kinds and not args.scenes:
+        raise ValueError("--kinds is for room tasks (--scenes)")
     if args.episodes < 0 or not args.factors or min(args.factors) < 0:
         raise ValueError("--episodes must be >= 0 and --factors >= 0")
     shard = parse_shard(args.shard)
@@ -254,7 +259,8 @@ def _rooms(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs:
 
     sim = TaskSettings(rate_hz=args.rate_hz or TaskSettings.rate_hz)
     return run_rooms(args.scenes, layers, args.factors,
-                     RoomBench(sim=sim, tasks=args.episodes, shard=shard, rest=args.rest),
+                     RoomBench(sim=sim, tasks=args.episodes, shard=shard, rest=args.rest,
+                               kinds=tuple(args.kinds or ())),
                      jobs, lambda records, done, total: _progress(args, names, shard, done,
                                                                   records),
                      keep=args.figure_episode)

@@ -95,10 +95,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("cost_exponent", 1.0, "the published cost is 100 * (1 - compliance) ** "
               "cost_exponent: 1 is linear; 2 keeps the cost beside people and lowers the "
               "low costs far from them (docs/navigation.md)", (0.25, 4.0)),
-    ParamSpec("cost_shape", "power", "the published cost is 100 * s ** cost_exponent with s "
-              "= 1 - compliance ('power') or the chance that a SocNav1 rater calls the pose "
-              "disturbing ('disturbing': below the middle of the scale, given the raters' "
-              "spread) (docs/navigation.md)", choices=COST_SHAPES),
+    ParamSpec("cost_shape", "disturbing", "the published cost is 100 * s ** cost_exponent "
+              "with s the chance that a SocNav1 rater calls the pose disturbing "
+              "('disturbing': below the middle of the scale, given the raters' spread; the "
+              "default) or s = 1 - compliance ('power': linear in the compliance) "
+              "(docs/navigation.md)", choices=COST_SHAPES),
     ParamSpec("outside_room_cost", -1, "cost of cells outside the room polygon "
               "(-1 unknown, 0 free, 100 lethal)", (-1, 100)),
     ParamSpec("infer_interactions", True, "infer interactions from geometry when no explicit "
@@ -241,7 +242,7 @@ class EstimatorConfig:
     n_headings: int = 8
     max_cost: int = 99
     cost_exponent: float = 1.0
-    cost_shape: str = "power"
+    cost_shape: str = "disturbing"
     outside_room_cost: int = -1
     infer_interactions: bool = True
     interaction_hh_distance: float = HH_DISTANCE

@@ -290,12 +290,13 @@ def _frame(view: _View, msg: object, grid: GridGeometry, cost: NDArray[np.int8],
            latency_ms: float, cols: int) -> list[str]:
     """One map as the demo prints it: the score, the grid, the latency, the legend, the map."""
     comp = view.compliance
+    here = grid.cell_of(view.robot[0], view.robot[1]) if view.robot is not None else None
+    at = f" (its cell's cost {int(cost[here])})" if here is not None else ""
     return [
         f"social_costmap: {grid.width} x {grid.height} cells at {grid.resolution:g} m, "
         f"origin ({grid.origin_x:.2f}, {grid.origin_y:.2f}) in '{msg.header.frame_id}' "
         "(x right, y up)",
-        "compliance at the robot pose: "
-        + (f"{comp:.3f} (cost {100 * (1 - comp):.0f})" if comp is not None else "n/a"),
+        "compliance at the robot pose: " + (f"{comp:.3f}{at}" if comp is not None else "n/a"),
         f"input-to-costmap latency: {latency_ms:.0f} ms",
         f"legend: cost 0 '{SHADES[0]}' .. 100 '{SHADES[-1]}', '{UNKNOWN_CHAR}' unknown, "
         f"'{PERSON_CHAR}' person, {'/'.join(ROBOT_CHARS)} robot",

@@ -420,6 +420,7 @@ class _Args:
     rate_hz: float = 10.0
     verbose: bool = False
     scenes: str | None = None  # room tasks instead of the crowd's episodes
+    kinds: list[str] = field(default_factory=list)  # room tasks of these kinds only
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -439,7 +440,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             from ..offline.navigate.room_run import RoomBench, TaskSettings
 
             bench = RoomBench(sim=TaskSettings(rate_hz=a.rate_hz), tasks=a.episodes,
-                              shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
+                              shard=tuple(a.shard), rest=a.rest,  # type: ignore[arg-type]
+                              kinds=tuple(a.kinds))
             result = run_room_replay(a.scenes, Layer.parse(a.layer), a.factors, bench,
                                      ReplaySettings(verbose=a.verbose), progress=progress)
         else:

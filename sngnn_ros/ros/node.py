@@ -659,7 +659,8 @@ class SocialCostmapNode(LifecycleNode):
             return fill_response(response, False, f"the current scene is unusable: {exc}")
         except Exception as exc:  # noqa: BLE001 - answer, do not crash the service thread
             return fill_response(response, False, f"scoring failed: {type(exc).__name__}: {exc}")
-        return fill_response(response, True, "", scores)
+        return fill_response(response, True, "", scores, self.config.cost_exponent,
+                             self.config.cost_shape)
 
     # ------------------------------------------------------------- parameters
     def _on_parameters(self, old: EstimatorConfig, new: EstimatorConfig,

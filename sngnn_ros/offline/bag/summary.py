@@ -2,9 +2,9 @@
 
 Two panels, from the ``compliance`` messages (the score at the robot's pose, 1 =
 nobody disturbed): the compliance over the bag's time, and the share of the
-bag's time the robot stood where the published cost (``100 (1 - compliance) ^
-cost_exponent``, at most ``max_cost``) was above each value, each score holding
-until the next. Needs matplotlib (the ``viz`` extra).
+bag's time the robot stood where the published cost (``cost_shape`` and
+``cost_exponent`` as the node shapes it, at most ``max_cost``) was above each value,
+each score holding until the next. Needs matplotlib (the ``viz`` extra).
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ from ...core.costmap import compliance_to_cost
 __all__ = ["cost_of", "draw_summary", "share_above"]
 
 
-def cost_of(compliance: NDArray[np.float64], exponent: float, max_cost: int) -> NDArray:
+def cost_of(compliance: NDArray[np.float64], exponent: float, max_cost: int,
+            shape: str = "power") -> NDArray:
     """The published cost [0..max_cost] of compliance scores (`Costmap.shaped`, capped)."""
     c = np.asarray(compliance, dtype=np.float32)
-    return np.minimum(compliance_to_cost(c, exponent).astype(np.float64), max_cost)
+    return np.minimum(compliance_to_cost(c, exponent, shape).astype(np.float64), max_cost)
 
 
 def share_above(times_s: NDArray[np.float64], costs: NDArray[np.float64],
@@ -40,7 +41,7 @@ def share_above(times_s: NDArray[np.float64], costs: NDArray[np.float64],
 
 
 def draw_summary(path: Path, times_s: Sequence[float], compliance: Sequence[float],
-                 exponent: float, max_cost: int, title: str) -> None:
+                 exponent: float, max_cost: int, title: str, shape: str = "power") -> None:
     """Write the PNG (module doc); `times_s` from the bag's start [s].
 
     Raises:
@@ -58,7 +59,7 @@ def draw_summary(path: Path, times_s: Sequence[float], compliance: Sequence[floa
             title=title)
     top.grid(alpha=0.3)
     levels = np.arange(0, 101)
-    share = share_above(t, cost_of(c, exponent, max_cost), levels)
+    share = share_above(t, cost_of(c, exponent, max_cost, shape), levels)
     bottom.plot(levels, 100 * share, color="tab:red")
     bottom.set(xlabel="published cost at the robot", ylabel="% of the time above it",
                xlim=(0, 100), ylim=(0, 100))

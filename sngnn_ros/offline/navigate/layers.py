@@ -12,7 +12,9 @@ A `Layer` is one of:
 
 each with ``+motion`` for the node's motion prediction (`motion_horizon_s`,
 default 1.2 s) or without it (horizon 0), with ``^K`` for the node's
-``cost_exponent`` K (cost ``100 (1 - compliance) ** K``; default 1), e.g.
+``cost_exponent`` K (default 1; the cost ``100 s ** K`` of the node's ``cost_shape``:
+the network's layers take the node's default, ``disturbing``; the Gaussians keep their
+own cost, linear in them, ``power``, unless ``{cost_shape=...}`` says otherwise), e.g.
 ``gat+motion^2``, and last with ``{NAME=VALUE,...}`` for other parameters of the
 node, e.g. ``gat+motion{nearest_people=4}`` (values as JSON, checked as the node
 checks them); there ``links=given|inferred|none`` says what the layer is told of who
@@ -198,7 +200,10 @@ def layer_config(layer: Layer, base: EstimatorConfig | None = None) -> Estimator
     """The estimator's configuration of `layer`'s maps: `base` (the node's defaults, one
     thread) with the layer's parameters, motion horizon and cost exponent, the network in
     this process."""
-    base = replace(base if base is not None else EstimatorConfig(threads=1), **dict(layer.params))
+    base = base if base is not None else EstimatorConfig(threads=1)
+    if layer.model in ("proxemics", "gaussian"):  # a Gaussian's own cost: linear in it
+        base = replace(base, cost_shape="power")
+    base = replace(base, **dict(layer.params))
     horizon = base.motion_horizon_s if layer.motion else 0.0
     infer = base.infer_interactions and layer.links != "none"
     return replace(base, inference_process=False, motion_horizon_s=horizon,

@@ -62,11 +62,15 @@ class RoomBench:
     tasks: int = 0  # at most this many tasks, spread over the file (0 = all)
     shard: tuple[int, int] = (0, 1)  # (k, n): only tasks k, k + n, ... of those
     rest: bool = False  # the tasks that `tasks` leaves out instead of those it picks
+    kinds: tuple[str, ...] = ()  # only tasks of these kinds (people, object, control); () all
 
 
 def select_tasks(scenes: str | Path, bench: RoomBench) -> tuple[list[RoomTask], list[RoomTask]]:
-    """Every task of the file's scenes and this run's (`run.pick`, then the shard)."""
+    """Every task of the file's scenes (of `bench.kinds`) and this run's (`run.pick`, then
+    the shard)."""
     every = room_tasks(read_socnav1(scenes), bench.rule, bench.world)
+    if bench.kinds:
+        every = [t for t in every if t.kind in bench.kinds]
     k, n = bench.shard
     return every, pick(every, bench.tasks, bench.rest)[k::n]
 
