@@ -382,6 +382,12 @@ def test_a_run_split_in_shards_joins_back_to_the_whole_run(tmp_path):
     n = {layer: sum(r["layer"] == layer for r in both["records"])
          for layer in ("none", "proxemics", "walker")}
     assert n == dict.fromkeys(n, whole["episodes"])
+    # and a run of the same layer at another factor adds that factor to its curve
+    run(*other[:-3], "--factors", "8", "--json", "--out", str(tmp_path / "p8.json"))
+    more = run("navigate", "--json", "--from", str(tmp_path / "p.json"),
+               str(tmp_path / "p8.json"))
+    assert more["factors"] == [3.0, 8.0]
+    assert sorted({r["factor"] for r in more["records"] if r["layer"] == "proxemics"}) == [3, 8]
     run(*other, "--episodes", "1", "--out", str(tmp_path / "p1.json"))
     with contextlib.redirect_stderr(io.StringIO()) as err:
         assert main(["navigate", "--from", str(tmp_path / "s0.json"), str(tmp_path / "s1.json"),

@@ -138,7 +138,8 @@ class Link:
         self.node = rclpy.create_node("sngnn_navigate_replay", namespace=namespace)
         if rooms:
             self._people = self.node.create_publisher(PoseArray, "people", STREAM_QOS)
-            self._objects = self.node.create_publisher(PoseArray, "objects", STREAM_QOS)
+            # latched, as the node also takes them (a volatile one warns of its other half)
+            self._objects = self.node.create_publisher(PoseArray, "objects", LATCHED_QOS)
             self._links = self.node.create_publisher(Int32MultiArray, "interactions",
                                                      STREAM_QOS)
         else:

@@ -175,12 +175,14 @@ def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """Saved results joined: the shards of each run (`join_shards`, by its layers), then the
-    runs of different layers side by side, which must hold the same episodes (the walker's
-    records of the first are kept)."""
-    runs: dict[tuple[str, ...], list[dict[str, Any]]] = {}
+    """Saved results joined: the shards of each run (`join_shards`, by its layers and
+    factors), then the runs of different layers, or of the same layers at other factors,
+    side by side, which must hold the same episodes (the walker's records of the first are
+    kept)."""
+    runs: dict[tuple[tuple[str, ...], tuple[float, ...]], list[dict[str, Any]]] = {}
     for part in parts:
-        runs.setdefault(tuple(part.get("layers") or ()), []).append(part)
+        key = (tuple(part.get("layers") or ()), tuple(part.get("factors") or ()))
+        runs.setdefault(key, []).append(part)
     whole = [group[0] if len(group) == 1 else join_shards(group) for group in runs.values()]
     if len(whole) == 1:
         return whole[0]
@@ -197,7 +199,9 @@ def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
         for eps in episodes[1:]:
             records.extend(r for r in eps[i] if r["layer"] != WALKER)
     layers = [name for run in whole for name in run.get("layers", [])]
+    factors = sorted({float(w) for run in whole for w in run.get("factors", [])})
     return first | {"records": records, "layers": list(dict.fromkeys(layers)),
+                    "factors": factors,
                     "seconds": sum(run.get("seconds", math.nan) for run in whole),
                     "partial": any(run.get("partial", False) for run in whole)}
 
