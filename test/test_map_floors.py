@@ -179,7 +179,9 @@ def test_the_empty_depot_floor_costs_no_more_than_an_empty_house_room(shipped_mo
     from sngnn_ros.estimator.pipeline import grid_for
     from sngnn_ros.estimator.scorer import make_scorer
 
-    cfg = EstimatorConfig(resolution=0.1)
+    # the linear cost shows the floor that the room clip removes (the default shape,
+    # disturbing, publishes every empty floor as free, clipped or not)
+    cfg = EstimatorConfig(resolution=0.1, cost_shape="power")
     scorer = make_scorer(str(shipped_model_path), cfg.chunk, 1, in_process=True,
                          nearest=cfg.nearest)
 

@@ -44,8 +44,12 @@ from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap, cost_fraction
 from sngnn_ros.core.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
 from sngnn_ros.core.scene import Entity, Interaction, Scene  # noqa: E402
+from sngnn_ros.estimator.estimation import published  # noqa: E402
+from sngnn_ros.estimator.node_config import EstimatorConfig  # noqa: E402
 from sngnn_ros.estimator.pipeline import InputError, InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode, StartupError  # noqa: E402
+
+DEFAULTS = EstimatorConfig()  # the node's defaults: the cost_shape and max_cost it publishes with
 
 srv = pytest.importorskip("sngnn_interfaces.srv")
 
@@ -243,7 +247,7 @@ def test_costmap_geometry_values_and_equality_with_the_core(make, oracle) -> Non
     far = cost[grid.cell_of(-1.7, -1.7)]
     assert near > far + 10, (near, far)
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost, expected.capped(99).cost)  # max_cost 99: never lethal
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)  # max_cost 99: never lethal
     # the compliance topic: the score at the robot pose with the robot's yaw
     wait_for(lambda: h.scores, what="a compliance message")
     assert h.scores[-1] == pytest.approx(
@@ -256,7 +260,7 @@ def test_grid_follows_the_robot_and_fixed_mode(make, oracle) -> None:
     grid, cost = occupancy_grid_to_cost(h.next_map())
     assert (grid.origin_x, grid.origin_y) == (pytest.approx(-1.4), pytest.approx(-2.4))
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(1.0))
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
     n = len(h.maps)
     res = h.node.set_parameters_atomically([Parameter("grid_mode", value="fixed"),
                                             Parameter("fixed_origin_x", value=-3.4),
@@ -269,7 +273,7 @@ def test_grid_follows_the_robot_and_fixed_mode(make, oracle) -> None:
     assert (grid.origin_x, grid.origin_y, grid.width) == (-3.4, -1.0, 20)
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.around(2, "min"),
                                outside=100)
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
     assert (cost[:, :2] == 100).all()  # cell centres at x = -3.3, -3.1: outside the room
 
 
@@ -342,7 +346,7 @@ def test_explicit_interactions_are_used(make, oracle) -> None:
     room32 = ROOM.astype(np.float32).astype(np.float64)
     scene = Scene(humans, (), (Interaction(1, 2),), room32)
     expected = compute_costmap(oracle, scene, grid, HeadingPolicy.fixed(0.0))
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
 
 
 def test_bad_inputs_are_skipped_and_the_node_keeps_serving(make) -> None:
@@ -653,7 +657,8 @@ def test_costs_are_capped_below_lethal_unless_asked(make, oracle) -> None:
         h = make([Parameter("max_cost", value=max_cost)])
         h.publish(people=close)
         grid, cost = occupancy_grid_to_cost(h.next_map())
-        expected = compute_costmap(oracle, core_scene(close), grid, HeadingPolicy.fixed(0.0))
+        core = compute_costmap(oracle, core_scene(close), grid, HeadingPolicy.fixed(0.0))
+        expected = core.shaped(1.0, "disturbing")  # the default cost_shape, uncapped
         assert expected.cost.max() > 50, "the scene must have costs above the cap"
         assert cost.max() == min(max_cost, expected.cost.max())
         np.testing.assert_array_equal(cost, expected.capped(max_cost).cost)
@@ -663,7 +668,7 @@ def test_costs_are_capped_below_lethal_unless_asked(make, oracle) -> None:
 
 def test_the_cost_exponent_shapes_the_published_costs(make, oracle) -> None:
     near = (Entity(0, 0.6, 0.0, math.pi),)
-    h = make([Parameter("cost_exponent", value=2.0)])
+    h = make([Parameter("cost_exponent", value=2.0), Parameter("cost_shape", value="power")])
     h.publish(people=near)
     grid, cost = occupancy_grid_to_cost(h.next_map())
     expected = compute_costmap(oracle, core_scene(near), grid, HeadingPolicy.fixed(0.0))
@@ -702,9 +707,9 @@ def test_the_default_adaptive_map_equals_the_cores_adaptive_map(make, oracle) ->
     kw = {"evaluation": "adaptive", "adaptive": AdaptiveSettings.for_tolerance(2.0)}
     expected = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(0.0), **kw)
     assert expected.n_poses is not None and expected.n_poses < expected.inside.sum()
-    np.testing.assert_array_equal(cost, expected.capped(99).cost)
+    np.testing.assert_array_equal(cost, published(expected, DEFAULTS).cost)
     exact = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(0.0))
-    assert np.abs(cost.astype(int) - exact.capped(99).cost).max() <= 5
+    assert np.abs(expected.capped(99).cost - exact.capped(99).cost).max() <= 5  # linear
 
 
 def test_a_room_with_its_sides_cut_into_pieces_is_scored_as_its_corners(make, oracle) -> None:
@@ -718,7 +723,7 @@ def test_a_room_with_its_sides_cut_into_pieces_is_scored_as_its_corners(make, or
     h.publish(room=cut)
     grid, cost = occupancy_grid_to_cost(h.next_map())
     expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
     raw = make([Parameter("room_corners", value=0)])
     raw.publish(room=cut)
     _, cost_raw = occupancy_grid_to_cost(raw.next_map())
@@ -735,13 +740,13 @@ def test_a_room_from_the_parameters_until_the_topic_gives_one(make, oracle) -> N
     grid, cost = occupancy_grid_to_cost(h.next_map(where=lambda m: max(m.data) > 0))
     expected = compute_costmap(oracle, core_scene(room=small), grid,
                                HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
     n = len(h.maps)
     h.publish(robot=None, people=None)  # the room topic's 6 m room
     _, cost_topic = occupancy_grid_to_cost(h.next_map(after=n, where=lambda m: not np.array_equal(
         occupancy_grid_to_cost(m)[1], cost)))
     topic = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost_topic, topic.capped(99).cost)
+    assert np.array_equal(cost_topic, published(topic, DEFAULTS).cost)
 
 
 def test_a_crowd_is_scored_with_each_cells_nearest_people(make, oracle) -> None:
@@ -757,11 +762,13 @@ def test_a_crowd_is_scored_with_each_cells_nearest_people(make, oracle) -> None:
     h.publish(people=people)
     grid, cost = occupancy_grid_to_cost(h.next_map())
     expected = compute_costmap(oracle, core_scene(people), grid, HeadingPolicy.fixed(ROBOT[2]))
-    assert np.array_equal(cost, expected.capped(99).cost)
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
     beside = [grid.cell_of(p.x + 0.2, p.y) for p in people
               if abs(p.x + 0.2) < 1.9 and abs(p.y) < 1.9]
     assert len(beside) >= 5 and min(int(cost[c]) for c in beside) >= 80
-    everyone = make([Parameter("nearest_people", value=0)])
+    # compared in the linear cost (the default shape saturates both at the cap)
+    everyone = make([Parameter("nearest_people", value=0), Parameter("cost_shape", value="power")])
     everyone.publish(people=people)
     _, cost_all = occupancy_grid_to_cost(everyone.next_map())
-    assert np.mean([int(cost_all[c]) for c in beside]) < np.mean([int(cost[c]) for c in beside])
+    linear = expected.capped(99).cost
+    assert np.mean([int(cost_all[c]) for c in beside]) < np.mean([int(linear[c]) for c in beside])

@@ -53,7 +53,9 @@ from sngnn_ros.core.costmap import HeadingPolicy, compute_costmap  # noqa: E402
 from sngnn_ros.core.engine import ComplianceEstimator  # noqa: E402
 from sngnn_ros.core.interactions import infer_interactions  # noqa: E402
 from sngnn_ros.core.scene import Entity, Scene  # noqa: E402
+from sngnn_ros.estimator.estimation import published  # noqa: E402
 from sngnn_ros.estimator.frames import InMemoryTransformSource, Transform2D  # noqa: E402
+from sngnn_ros.estimator.node_config import EstimatorConfig  # noqa: E402
 from sngnn_ros.estimator.pipeline import INTERACTIONS, PEOPLE, ROBOT, InteractionRef  # noqa: E402
 from sngnn_ros.ros.node import (  # noqa: E402
     COMPLIANCE_QOS,
@@ -197,8 +199,8 @@ def test_inputs_in_another_frame_are_transformed_into_global_frame(rig, oracle) 
     assert r.node.inputs.latest(ROBOT) == pytest.approx((rx, ry, ryaw), abs=1e-6)
     grid, cost = occupancy_grid_to_cost(r.next_map(0, lambda m: abs(
         m.info.origin.position.x - (round((rx - 2.0) / 0.2) * 0.2)) < 1e-3))
-    expected = compute_costmap(oracle, scene_of((Entity(0, x, y, yaw),)), grid,
-                               HeadingPolicy.fixed(ryaw)).capped(99).cost
+    expected = published(compute_costmap(oracle, scene_of((Entity(0, x, y, yaw),)), grid,
+                                         HeadingPolicy.fixed(ryaw)), EstimatorConfig()).cost
     assert np.abs(cost.astype(int) - expected).max() <= 1
 
 
