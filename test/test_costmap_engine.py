@@ -162,12 +162,13 @@ def forward_level(request):
 
 @pytest.mark.parametrize(("hidden", "heads"), [(7, 3), (24, 2), (40, 2), (16, 5), (1, 1)])
 def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads, forward_level):
-    """The C forward pads each layer's projection to whole vectors (of the widest build
+    """The C forward pads each layer's z columns to whole vectors (of the widest build
     this CPU runs) and runs its matmuls in panels of 1 to 4 vectors, in register tiles of
-    2 to 8 rows and one tile of the rows left: widths on either side of those edges (27,
-    52, 84, 90 and 3 columns) give the per-pose loop's scores in every build, with people
-    in interactions, objects, and a pose on top of a person (distance 0: bearing
-    undefined)."""
+    2 to 8 rows and one tile of the rows left, and computes the attention logits from z
+    in 8-float pieces: widths on either side of those edges (21, 48 and 80 z columns,
+    1 unit; heads of 7, 24, 40, 16 and 1 units) give the per-pose loop's scores in every
+    build, with people in interactions, objects, and a pose on top of a person
+    (distance 0: bearing undefined)."""
     est = ComplianceEstimator(random_gat(hidden + heads, hidden=hidden, heads=heads, layers=3),
                               backend="c", workers=1)
     rng = np.random.default_rng(hidden)
@@ -403,10 +404,11 @@ def test_the_c_forward_reads_and_writes_whole_cache_lines(shipped):
 
 
 def test_the_c_forward_refuses_rows_its_vectors_do_not_tile(shipped):
-    """The weights are padded to the widest build's vector (8 floats on an AVX2 CPU: a
-    layer's 52 columns become 56, not 64), which every build the CPU runs reads; weights
-    padded to a narrower vector would be read past their rows, so the call refuses them
-    and changes nothing."""
+    """The weights are padded to the widest build's vector, which every build the CPU
+    runs reads: a layer's z columns only (the shipped hidden layers' 48, not their 52
+    with the attention logits as 56 or 64), and at least C8 = C rounded up to 8 past
+    the last head's start, which the logits read. Weights padded to a narrower vector
+    would be read past their rows, so the call refuses them and changes nothing."""
     from sngnn_ros.core.kernel import KernelWeights
 
     kernel = engine._gat_kernel
@@ -414,19 +416,32 @@ def test_the_c_forward_refuses_rows_its_vectors_do_not_tile(shipped):
         pytest.skip("sngnn_ros._gat_kernel not built")
     lanes = kernel.pad_floats()
     est = ComplianceEstimator(shipped.model, workers=1)
-    width = est._layers[0].weight.shape[1]  # heads x units + 2 heads
-    assert est._kweights.spad[0] == -(-width // lanes) * lanes
+    for fl, zpad in zip(est._layers, est._kweights.zpad, strict=True):
+        c8 = -(-fl.units // 8) * 8
+        assert zpad == -(-max(fl.heads * fl.units, (fl.heads - 1) * fl.units + c8) // lanes) * lanes
+    assert est._kweights.zpad[0] == 48  # 2 heads x 24 units: whole vectors of 8 and of 16
     if lanes == 4:
         pytest.skip("the widest build here has 4-float vectors: every padding tiles")
-    narrow = KernelWeights.pack(est._layers, est.config.activation, lanes // 2)
-    assert any(s % lanes for s in narrow.spad), "the shipped widths must need the padding"
+    # a width that needs the padding at this CPU's vector (the shipped ones may not)
+    for heads, hidden in ((1, 24), (2, 3), (2, 24)):
+        model = random_gat(heads + hidden, hidden=hidden, heads=heads, layers=2)
+        wide = ComplianceEstimator(model, workers=1)
+        narrow = KernelWeights.pack(wide._layers, wide.config.activation, lanes // 2)
+        if any(s % lanes for s in narrow.zpad):
+            break
+    else:
+        pytest.fail("no width here needs the padding")
     sc = Scene(humans=(Entity(1, 1.0, 0.0, math.pi),), room=ROOM)
-    plan = est.plan(sc)
+    plan = wide.plan(sc)
     out = np.full(1, 7.0, dtype=np.float32)
     with pytest.raises(ValueError, match="inconsistent sizes of layer"):
         engine.ckernel.forward(kernel, narrow, plan.kernel, np.zeros((1, 3)), out,
                                engine.ckernel.aligned_empty(plan.kernel.workspace))
     assert out[0] == 7.0
+    # the same call with the weights it packed itself runs
+    engine.ckernel.forward(kernel, wide._kweights, plan.kernel, np.zeros((1, 3)), out,
+                           engine.ckernel.aligned_empty(plan.kernel.workspace))
+    assert out[0] != 7.0
 
 
 def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,

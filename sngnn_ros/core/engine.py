@@ -136,6 +136,9 @@ class _FoldedLayer:
     # the constant (one-hot row + folded standardisation) added to every node of it
     type_weight: dict[int, Tensor] | None = None
     type_const: dict[int, Tensor] | None = None
+    # the attention vectors (H, C) themselves, for the C forward's logits from z
+    att_src: Tensor | None = None
+    att_dst: Tensor | None = None
 
 
 def union_edges(topo: Topology, n_graphs: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -249,7 +252,9 @@ class ComplianceEstimator:
                     for t, cols in TYPE_COLUMNS.items():
                         tw[t] = scaled[list(cols)].contiguous()
                         tc[t] = (scaled[t] + shift + bias).contiguous()
-                out.append(_FoldedLayer(wcat.contiguous(), bias, h, c, layer.alpha, tw, tc))
+                out.append(_FoldedLayer(wcat.contiguous(), bias, h, c, layer.alpha, tw, tc,
+                                        layer.att_src.detach().clone(),
+                                        layer.att_dst.detach().clone()))
         return tuple(out)
 
     def plan(self, scene: Scene) -> ScenePlan:

@@ -5,9 +5,10 @@ whole network in one call of the extension: the features, every layer's
 projection, attention and aggregation, with the GIL released for all of it.
 This module packs what that call reads:
 
-- `KernelWeights`, once per model: every layer's folded weights, zero-padded
-  to whole vectors (`spad` columns; the widest vector this CPU's builds use,
-  `pad_floats`), in one float32 pool;
+- `KernelWeights`, once per model: every layer's folded projection (its H*C
+  columns, without the attention logits), zero-padded to whole vectors (`zpad`
+  columns; the widest vector this CPU's builds use, `pad_floats`), and its
+  attention vectors, in one float32 pool;
 - `KernelPlan`, once per scene plan: the kind and geometry of each first-layer
   row (robot, entity, wall / interaction, room), the people's positions for the
   room's closest-person feature, each layer's in-neighbour lists, a table
@@ -30,7 +31,7 @@ from .graph import HUMAN, INTERACTION, OBJECT, ROBOT, ROOM, WALL, Topology
 from .nearest import entity_rows
 
 ROW_CONST, ROW_ENTITY, ROW_POINT_ANGLE, ROW_ROOM = range(4)
-LAYER_META = 12  # int64s per layer in KernelPlan.meta
+LAYER_META = 13  # int64s per layer in KernelPlan.meta
 BLOCK = 32  # the kernel's attention block of poses (csrc/gat_kernel.c)
 ROW_POSES = 2048  # first-layer rows x poses per block: one block's buffers stay in L2
 _ACT = {"elu": 1, "relu": 2}
@@ -65,19 +66,20 @@ class KernelWeights:
     """A model's folded layers, padded and pooled for the C forward."""
 
     pool: NDArray[np.float32]  # every weight and bias
-    spad: tuple[int, ...]  # padded projection width of each layer
+    zpad: tuple[int, ...]  # padded projection width of each layer (its z, H*C columns)
     heads: tuple[int, ...]
     units: tuple[int, ...]
     acts: tuple[int, ...]  # the kernel's activation code per layer (0 on the last)
     alphas: NDArray[np.float32]  # LeakyReLU slope of each layer's attention
-    weight_offset: tuple[int, ...]  # layers 2..L: offset of the (k_in x spad) weight
-    bias_offset: tuple[int, ...]  # and of its (spad,) bias; 0 for layer 1
+    weight_offset: tuple[int, ...]  # layers 2..L: offset of the (k_in x zpad) weight
+    bias_offset: tuple[int, ...]  # and of its (zpad,) bias; 0 for layer 1
     type_offsets: dict[int, tuple[int, int]]  # layer 1: node type -> (weight, constant)
+    att_offset: tuple[int, ...]  # each layer's attention vectors (csrc/gat_forward.h, logits)
 
     @property
-    def max_spad(self) -> int:
+    def max_zpad(self) -> int:
         """The widest padded projection."""
-        return max(self.spad)
+        return max(self.zpad)
 
     @property
     def max_hc(self) -> int:
@@ -87,8 +89,10 @@ class KernelWeights:
     @classmethod
     def pack(cls, layers: Sequence, activation: str, lanes: int) -> KernelWeights:
         """From the engine's folded layers (`ComplianceEstimator._fold`), each layer's
-        projection padded to whole vectors of `lanes` floats (the kernel's `pad_floats()`:
-        8 on an AVX2 CPU, where 16 would compute 64 columns for a layer's 52)."""
+        z columns padded to whole vectors of `lanes` floats (the kernel's `pad_floats()`:
+        8 on an AVX2 CPU, 16 with AVX-512), and its attention vectors: the kernel
+        computes the logits from z (a hidden layer's 48 columns, where its 52 with the
+        logits were computed as 56 or 64)."""
         parts: list[NDArray[np.float32]] = []
         size = 0
 
@@ -98,16 +102,19 @@ class KernelWeights:
             size += a.size
             return size - a.size
 
-        spad, w_off, b_off = [], [], []
+        zpad, w_off, b_off, att_off = [], [], [], []
         type_offsets: dict[int, tuple[int, int]] = {}
         for i, fl in enumerate(layers):
-            width = fl.weight.shape[1]
-            sp = _pad(width, lanes)
-            spad.append(sp)
+            h, c = fl.heads, fl.units
+            c8 = _pad(c, 8)
+            # logits() reads C8 columns from each head's start: the last head's too
+            zp = _pad(max(h * c, (h - 1) * c + c8), lanes)
+            zpad.append(zp)
 
-            def padded(m: NDArray[np.float32], sp: int = sp) -> NDArray[np.float32]:
-                out = np.zeros(m.shape[:-1] + (sp,), dtype=np.float32)
-                out[..., : m.shape[-1]] = m
+            def padded(m: NDArray[np.float32], zp: int = zp,
+                       hc: int = h * c) -> NDArray[np.float32]:
+                out = np.zeros(m.shape[:-1] + (zp,), dtype=np.float32)
+                out[..., :hc] = m[..., :hc]
                 return out
 
             if i == 0:
@@ -119,17 +126,24 @@ class KernelWeights:
             else:
                 w_off.append(put(padded(fl.weight.numpy())))
                 b_off.append(put(padded(fl.bias.numpy())))
+            att = np.zeros((2 * h, c8), dtype=np.float32)  # a_src of each head, then a_dst
+            att[:h, :c] = fl.att_src.numpy()
+            att[h:, :c] = fl.att_dst.numpy()
+            b = fl.bias.numpy()[: h * c].astype(np.float64).reshape(h, c)
+            ab = np.concatenate([(b * fl.att_src.numpy()).sum(1), (b * fl.att_dst.numpy()).sum(1)])
+            att_off.append(put(np.concatenate([att.ravel(), ab.astype(np.float32)])))
         last = len(layers) - 1
         pool = aligned_empty(size)
         if parts:
             np.concatenate(parts, out=pool, casting="same_kind")
         return cls(
             pool=pool,
-            spad=tuple(spad), heads=tuple(fl.heads for fl in layers),
+            zpad=tuple(zpad), heads=tuple(fl.heads for fl in layers),
             units=tuple(fl.units for fl in layers),
             acts=tuple(0 if i == last else _ACT[activation] for i in range(len(layers))),
             alphas=np.array([fl.alpha for fl in layers], dtype=np.float32),
             weight_offset=tuple(w_off), bias_offset=tuple(b_off), type_offsets=type_offsets,
+            att_offset=tuple(att_off),
         )
 
 
@@ -177,8 +191,9 @@ class KernelPlan:
             indptr, indices = lp.indptr.numpy(), lp.indices.numpy()
             meta[li] = (lp.n_in, lp.n_out, weights.heads[li], weights.units[li],
                         0 if li == 0 else weights.heads[li - 1] * weights.units[li - 1],
-                        weights.spad[li], weights.acts[li], weights.weight_offset[li],
-                        weights.bias_offset[li], at, at + len(indptr), lp.max_degree)
+                        weights.zpad[li], weights.acts[li], weights.weight_offset[li],
+                        weights.bias_offset[li], at, at + len(indptr), lp.max_degree,
+                        weights.att_offset[li])
             graph += [indptr, indices]
             at += len(indptr) + len(indices)
         n_on = n0  # rows a pose computes: without the entities of others nearer to it
@@ -189,13 +204,15 @@ class KernelPlan:
         block = max(16, min(256, ROW_POSES // max(n_on, 1)))
         max_h, max_deg = max(weights.heads), max(lp.max_degree for lp in layers)
         # the layout of forward()'s workspace (csrc/gat_kernel.c checks the size)
-        workspace = (n0 * block * (weights.max_spad + weights.max_hc)
+        workspace = (n0 * block * (weights.max_zpad + weights.max_hc)
+                     + n0 * 2 * max_h * _pad(block, 8)  # the logits
                      + (max_h * max_deg + 2 + max_h) * BLOCK + max_deg + 4 * block + 1)
         sel = None
         if nearest is not None:
             sel = selection(topo, rows, *nearest)
             n = max(int(sel[2]), int(sel[3]))
-            workspace += ((n0 * block + 7) // 8 * 8 + 32 * n + 3) // 4 + 1
+            workspace += ((n0 * block + 7) // 8 * 8 + 4 * (n0 * block + n0 + 1) + 8 + 32 * n
+                          + 3) // 4 + 1
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
                    block=block, workspace=workspace, sel=sel, rows_on=n_on)
@@ -221,4 +238,4 @@ def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np
         weights.alphas.ctypes.data, weights.pool.ctypes.data, kplan.graph.ctypes.data,
         kplan.rmeta.ctypes.data, kplan.geom.ctypes.data, kplan.humans.ctypes.data,
         len(kplan.humans), kplan.block, workspace.ctypes.data, workspace.size,
-        weights.max_spad, weights.max_hc, 0 if kplan.sel is None else kplan.sel.ctypes.data)
+        weights.max_zpad, weights.max_hc, 0 if kplan.sel is None else kplan.sel.ctypes.data)

@@ -27,20 +27,28 @@
  * layers before the next block starts.
  *
  * Projections (the matmuls) use padded layouts: a layer's packed weight is
- * (k_in x spad) and its bias (spad), spad = S rounded up to whole vectors with zero
- * columns, so each output row is whole vectors; zc rows have stride spad, which
- * gat_layer accepts like any stride >= H*C + 2H.
+ * (k_in x zpad) and its bias (zpad), zpad = H*C rounded up to whole vectors with zero
+ * columns (at least (H-1)*C + C8 of them, C8 = C rounded up to 8, see logits()), so
+ * each output row is whole vectors; zc rows have stride zpad. The attention logits
+ * are not columns of the matmul (4 of a hidden layer's 52 columns made it 56 or 64
+ * wide): logits() computes them from z, 8 poses at a time, into a pose-major buffer.
  */
 typedef float FN(vec) __attribute__((vector_size(4 * VL)));
 typedef float FN(vecu) __attribute__((vector_size(4 * VL), aligned(4)));
+/* 8 floats in every build, so that the logits' sums run in the same order in each */
+typedef float FN(v8) __attribute__((vector_size(32), aligned(4)));
 
-/* o[m][0:VL nv] = b + sum_k x[m][k] w[k][:], for nr (<= 8) rows and nv (<= 4) vectors. */
+/* o[m][0:VL nv] = b + sum_k x[m][k] w[k][:], for nr (<= 8) rows and nv (<= 4) vectors;
+ * with `idx`, row m is x[idx[m]] (and o[idx[m]]) instead. */
 static inline __attribute__((always_inline)) void
 FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *restrict w,
               int64_t ldw, const float *restrict b, float *restrict o, int64_t ldo,
-              const int nr, const int nv)
+              const int nr, const int nv, const int32_t *restrict idx)
 {
     FN(vec) acc[8][4];
+    const float *xr[8];
+    for (int r = 0; r < nr; ++r)
+        xr[r] = x + (idx != NULL ? (int64_t)idx[r] : r) * ldx;
     for (int r = 0; r < nr; ++r)
         for (int v = 0; v < nv; ++v)
             acc[r][v] = *(const FN(vecu) *)(b + VL * v);
@@ -49,19 +57,21 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
         for (int v = 0; v < nv; ++v)
             wv[v] = *(const FN(vecu) *)(w + k * ldw + VL * v);
         for (int r = 0; r < nr; ++r) {
-            const float xs = x[r * ldx + k];
+            const float xs = xr[r][k];
             for (int v = 0; v < nv; ++v)
                 acc[r][v] += xs * wv[v];
         }
     }
     for (int r = 0; r < nr; ++r)
         for (int v = 0; v < nv; ++v)
-            *(FN(vecu) *)(o + r * ldo + VL * v) = acc[r][v];
+            *(FN(vecu) *)(o + (idx != NULL ? (int64_t)idx[r] : r) * ldo + VL * v) = acc[r][v];
 }
 
 #define GEMM_TILE(NR, NV)                                                                  \
-    FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, spad, b + c0, o + m0 * spad + c0, spad,  \
-                  NR, NV)
+    (idx != NULL ? FN(gemm_tile)(x, kdim, kdim, w + c0, zpad, b + c0, o + c0, zpad, NR, NV,   \
+                                 idx + m0)                                                 \
+                 : FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, zpad, b + c0,           \
+                                 o + m0 * zpad + c0, zpad, NR, NV, NULL))
 /* the rows of one panel: whole tiles, then one tile of the rows left (each row's sums
  * run over k in the same order whatever the tile, so the tiling never changes a bit) */
 #define GEMM_PANEL(NV)                                                                    \
@@ -82,14 +92,16 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
         }                                                                                  \
     } while (0)
 
-/* o (m x spad) = x (m x kdim) @ w (kdim x spad) + b, in panels of up to PANEL_VECS
- * vectors (a last 3 vectors: one panel of 3). */
-static inline __attribute__((always_inline)) void
+/* o (m x zpad) = x (m x kdim) @ w (kdim x zpad) + b, in panels of up to PANEL_VECS
+ * vectors (a last 3 vectors: one panel of 3); with `idx` (a constant NULL or not at
+ * each call), the m rows x[idx[i]] into o[idx[i]]: a selection's rows that are on, in
+ * whole tiles however short their runs of poses are. */
+static __attribute__((noinline)) void
 FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
-         const float *restrict b, int64_t spad, float *restrict o)
+         const float *restrict b, int64_t zpad, float *restrict o, const int32_t *restrict idx)
 {
-    for (int64_t c0 = 0, nv; c0 < spad; c0 += nv * VL) {
-        const int64_t left = (spad - c0) / VL;
+    for (int64_t c0 = 0, nv; c0 < zpad; c0 += nv * VL) {
+        const int64_t left = (zpad - c0) / VL;
         nv = left <= PANEL_VECS || left == 3 ? left : PANEL_VECS;
         if (nv == 4)
             GEMM_PANEL(4);
@@ -118,7 +130,7 @@ static inline __attribute__((always_inline)) void
 FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_rows,
                 const int64_t *restrict rmeta, const double *restrict geom,
                 const double *restrict humans, int64_t n_h, const float *restrict pool,
-                int64_t spad, float *restrict zc, double *restrict trig,
+                int64_t zpad, float *restrict zc, double *restrict trig,
                 const int64_t *restrict sel, const uint8_t *restrict on)
 {
     double *cy = trig, *sy = trig + nq;
@@ -126,7 +138,7 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
         cy[q] = cos(poses[3 * (p0 + q) + 2]);
         sy[q] = sin(poses[3 * (p0 + q) + 2]);
     }
-    const int64_t nvec = spad / VL;
+    const int64_t nvec = zpad / VL;
     for (int64_t r = 0; r < n_rows; ++r) {
         const int64_t kind = rmeta[3 * r];
         const float *w = pool + rmeta[3 * r + 1], *c = pool + rmeta[3 * r + 2];
@@ -165,25 +177,118 @@ FN(first_layer)(const double *restrict poses, int64_t p0, int64_t nq, int64_t n_
                 f[nf++] = (float)best;
                 f[nf++] = (float)n;
             }
-            float *o = zc + (r * nq + q) * spad;
+            float *o = zc + (r * nq + q) * zpad;
             for (int64_t v = 0; v < nvec; ++v) {
                 FN(vec) acc = *(const FN(vecu) *)(c + VL * v);
                 for (int i = 0; i < nf; ++i)
-                    acc += f[i] * *(const FN(vecu) *)(w + i * spad + VL * v);
+                    acc += f[i] * *(const FN(vecu) *)(w + i * zpad + VL * v);
                 *(FN(vecu) *)(o + VL * v) = acc;
             }
         }
     }
 }
 
+/* *o = s[0..8) - sub, lane i the sum of the lanes of s[i] (three rounds of pairwise sums,
+ * the same in every build) */
+static inline __attribute__((always_inline)) void FN(sum8)(const FN(v8) *s, float sub,
+                                                           float *o)
+{
+    FN(v8) t[4], u[2];
+    for (int i = 0; i < 4; ++i)
+        t[i] = SHUFFLE8(s[2 * i], s[2 * i + 1], 0, 8, 2, 10, 4, 12, 6, 14)
+               + SHUFFLE8(s[2 * i], s[2 * i + 1], 1, 9, 3, 11, 5, 13, 7, 15);
+    for (int i = 0; i < 2; ++i)
+        u[i] = SHUFFLE8(t[2 * i], t[2 * i + 1], 0, 1, 8, 9, 4, 5, 12, 13)
+               + SHUFFLE8(t[2 * i], t[2 * i + 1], 2, 3, 10, 11, 6, 7, 14, 15);
+    *(FN(v8) *)o = SHUFFLE8(u[0], u[1], 0, 1, 2, 3, 8, 9, 10, 11)
+                   + SHUFFLE8(u[0], u[1], 4, 5, 6, 7, 12, 13, 14, 15) - sub;
+}
+
+/* The attention logits of rows 0..n_rows-1 at poses 0..nq-1 from their z (+ bias):
+ * lg[(r * 2H + t) * lgs + q] = att_t . z[r][q][h C : h C + C] - ab[t], h = t mod H
+ * (t < H: a_src, else a_dst), that is a . (W x) as the folded weights' columns gave it.
+ * att holds the 2H vectors zero-padded to C8 = C rounded up to 8, then ab[2H] (each
+ * vector . the bias). Eight poses at a time: each pose's products in 8 lanes, then one
+ * sum8 for the 8 poses (lgs: nq rounded up to 8 at least). z is read C8 columns from
+ * each head's start, which zpad leaves room for (those columns are 0 or the next
+ * head's, times att's zero padding). With a selection (`on`), a row's a_src is -inf
+ * where it is off (its z was not computed there: attend_row gives it weight 0), and
+ * groups of 8 poses where it is off throughout are not computed. */
+static inline __attribute__((always_inline)) void
+FN(logits)(const float *restrict zc, int64_t nq, int64_t stride, int64_t n_rows,
+           int64_t heads, int64_t units, const float *restrict att, float *restrict lg,
+           int64_t lgs, const uint8_t *restrict on)
+{
+    const int64_t c8 = (units + 7) / 8 * 8;
+    const float *ab = att + 2 * heads * c8;
+    for (int64_t r = 0; r < n_rows; ++r) {
+        const float *zr = zc + r * nq * stride;
+        float *lr = lg + r * 2 * heads * lgs;
+        for (int64_t q0 = 0; q0 < nq; q0 += 8) {
+            const int64_t n8 = nq - q0 < 8 ? nq - q0 : 8;
+            int n_on = 8;
+            if (on != NULL) {
+                n_on = 0;
+                for (int64_t i = 0; i < n8; ++i)
+                    n_on += on[r * nq + q0 + i];
+                if (n_on < n8)
+                    for (int64_t t = 0; t < heads; ++t)
+                        for (int64_t i = 0; i < n8; ++i)
+                            lr[t * lgs + q0 + i] = -INFINITY; /* overwritten where on */
+                if (n_on == 0)
+                    continue;
+            }
+            const float *z[8]; /* past the block's end: its last pose again */
+            for (int i = 0; i < 8; ++i)
+                z[i] = zr + (q0 + (i < n8 ? i : n8 - 1)) * stride;
+            for (int64_t t = 0; t < 2 * heads; ++t) {
+                const float *a = att + t * c8, *zt[8];
+                for (int i = 0; i < 8; ++i)
+                    zt[i] = z[i] + (t % heads) * units;
+                FN(v8) s[8], av = *(const FN(v8) *)a;
+                for (int i = 0; i < 8; ++i)
+                    s[i] = *(const FN(v8) *)zt[i] * av;
+                for (int64_t c = 8; c < c8; c += 8) {
+                    av = *(const FN(v8) *)(a + c);
+                    for (int i = 0; i < 8; ++i)
+                        s[i] += *(const FN(v8) *)(zt[i] + c) * av;
+                }
+                if (n_on == 8 || t >= heads) {
+                    FN(sum8)(s, ab[t], lr + t * lgs + q0);
+                } else { /* a_src where the row is on */
+                    float tmp[8];
+                    FN(sum8)(s, ab[t], tmp);
+                    for (int64_t i = 0; i < n8; ++i)
+                        if (on[r * nq + q0 + i])
+                            lr[t * lgs + q0 + i] = tmp[i];
+                }
+            }
+        }
+    }
+}
+
+/* gat_layer_body for this build, out of line: with the forward pass's loops around it
+ * inlined, its own loops had their constants spilled to the stack */
+static __attribute__((noinline)) void
+FN(layer_body)(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
+               int64_t units, float *restrict out, int64_t n_out,
+               const int64_t *restrict indptr, const int64_t *restrict indices, float alpha,
+               int act, float *restrict work, const uint8_t *restrict on,
+               const float *restrict lg, int64_t lgs)
+{
+    gat_layer_body(zc, n_poses, stride, heads, units, out, n_out, indptr, indices, alpha, act,
+                   work, on, lg, lgs);
+}
+
 /* The raw robot output out[p] of poses[p] (P x 3, double), p < n_poses.
  *
  * meta[LAYER_META l + ...] of layer l: n_in, n_out, heads, units, k_in (its input
- * width; unused for layer 0), spad, act, weight offset, bias offset (both into
+ * width; unused for layer 0), zpad, act, weight offset, bias offset (both into
  * pool; unused for layer 0, whose weights the rows name), indptr offset,
- * indices offset (into graph), max in-degree. The workspace holds
- * n_in0 * block * (max spad + max H*C) floats, then the attention scratch
- * (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
+ * indices offset (into graph), max in-degree, attention offset (into pool: see
+ * logits()). The workspace holds n_in0 * block * (max zpad + max H*C) floats, then
+ * the logits (n_in0 * 2 max H * lgs floats, lgs = block rounded up to 8), then the
+ * attention scratch (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
  * (one float more, to align them), then, with a selection (`sel`, see select_rows in
  * gat_kernel.c; NULL: every row at every pose), `select_bytes` for the block's switches
  * and the selection's scratch. A row that is off at a pose is neither computed nor read
@@ -193,47 +298,54 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
                         const float *restrict alphas, const float *restrict pool,
                         const int64_t *restrict graph, const int64_t *restrict rmeta,
                         const double *restrict geom, const double *restrict humans, int64_t n_h,
-                        int64_t block, float *restrict ws, int64_t max_spad, int64_t max_hc,
-                        int64_t scratch, const int64_t *restrict sel)
+                        int64_t block, float *restrict ws, int64_t max_zpad, int64_t max_hc,
+                        int64_t max_h, int64_t scratch, const int64_t *restrict sel)
 {
-    const int64_t n0 = meta[0];
-    float *zc = ws, *h = ws + n0 * block * max_spad;
-    float *work = h + n0 * block * max_hc;
+    const int64_t n0 = meta[0], lgs = (block + 7) / 8 * 8;
+    float *zc = ws, *h = ws + n0 * block * max_zpad;
+    float *lg = h + n0 * block * max_hc;
+    float *work = lg + n0 * 2 * max_h * lgs;
     const int64_t off = (int64_t)(work - ws) + scratch;
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
     uint8_t *on = NULL;
-    if (sel != NULL)
+    int32_t *on_idx = NULL, *on_start = NULL;
+    if (sel != NULL) {
         on = (uint8_t *)(trig + 2 * block);
+        on_idx = (int32_t *)(on + (n0 * block + 7) / 8 * 8);
+        on_start = on_idx + n0 * block;
+    }
     for (int64_t p0 = 0; p0 < n_poses; p0 += block) {
         const int64_t nq = n_poses - p0 < block ? n_poses - p0 : block;
         int64_t hc_prev = 0;
-        if (sel != NULL)
-            select_rows(poses, p0, nq, n0, sel, geom, on, on + (n0 * block + 7) / 8 * 8);
+        if (sel != NULL) {
+            select_rows(poses, p0, nq, n0, sel, geom, on,
+                        (void *)(((uintptr_t)(on_start + n0 + 1) + 7) & ~(uintptr_t)7));
+            /* on_idx: r nq + q of the rows on, row by row; on_start[r]: where row r's start */
+            int32_t n = 0;
+            for (int64_t r = 0; r < n0; ++r) {
+                on_start[r] = n;
+                for (int64_t q = 0; q < nq; ++q) {
+                    on_idx[n] = (int32_t)(r * nq + q);
+                    n += on[r * nq + q];
+                }
+            }
+            on_start[n0] = n;
+        }
         for (int64_t l = 0; l < n_layers; ++l) {
             const int64_t *lm = meta + LAYER_META * l;
             const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];
-            const int64_t spad = lm[5], act = lm[6];
+            const int64_t zpad = lm[5], act = lm[6];
             if (l == 0)
-                FN(first_layer)(poses, p0, nq, n_in, rmeta, geom, humans, n_h, pool, spad, zc,
+                FN(first_layer)(poses, p0, nq, n_in, rmeta, geom, humans, n_h, pool, zpad, zc,
                                 trig, sel, on);
             else if (on == NULL)
-                FN(gemm)(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], spad, zc);
-            else /* each row's runs of poses where it is on */
-                for (int64_t r = 0; r < n_in; ++r) {
-                    const uint8_t *onr = on + r * nq;
-                    for (int64_t q = 0; q < nq;) {
-                        while (q < nq && !onr[q])
-                            ++q;
-                        const int64_t q0 = q;
-                        while (q < nq && onr[q])
-                            ++q;
-                        if (q > q0)
-                            FN(gemm)(h + (r * nq + q0) * hc_prev, q - q0, hc_prev, pool + lm[7],
-                                     pool + lm[8], spad, zc + (r * nq + q0) * spad);
-                    }
-                }
-            gat_layer_body(zc, nq, spad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
-                           alphas[l], (int)act, work, on);
+                FN(gemm)(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], zpad, zc, NULL);
+            else /* the (row, pose) pairs that are on, rows r < n_in first */
+                FN(gemm)(h, on_start[n_in], hc_prev, pool + lm[7], pool + lm[8], zpad, zc,
+                         on_idx);
+            FN(logits)(zc, nq, zpad, n_in, heads, units, pool + lm[12], lg, lgs, on);
+            FN(layer_body)(zc, nq, zpad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
+                           alphas[l], (int)act, work, on, lg, lgs);
             hc_prev = heads * units;
         }
         for (int64_t q = 0; q < nq; ++q)

@@ -125,10 +125,10 @@ add_weighted(float *restrict oq, const float *restrict zq, const float *restrict
 /* One output row r with in-neighbours nbr_all[0..k_all), for every pose, blocks of BLOCK
  * poses at a time.
  *
- * The logits and their exps are laid out along the block's poses
- * (work[(h * k + j) * BLOCK + q]) so that the exps vectorise; the logits are read
- * neighbour by neighbour, all heads at once, so that each neighbour's records in the
- * block are walked once. The sum out = sum_j alpha_j z_j runs neighbour by neighbour
+ * The attention logits come pose-major, lg[(row * 2 heads + t) * lgs + p] (t < heads:
+ * a_src of head t, else a_dst of head t - heads), so that they are read along the
+ * poses as the logits and their exps are laid out (work[(h * k + j) * BLOCK + q]):
+ * both vectorise. The sum out = sum_j alpha_j z_j runs neighbour by neighbour
  * over the block's poses, so each neighbour's rows are read once, front to back, into
  * accumulators that stay in L1 (a high in-degree row, like the robot's in a crowd,
  * reads hundreds of neighbours: pose by pose that was a strided walk over all of them).
@@ -137,19 +137,20 @@ add_weighted(float *restrict oq, const float *restrict zq, const float *restrict
  * switched on and off per pose (on[row * n_poses + p], see select_rows), and the graph
  * at pose p is the one of the rows on there. Row r's output at a pose where it is off
  * is left unwritten (no row that is on reads it), and an in-neighbour that is off has
- * weight exactly 0 and is not read at all: rows that are off hold whatever the buffers
- * held. Per block only the in-neighbours on at one of its poses at least are visited
+ * weight exactly 0 (its a_src is -inf there, see logits() in gat_forward.h) and its z
+ * is not read: rows that are off hold whatever the buffers held. Per block only the
+ * in-neighbours on at one of its poses at least are visited
  * (the robot's in a crowd: its nearest people, a fraction of them all). */
 static inline __attribute__((always_inline)) void
 attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
            int64_t units, float *restrict o, int64_t r, int64_t k_all,
            const int64_t *restrict nbr_all, float alpha, int act, float *restrict work,
-           const uint8_t *restrict on, const int masked)
+           const uint8_t *restrict on, const float *restrict lg, int64_t lgs, const int masked)
 {
     const int64_t hc = heads * units;
     const int64_t row = n_poses * stride;
     const uint8_t *onr = masked ? on + r * n_poses : NULL;
-    const float *a_src0 = zc + hc, *a_dst0 = zc + r * row + hc + heads;
+    const float *a_dst0 = lg + (r * 2 * heads + heads) * lgs;
     float *m = work + heads * k_all * BLOCK, *sum = m + BLOCK, *ad = sum + BLOCK;
     int32_t *list = (int32_t *)(ad + heads * BLOCK); /* masked: this block's in-neighbours */
 #define NBR(j) (masked ? (int64_t)list[j] : nbr_all[j])
@@ -169,24 +170,20 @@ attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t he
             if (k == 0)
                 continue; /* row r is off at every pose of the block */
         }
-        for (int64_t q = 0; q < nq; ++q)
-            for (int64_t h = 0; h < heads; ++h)
-                ad[h * BLOCK + q] = !masked || onr[p0 + q] ? a_dst0[(p0 + q) * stride + h]
-                                                           : 0.0f;
-        for (int64_t j = 0; j < k; ++j) {
-            const float *as = a_src0 + NBR(j) * row + p0 * stride;
-            const uint8_t *onj = masked ? on + NBR(j) * n_poses + p0 : NULL;
+        for (int64_t h = 0; h < heads; ++h)
             for (int64_t q = 0; q < nq; ++q)
-                for (int64_t h = 0; h < heads; ++h) {
-                    float e = 0.0f; /* masked, a row that is off: any finite logits */
-                    if (masked && !onj[q])
-                        e = -INFINITY;
-                    else if (!masked || onr[p0 + q]) {
-                        e = as[q * stride + h] + ad[h * BLOCK + q];
-                        e = e > 0.0f ? e : alpha * e;
-                    }
-                    work[(h * k + j) * BLOCK + q] = e;
+                ad[h * BLOCK + q] = !masked || onr[p0 + q] ? a_dst0[h * lgs + p0 + q] : 0.0f;
+        for (int64_t j = 0; j < k; ++j) {
+            const float *as = lg + NBR(j) * 2 * heads * lgs + p0;
+            for (int64_t h = 0; h < heads; ++h) {
+                float *wj = work + (h * k + j) * BLOCK;
+                for (int64_t q = 0; q < nq; ++q) {
+                    /* masked: a neighbour's a_src is -inf where it is off, and ad 0 where
+                     * row r is off (any logits there) */
+                    const float e = as[h * lgs + q] + ad[h * BLOCK + q];
+                    wj[q] = e > 0.0f || (masked && e == -INFINITY) ? e : alpha * e;
                 }
+            }
         }
         for (int64_t h = 0; h < heads; ++h) {
             float *wh = work + h * k * BLOCK;
@@ -229,11 +226,14 @@ attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t he
 #undef NBR
 }
 
+/* Every output row r < n_out of one layer: z (+ bias) in zc[j][p][0:H*C] (row stride
+ * `stride`), the logits in lg (see attend_row), the output in out[r][p][0:H*C]. */
 static inline __attribute__((always_inline)) void
 gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
                int64_t units, float *restrict out, int64_t n_out,
                const int64_t *restrict indptr, const int64_t *restrict indices, float alpha,
-               int act, float *restrict work, const uint8_t *restrict on)
+               int act, float *restrict work, const uint8_t *restrict on,
+               const float *restrict lg, int64_t lgs)
 {
     const int64_t hc = heads * units;
     const int64_t row = n_poses * stride; /* floats per node in zc */
@@ -250,10 +250,11 @@ gat_layer_body(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
                 activate(o + p * hc, hc, act);
             }
         } else if (on != NULL) {
-            attend_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, on, 1);
+            attend_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, on, lg,
+                       lgs, 1);
         } else {
             attend_row(zc, n_poses, stride, heads, units, o, r, k, nbr, alpha, act, work, NULL,
-                       0);
+                       lg, lgs, 0);
         }
     }
 }
@@ -265,14 +266,22 @@ static int64_t scratch_floats(int64_t heads, int64_t max_degree)
     return (heads * max_degree + 2 + heads) * BLOCK + max_degree; /* + attend_row's list */
 }
 
+/* gat_layer() for zc rows [z (+ bias) | a_src | a_dst]: the logits are copied pose-major
+ * into lg (n_in * 2 heads * n_poses floats) first. */
 MULTIVERSION
 static void gat_layer(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
                       int64_t units, float *restrict out, int64_t n_out,
                       const int64_t *restrict indptr, const int64_t *restrict indices,
-                      float alpha, int act, float *restrict work)
+                      float alpha, int act, float *restrict work, int64_t n_in,
+                      float *restrict lg)
 {
+    const int64_t hc = heads * units;
+    for (int64_t j = 0; j < n_in; ++j)
+        for (int64_t t = 0; t < 2 * heads; ++t)
+            for (int64_t p = 0; p < n_poses; ++p)
+                lg[(j * 2 * heads + t) * n_poses + p] = zc[(j * n_poses + p) * stride + hc + t];
     gat_layer_body(zc, n_poses, stride, heads, units, out, n_out, indptr, indices, alpha, act,
-                   work, NULL);
+                   work, NULL, lg, n_poses);
 }
 
 /* ------------------------------------------------------- the nearest entities
@@ -389,14 +398,15 @@ static void select_rows(const double *restrict poses, int64_t p0, int64_t nq, in
 }
 
 /* Bytes of forward()'s workspace for the selection (after the trig doubles): the
- * switches of a block, rounded to 8 bytes, then, per row of the larger kind, a distance,
- * an index and the previous pose's choice of each kind. */
+ * switches of a block, rounded to 8 bytes, the (row, pose) pairs that are on (int32, a
+ * block's at most) and where each row's start (n0 + 1), then, 8-byte aligned, per row of
+ * the larger kind, a distance, an index and the previous pose's choice of each kind. */
 static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
 {
     if (sel == NULL)
         return 0;
     const int64_t n = sel[2] > sel[3] ? sel[2] : sel[3];
-    return (n0 * block + 7) / 8 * 8 + 32 * n;
+    return (n0 * block + 7) / 8 * 8 + 4 * (n0 * block + n0 + 1) + 8 + 32 * n;
 }
 
 /* ------------------------------------------------------------ whole forward pass
@@ -407,14 +417,24 @@ static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
  * get the 4-float (SSE2 / NEON) build.
  */
 enum { ROW_CONST = 0, ROW_ENTITY = 1, ROW_POINT_ANGLE = 2, ROW_ROOM = 3 };
-enum { LAYER_META = 12 }; /* int64s per layer in `meta`, see forward() */
+enum { LAYER_META = 13 }; /* int64s per layer in `meta`, see forward() */
 
 typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int64_t,
                            const int64_t *restrict, const float *restrict,
                            const float *restrict, const int64_t *restrict,
                            const int64_t *restrict, const double *restrict,
                            const double *restrict, int64_t, int64_t, float *restrict,
-                           int64_t, int64_t, int64_t, const int64_t *restrict);
+                           int64_t, int64_t, int64_t, int64_t, const int64_t *restrict);
+
+/* Lanes (i0..i7) of the 16 lanes of two 8-float vectors a, b (b's are 8..15). */
+#if defined(__clang__)
+#define SHUFFLE8(a, b, i0, i1, i2, i3, i4, i5, i6, i7) \
+    __builtin_shufflevector(a, b, i0, i1, i2, i3, i4, i5, i6, i7)
+#else
+typedef int32_t shuffle8_mask __attribute__((vector_size(32)));
+#define SHUFFLE8(a, b, i0, i1, i2, i3, i4, i5, i6, i7) \
+    __builtin_shuffle(a, b, (shuffle8_mask){i0, i1, i2, i3, i4, i5, i6, i7})
+#endif
 
 /* The narrower builds may compute both sides of the ELU's and the softmax's selects
  * (no-trapping-math; the kernel never reads floating-point exception flags): without
@@ -542,10 +562,10 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
 {
     (void)self;
     unsigned long long poses, out, meta, alphas, pool, graph, rmeta, geom, humans, ws, sel;
-    Py_ssize_t n_poses, n_layers, n_h, block, ws_floats, max_spad, max_hc;
+    Py_ssize_t n_poses, n_layers, n_h, block, ws_floats, max_zpad, max_hc;
     if (!PyArg_ParseTuple(args, "KnKnKKKKKKKnnKnnnK", &poses, &n_poses, &out, &n_layers, &meta,
                           &alphas, &pool, &graph, &rmeta, &geom, &humans, &n_h, &block, &ws,
-                          &ws_floats, &max_spad, &max_hc, &sel))
+                          &ws_floats, &max_zpad, &max_hc, &sel))
         return NULL;
     const int64_t *sl = (const int64_t *)(uintptr_t)sel; /* NULL: every row always on */
     const int64_t *m = (const int64_t *)(uintptr_t)meta;
@@ -556,11 +576,13 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
     int64_t max_h = 1, max_deg = 1, hc_prev = 0;
     for (Py_ssize_t l = 0; l < n_layers; ++l) {
         const int64_t *lm = m + LAYER_META * l;
-        const int64_t hc = lm[2] * lm[3];
+        const int64_t hc = lm[2] * lm[3], c8 = (lm[3] + 7) / 8 * 8;
         if (lm[0] < 1 || lm[1] < 1 || lm[1] > lm[0] || lm[2] < 1 || lm[3] < 1
-            || lm[5] % levels[current].lanes || lm[5] < hc + 2 * lm[2] || lm[5] > max_spad || hc > max_hc || lm[6] < ACT_NONE
-            || lm[6] > ACT_RELU || lm[11] < 1 || (l > 0 && (lm[4] != hc_prev || lm[0] > m[
-            LAYER_META * (l - 1) + 1])) || lm[0] > m[0]) {
+            || lm[5] % levels[current].lanes || lm[5] < hc || lm[5] < hc - lm[3] + c8
+            || lm[5] > max_zpad || hc > max_hc || lm[6] < ACT_NONE || lm[6] > ACT_RELU
+            || lm[11] < 1 || lm[12] < 0
+            || (l > 0 && (lm[4] != hc_prev || lm[0] > m[LAYER_META * (l - 1) + 1]))
+            || lm[0] > m[0]) {
             PyErr_Format(PyExc_ValueError, "forward: inconsistent sizes of layer %zd", l);
             return NULL;
         }
@@ -576,7 +598,9 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
     }
     /* the selection's bytes, and one float more: the doubles before it may start a float in */
     const int64_t extra = sl != NULL ? (select_bytes(sl, m[0], block) + 3) / 4 + 1 : 0;
-    const int64_t need = m[0] * block * (max_spad + max_hc) + scratch + 4 * block + 1 + extra;
+    const int64_t logits = m[0] * 2 * max_h * ((block + 7) / 8 * 8);
+    const int64_t need =
+        m[0] * block * (max_zpad + max_hc) + logits + scratch + 4 * block + 1 + extra;
     if (ws_floats < need) {
         PyErr_Format(PyExc_ValueError, "forward: workspace of %zd floats, %lld needed",
                      ws_floats, (long long)need);
@@ -588,7 +612,7 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
         (const float *)(uintptr_t)alphas, (const float *)(uintptr_t)pool,
         (const int64_t *)(uintptr_t)graph, (const int64_t *)(uintptr_t)rmeta,
         (const double *)(uintptr_t)geom, (const double *)(uintptr_t)humans, n_h, block,
-        (float *)(uintptr_t)ws, max_spad, max_hc, scratch, sl);
+        (float *)(uintptr_t)ws, max_zpad, max_hc, max_h, scratch, sl);
     Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
@@ -608,13 +632,18 @@ static PyObject *py_gat_layer(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "gat_layer: inconsistent sizes");
         return NULL;
     }
-    float *work = malloc((size_t)scratch_floats(heads, max_degree) * sizeof(float));
+    const int64_t *ip = (const int64_t *)(uintptr_t)indptr;
+    const int64_t *ix = (const int64_t *)(uintptr_t)indices;
+    int64_t n_in = n_out; /* the rows of zc: every in-neighbour's */
+    for (int64_t i = 0; i < (n_out > 0 ? ip[n_out] : 0); ++i)
+        n_in = ix[i] >= n_in ? ix[i] + 1 : n_in;
+    const size_t n_work = (size_t)scratch_floats(heads, max_degree);
+    float *work = malloc((n_work + (size_t)(n_in * 2 * heads * n_poses)) * sizeof(float));
     if (work == NULL)
         return PyErr_NoMemory();
     Py_BEGIN_ALLOW_THREADS
     gat_layer((const float *)(uintptr_t)zc, n_poses, stride, heads, units, (float *)(uintptr_t)out,
-              n_out, (const int64_t *)(uintptr_t)indptr, (const int64_t *)(uintptr_t)indices,
-              alpha, act, work);
+              n_out, ip, ix, alpha, act, work, n_in, work + n_work);
     Py_END_ALLOW_THREADS
     free(work);
     Py_RETURN_NONE;
@@ -655,7 +684,7 @@ static PyMethodDef methods[] = {
      "benchmarks; ValueError if this CPU or build lacks it)."},
     {"forward", py_forward, METH_VARARGS,
      "forward(poses, n_poses, out, n_layers, meta, alphas, pool, graph, rmeta, geom, humans,"
-     " n_h, block, ws, ws_floats, max_spad, max_hc, sel)\n\n"
+     " n_h, block, ws, ws_floats, max_zpad, max_hc, sel)\n\n"
      "The network's raw robot output for n_poses poses, features and every layer in one\n"
      "call (see forward() in sngnn_ros/csrc/gat_forward.h for the layouts; sel 0: every\n"
      "row at every pose, else the nearest entities per pose, see select_rows)."},
