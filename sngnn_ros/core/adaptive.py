@@ -201,13 +201,14 @@ class _Lattice:
         """
         src = self.values if self.per is None else self.per
         dt = u.dtype.type
-        v00 = src[..., r0, c0].astype(dt)[..., None, None]
-        v01 = src[..., r0, c0 + s].astype(dt)[..., None, None]
-        v10 = src[..., r0 + s, c0].astype(dt)[..., None, None]
-        v11 = src[..., r0 + s, c0 + s].astype(dt)[..., None, None]
-        wr, wc = u[:, None], u[None, :]
-        out = (v00 * (1 - wr) * (1 - wc) + v01 * (1 - wr) * wc
-               + v10 * wr * (1 - wc) + v11 * wr * wc)
+        v00, v01 = src[..., r0, c0].astype(dt), src[..., r0, c0 + s].astype(dt)
+        v10, v11 = src[..., r0 + s, c0].astype(dt), src[..., r0 + s, c0 + s].astype(dt)
+        # along the block's two columns first (small), then across: three passes over
+        # the (..., B, K, K) result instead of seven; exact at the corners (weights 0, 1)
+        v, w = 1 - u, u
+        left = v00[..., None] * v + v10[..., None] * w  # (..., B, K) down column c0
+        right = v01[..., None] * v + v11[..., None] * w  # and column c0 + s
+        out = left[..., :, None] * v + right[..., :, None] * w
         return out if self.per is None else out.min(0)
 
 

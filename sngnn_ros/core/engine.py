@@ -96,9 +96,10 @@ class _Group:
 class _LayerPlan:
     n_in: int  # this layer reads rows 0..n_in-1 of the previous output
     n_out: int  # and produces rows 0..n_out-1
+    # the torch path's (empty with the C backend, which reads indptr and indices):
     groups: tuple[_Group, ...]  # rows not in a group have only their self-loop
     self_runs: tuple[tuple[int, int], ...]  # those rows, as (first, end) ranges
-    # the same, for the C kernel: in-neighbour rows of every output row (CSR, int64)
+    # in-neighbour rows of every output row (CSR, int64), sorted
     indptr: Tensor  # (n_out + 1,)
     indices: Tensor  # (indptr[-1],)
     max_degree: int
@@ -286,40 +287,26 @@ class ComplianceEstimator:
         def span(idx: list[int]) -> tuple[int, int] | None:
             return (idx[0], idx[-1] + 1) if idx == list(range(idx[0], idx[-1] + 1)) else None
 
+        # every row's in-neighbour rows, sorted: layer l's are those of its first n_out rows
+        nbr_rows = [sorted(row_of[s] for s in in_nbrs[n]) for n in rows]
+        degree = np.array([len(nb) for nb in nbr_rows], dtype=np.int64)
+        indptr_all = np.concatenate([[0], np.cumsum(degree)]).astype(np.int64)
+        indices_all = np.array([r for nb in nbr_rows for r in nb], dtype=np.int64)
+        depth_of_row = np.array([depth[n] for n in rows], dtype=np.int64)
+        torch_path = self._kweights is None  # the groups and runs are the torch path's only
+        attention: dict[int, tuple[tuple[_Group, ...], tuple[tuple[int, int], ...]]] = {}
         layers = []
         for li in range(1, n_layers + 1):
-            n_in = sum(1 for n in rows if depth[n] >= li - 1)
-            n_out = sum(1 for n in rows if depth[n] >= li)
-            by_degree: dict[int, list[int]] = {}
-            for n in rows[:n_out]:
-                if in_nbrs[n] != [n]:
-                    by_degree.setdefault(len(in_nbrs[n]), []).append(n)
-            groups = []
-            for k, nodes in sorted(by_degree.items()):
-                dst = [row_of[n] for n in nodes]
-                nbr = [row_of[s] for n in nodes for s in in_nbrs[n]]
-                if len(nodes) == 1:
-                    nbr.sort()  # attention is order-free; sorted rows are often one range
-                groups.append(_Group(
-                    dst=torch.tensor(dst), dst_span=span(dst), nbr=torch.tensor(nbr),
-                    nbr_span=span(nbr) if len(nodes) == 1 else None, k=k,
-                ))
-            in_group = {row_of[n] for nodes in by_degree.values() for n in nodes}
-            runs: list[tuple[int, int]] = []
-            for r in range(n_out):
-                if r in in_group:
-                    continue
-                if runs and runs[-1][1] == r:
-                    runs[-1] = (runs[-1][0], r + 1)
-                else:
-                    runs.append((r, r + 1))
-            nbr_rows = [sorted(row_of[s] for s in in_nbrs[n]) for n in rows[:n_out]]
-            indptr = np.cumsum([0] + [len(nb) for nb in nbr_rows])
+            n_in = int((depth_of_row >= li - 1).sum())
+            n_out = int((depth_of_row >= li).sum())
+            if torch_path and n_out not in attention:
+                attention[n_out] = self._attention_groups(rows[:n_out], in_nbrs, row_of, span)
+            groups, runs = attention.get(n_out, ((), ()))
             layers.append(_LayerPlan(
-                n_in, n_out, tuple(groups), tuple(runs),
-                indptr=torch.from_numpy(indptr.astype(np.int64)),
-                indices=torch.tensor([r for nb in nbr_rows for r in nb], dtype=torch.int64),
-                max_degree=max(len(nb) for nb in nbr_rows),
+                n_in, n_out, groups, runs,
+                indptr=torch.from_numpy(indptr_all[: n_out + 1]),
+                indices=torch.from_numpy(indices_all[: indptr_all[n_out]]),
+                max_degree=int(degree[:n_out].max()),
             ))
         types = topo.node_type[rows]
         spans = []
@@ -334,6 +321,36 @@ class ComplianceEstimator:
                                      (nearest.people, nearest.objects))
         return ScenePlan(topo, torch.tensor(rows), tuple(spans), tuple(layers), kplan,
                          scene=kept_from, nearest=nearest)
+
+    @staticmethod
+    def _attention_groups(out_nodes: list[int], in_nbrs: list[list[int]], row_of: dict[int, int],
+                          span) -> tuple[tuple[_Group, ...], tuple[tuple[int, int], ...]]:
+        """The torch path's destinations grouped by in-degree, and the runs of rows with
+        only their self-loop, for output rows `out_nodes` (their nodes, in row order)."""
+        by_degree: dict[int, list[int]] = {}
+        for n in out_nodes:
+            if in_nbrs[n] != [n]:
+                by_degree.setdefault(len(in_nbrs[n]), []).append(n)
+        groups = []
+        for k, nodes in sorted(by_degree.items()):
+            dst = [row_of[n] for n in nodes]
+            nbr = [row_of[s] for n in nodes for s in in_nbrs[n]]
+            if len(nodes) == 1:
+                nbr.sort()  # attention is order-free; sorted rows are often one range
+            groups.append(_Group(
+                dst=torch.tensor(dst), dst_span=span(dst), nbr=torch.tensor(nbr),
+                nbr_span=span(nbr) if len(nodes) == 1 else None, k=k,
+            ))
+        in_group = {row_of[n] for nodes in by_degree.values() for n in nodes}
+        runs: list[tuple[int, int]] = []
+        for r in range(len(out_nodes)):
+            if r in in_group:
+                continue
+            if runs and runs[-1][1] == r:
+                runs[-1] = (runs[-1][0], r + 1)
+            else:
+                runs.append((r, r + 1))
+        return tuple(groups), tuple(runs)
 
     # ----------------------------------------------------------------- forward
     def _first_projection(self, plan: ScenePlan, poses: NDArray[np.float64],
@@ -393,15 +410,17 @@ class ComplianceEstimator:
         return ws
 
     def _forward(self, plan: ScenePlan, poses: NDArray[np.float64],
-                 blocks: dict[int, NDArray[np.float64]] | None = None) -> Tensor:
-        """Raw robot output (P,) for poses (P, 3)."""
+                 blocks: dict[int, NDArray[np.float64]] | None = None,
+                 ) -> Tensor | NDArray[np.float32]:
+        """Raw robot output (P,) for poses (P, 3); with the C backend a NumPy array (no
+        torch on that path at all)."""
         if not self._layers:
             return self._forward_union(plan, poses)
         if plan.kernel is not None:  # the C backend: features and every layer in one call
             out = np.empty(poses.shape[0], dtype=np.float32)
             ckernel.forward(_gat_kernel, self._kweights, plan.kernel, poses, out,
                             self._workspace(plan.kernel.workspace))
-            return torch.from_numpy(out)
+            return out
         on = None
         if plan.nearest is not None:  # the room counts only the present people kept
             blocks = dict(featurize_blocks(plan.topology, poses) if blocks is None else blocks)
@@ -492,6 +511,11 @@ class ComplianceEstimator:
                      b0: int, b1: int, chunk: int) -> None:
         """Score poses[b0:b1] into result[b0:b1], chunk by chunk (the torch path
         featurises the whole range in one NumPy pass; the C forward does its own)."""
+        if plan.kernel is not None:  # NumPy in and out: no torch call per chunk
+            for start in range(b0, b1, chunk):
+                sl = slice(start, min(start + chunk, b1))
+                np.clip(self._forward(plan, poses[sl]), 0.0, 1.0, out=result[sl])
+            return
         with torch.inference_mode():
             feats = (featurize_blocks(plan.topology, poses[b0:b1])
                      if self._layers and plan.kernel is None else None)

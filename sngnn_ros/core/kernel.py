@@ -22,7 +22,7 @@ The layouts themselves are documented beside `forward()` in csrc/gat_forward.h.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +75,13 @@ class KernelWeights:
     bias_offset: tuple[int, ...]  # and of its (zpad,) bias; 0 for layer 1
     type_offsets: dict[int, tuple[int, int]]  # layer 1: node type -> (weight, constant)
     att_offset: tuple[int, ...]  # each layer's attention vectors (csrc/gat_forward.h, logits)
+    # forward()'s arguments from these arrays, taken once (each `.ctypes` costs a
+    # microsecond or two, a dozen of them a sizeable part of a small pass)
+    args: tuple[int, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "args", (self.alphas.ctypes.data, self.pool.ctypes.data,
+                                          self.max_zpad, self.max_hc))
 
     @property
     def max_zpad(self) -> int:
@@ -160,6 +167,13 @@ class KernelPlan:
     workspace: int  # floats of work buffer a call needs
     sel: NDArray[np.int64] | None = None  # `selection`, or None: every row at every pose
     rows_on: int = 0  # first-layer rows a pose computes (all but those switched off)
+    args: tuple[int, ...] = field(init=False, repr=False, compare=False)  # see KernelWeights
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "args", (
+            len(self.meta), self.meta.ctypes.data, self.graph.ctypes.data,
+            self.rmeta.ctypes.data, self.geom.ctypes.data, self.humans.ctypes.data,
+            len(self.humans), self.block, 0 if self.sel is None else self.sel.ctypes.data))
 
     @classmethod
     def build(cls, weights: KernelWeights, topo: Topology, rows: NDArray[np.int64],
@@ -168,22 +182,27 @@ class KernelPlan:
         `nearest` = (people, objects) when each pose sees only its nearest ones."""
         n0 = len(rows)
         rmeta = np.zeros((n0, 3), dtype=np.int64)
-        geom = np.zeros((n0, 4), dtype=np.float64)
         first_ent, n_e = topo.first_entity, topo.ent_xy.shape[0]
-        for r, node in enumerate(rows.tolist()):
-            t = int(topo.node_type[node])
-            rmeta[r] = (_ROW_KIND[t], *weights.type_offsets[t])
-            if t in (HUMAN, OBJECT):
-                i = node - first_ent
-                x, y, ang = topo.ent_xy[i, 0], topo.ent_xy[i, 1], topo.ent_yaw[i]
-            elif t == WALL:
-                (x, y), ang = topo.wall_mid[node - 2], topo.wall_dir[node - 2]
-            elif t == INTERACTION:
-                a, b = topo.ent_xy[topo.int_ends[node - first_ent - n_e]]
-                (x, y), ang = 0.5 * (a + b), np.arctan2(b[1] - a[1], b[0] - a[0])
-            else:
-                continue
-            geom[r] = (x, y, np.sin(ang), np.cos(ang))
+        types = topo.node_type[rows]
+        for t in np.unique(types).tolist():
+            rmeta[types == t] = (_ROW_KIND[t], *weights.type_offsets[t])
+        # every node's point and angle (robot and room: none), then the rows'
+        xy = np.zeros((len(topo.node_type), 2), dtype=np.float64)
+        ang = np.zeros(len(topo.node_type), dtype=np.float64)
+        n_w = len(topo.wall_mid)
+        xy[2 : 2 + n_w], ang[2 : 2 + n_w] = topo.wall_mid, topo.wall_dir
+        ents = slice(first_ent, first_ent + n_e)
+        xy[ents], ang[ents] = topo.ent_xy, topo.ent_yaw
+        n_int = len(topo.node_type) - first_ent - n_e  # interaction nodes (transform 1)
+        if n_int:
+            ends = topo.int_ends[:n_int]
+            a, b = topo.ent_xy[ends[:, 0]], topo.ent_xy[ends[:, 1]]
+            k = first_ent + n_e + np.arange(n_int)
+            xy[k], ang[k] = 0.5 * (a + b), np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
+        has_point = np.isin(types, (HUMAN, OBJECT, WALL, INTERACTION))
+        geom = np.zeros((n0, 4), dtype=np.float64)
+        rp = rows[has_point]
+        geom[has_point] = np.column_stack([xy[rp], np.sin(ang[rp]), np.cos(ang[rp])])
         graph: list[NDArray[np.int64]] = []
         at = 0
         meta = np.zeros((len(layers), LAYER_META), dtype=np.int64)
@@ -233,9 +252,8 @@ def forward(kernel, weights: KernelWeights, kplan: KernelPlan, poses: NDArray[np
             out: NDArray[np.float32], workspace: NDArray[np.float32]) -> None:
     """The raw robot output of `poses` (P, 3) into `out` (P,), by `kernel.forward`."""
     poses = np.ascontiguousarray(poses, dtype=np.float64)
-    kernel.forward(
-        poses.ctypes.data, len(poses), out.ctypes.data, len(kplan.meta), kplan.meta.ctypes.data,
-        weights.alphas.ctypes.data, weights.pool.ctypes.data, kplan.graph.ctypes.data,
-        kplan.rmeta.ctypes.data, kplan.geom.ctypes.data, kplan.humans.ctypes.data,
-        len(kplan.humans), kplan.block, workspace.ctypes.data, workspace.size,
-        weights.max_zpad, weights.max_hc, 0 if kplan.sel is None else kplan.sel.ctypes.data)
+    n_layers, meta, graph, rmeta, geom, humans, n_h, block, sel = kplan.args
+    alphas, pool, max_zpad, max_hc = weights.args
+    kernel.forward(poses.ctypes.data, len(poses), out.ctypes.data, n_layers, meta, alphas, pool,
+                   graph, rmeta, geom, humans, n_h, block, workspace.ctypes.data, workspace.size,
+                   max_zpad, max_hc, sel)

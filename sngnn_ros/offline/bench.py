@@ -79,8 +79,11 @@ def plan_flops(est: ComplianceEstimator, plan: ScenePlan) -> int:
     for li, (fl, lp) in enumerate(zip(est._layers, plan.layers, strict=True)):
         if li > 0:
             flops += 2 * lp.n_in * fl.weight.shape[0] * fl.weight.shape[1]
-        for g in lp.groups:
-            flops += 2 * len(g.nbr) * fl.heads * fl.units
+        indptr, indices = lp.indptr.numpy(), lp.indices.numpy()
+        for r in range(lp.n_out):  # attention: every row but those with only their self-loop
+            k = int(indptr[r + 1] - indptr[r])
+            if not (k == 1 and indices[indptr[r]] == r):
+                flops += 2 * k * fl.heads * fl.units
     return flops
 
 
