@@ -181,6 +181,38 @@ def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads, forward_
                                    est.score_reference(ls.scene, poses), atol=1e-5)
 
 
+@pytest.mark.parametrize(("hidden", "heads"), [(24, 2), (40, 2), (16, 5), (8, 1)])
+def test_layers_in_h_space_equal_the_loop(fixture_scenes, hidden, heads, forward_level,
+                                          monkeypatch):
+    """A layer with fewer rows out than in (the layer before the robot's, and the robot's)
+    runs in h-space where that costs less (kernel.hspace_pays): each row with attention
+    projects its own weighted sum of the input rows, head by head. Its scores are the
+    per-pose loop's, in every build, and those of the same layers run as any other
+    (every input row projected) to float rounding; a scene scored with its nearest
+    entities only never runs a layer in h-space."""
+    from sngnn_ros.core import kernel as ckernel
+
+    model = random_gat(hidden * heads, hidden=hidden, heads=heads, layers=4)
+    est = ComplianceEstimator(model, backend="c", workers=1)
+    rng = np.random.default_rng(heads)
+    used = 0
+    for ls in fixture_scenes[::6]:
+        plan = est.plan(ls.scene)
+        used += int((plan.kernel.meta[:, 13] > 0).sum())
+        poses = random_poses(rng, 50, 6.0)
+        got = est.score_plan(plan, poses)
+        np.testing.assert_allclose(got, est.score_reference(ls.scene, poses), atol=1e-5)
+        with monkeypatch.context() as m:
+            m.setattr(ckernel, "hspace_pays", lambda *a: False)
+            z_space = est.plan(ls.scene)
+            assert not (z_space.kernel.meta[:, 13] > 0).any()
+            np.testing.assert_allclose(got, est.score_plan(z_space, poses), atol=2e-6)
+    assert used >= len(fixture_scenes[::6]), "h-space must be used in these scenes"
+    crowd = Scene(humans=tuple(Entity(i, float(i % 7) - 3.0, float(i // 7) - 2.0, 0.1 * i)
+                               for i in range(30)), room=ROOM)
+    assert not (est.plan(crowd).kernel.meta[:, 13] > 0).any()  # nearest 20: a selection
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_engine_gat_on_transform_2_equals_loop(fixture_scenes, backend):
     """A GAT on the paper's second transform (no interaction nodes: the parties are
@@ -442,6 +474,33 @@ def test_the_c_forward_refuses_rows_its_vectors_do_not_tile(shipped):
     engine.ckernel.forward(kernel, wide._kweights, plan.kernel, np.zeros((1, 3)), out,
                            engine.ckernel.aligned_empty(plan.kernel.workspace))
     assert out[0] != 7.0
+
+
+def test_an_engine_made_for_a_narrower_build_pads_as_that_cpu_would(shipped, fixture_scenes):
+    """After set_forward_level (sngnn bench --kernel-level), a new engine packs its
+    weights to that build's vector, as a CPU whose widest build it is would (an AVX2
+    CPU: 8 floats, not the 16 of an AVX-512 one), and scores what the default engine
+    scores, bit for bit (padding adds zero columns, each sum keeps its order); the
+    builds that vector is too narrow for refuse those weights."""
+    kernel = engine._gat_kernel
+    if kernel is None or len(kernel.forward_levels()) < 3:
+        pytest.skip("needs a CPU with two vector builds besides the 4-float one")
+    default, narrow = kernel.forward_levels()[0], kernel.forward_levels()[1]
+    rng = np.random.default_rng(8)
+    sc, poses = fixture_scenes[3].scene, random_poses(rng, 120, 4.0)
+    want = shipped.score(sc, poses)
+    try:
+        kernel.set_forward_level(narrow)
+        lanes = kernel.pad_floats()
+        est = ComplianceEstimator(shipped.model, workers=1)
+        assert lanes < 16 and est._kweights.zpad[-1] == lanes  # the 1-unit last layer
+        np.testing.assert_array_equal(est.score(sc, poses), want)
+        kernel.set_forward_level(default)
+        with pytest.raises(ValueError, match="inconsistent sizes"):
+            est.score(sc, poses)
+    finally:
+        kernel.set_forward_level(default)
+    assert kernel.pad_floats() == 16
 
 
 def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,

@@ -31,7 +31,7 @@ from .graph import HUMAN, INTERACTION, OBJECT, ROBOT, ROOM, WALL, Topology
 from .nearest import entity_rows
 
 ROW_CONST, ROW_ENTITY, ROW_POINT_ANGLE, ROW_ROOM = range(4)
-LAYER_META = 13  # int64s per layer in KernelPlan.meta
+LAYER_META = 17  # int64s per layer in KernelPlan.meta
 BLOCK = 32  # the kernel's attention block of poses (csrc/gat_kernel.c)
 ROW_POSES = 2048  # first-layer rows x poses per block: one block's buffers stay in L2
 _ACT = {"elu": 1, "relu": 2}
@@ -75,6 +75,13 @@ class KernelWeights:
     bias_offset: tuple[int, ...]  # and of its (zpad,) bias; 0 for layer 1
     type_offsets: dict[int, tuple[int, int]]  # layer 1: node type -> (weight, constant)
     att_offset: tuple[int, ...]  # each layer's attention vectors (csrc/gat_forward.h, logits)
+    # for a layer run in h-space (gat_forward.h, hspace_layer; layers 2..L, else 0): a
+    # head's projection width (units padded), the offsets of the heads' (k_in x upad)
+    # weights, of their (upad,) biases and of the folded logit columns (2H x k_in)
+    upad: tuple[int, ...] = ()
+    head_weight_offset: tuple[int, ...] = ()
+    head_bias_offset: tuple[int, ...] = ()
+    logit_offset: tuple[int, ...] = ()
     # forward()'s arguments from these arrays, taken once (each `.ctypes` costs a
     # microsecond or two, a dozen of them a sizeable part of a small pass)
     args: tuple[int, ...] = field(init=False, repr=False, compare=False)
@@ -83,10 +90,15 @@ class KernelWeights:
         object.__setattr__(self, "args", (self.alphas.ctypes.data, self.pool.ctypes.data,
                                           self.max_zpad, self.max_hc))
 
+    def hspace_stride(self, layer: int) -> int:
+        """Floats between zc's rows when `layer` runs in h-space (csrc/gat_kernel.c)."""
+        h, c, zp, up = self.heads[layer], self.units[layer], self.zpad[layer], self.upad[layer]
+        return max(zp, _pad((h - 1) * c + up, 8))
+
     @property
     def max_zpad(self) -> int:
-        """The widest padded projection."""
-        return max(self.zpad)
+        """The widest row of zc: a padded projection, or an h-space layer's."""
+        return max(list(self.zpad) + [self.hspace_stride(i) for i in range(1, len(self.zpad))])
 
     @property
     def max_hc(self) -> int:
@@ -110,6 +122,7 @@ class KernelWeights:
             return size - a.size
 
         zpad, w_off, b_off, att_off = [], [], [], []
+        upad, hw_off, hb_off, lo_off = [], [], [], []
         type_offsets: dict[int, tuple[int, int]] = {}
         for i, fl in enumerate(layers):
             h, c = fl.heads, fl.units
@@ -133,6 +146,23 @@ class KernelWeights:
             else:
                 w_off.append(put(padded(fl.weight.numpy())))
                 b_off.append(put(padded(fl.bias.numpy())))
+            if i == 0:
+                upad.append(0)
+                hw_off.append(0)
+                hb_off.append(0)
+                lo_off.append(0)
+            else:  # for h-space: each head's own columns, and the folded logit columns
+                up = _pad(c, lanes)
+                upad.append(up)
+                wz, bz = fl.weight.numpy(), fl.bias.numpy()
+                hw = np.zeros((h, wz.shape[0], up), dtype=np.float32)
+                hb = np.zeros((h, up), dtype=np.float32)
+                for k in range(h):
+                    hw[k, :, :c] = wz[:, k * c : (k + 1) * c]
+                    hb[k, :c] = bz[k * c : (k + 1) * c]
+                hw_off.append(put(hw))
+                hb_off.append(put(hb))
+                lo_off.append(put(np.ascontiguousarray(wz[:, h * c : h * c + 2 * h].T)))
             att = np.zeros((2 * h, c8), dtype=np.float32)  # a_src of each head, then a_dst
             att[:h, :c] = fl.att_src.numpy()
             att[h:, :c] = fl.att_dst.numpy()
@@ -150,7 +180,8 @@ class KernelWeights:
             acts=tuple(0 if i == last else _ACT[activation] for i in range(len(layers))),
             alphas=np.array([fl.alpha for fl in layers], dtype=np.float32),
             weight_offset=tuple(w_off), bias_offset=tuple(b_off), type_offsets=type_offsets,
-            att_offset=tuple(att_off),
+            att_offset=tuple(att_off), upad=tuple(upad), head_weight_offset=tuple(hw_off),
+            head_bias_offset=tuple(hb_off), logit_offset=tuple(lo_off),
         )
 
 
@@ -208,11 +239,14 @@ class KernelPlan:
         meta = np.zeros((len(layers), LAYER_META), dtype=np.int64)
         for li, lp in enumerate(layers):
             indptr, indices = lp.indptr.numpy(), lp.indices.numpy()
+            hs = nearest is None and hspace_pays(weights, li, lp)
             meta[li] = (lp.n_in, lp.n_out, weights.heads[li], weights.units[li],
                         0 if li == 0 else weights.heads[li - 1] * weights.units[li - 1],
                         weights.zpad[li], weights.acts[li], weights.weight_offset[li],
                         weights.bias_offset[li], at, at + len(indptr), lp.max_degree,
-                        weights.att_offset[li])
+                        weights.att_offset[li], *((weights.upad[li],
+                        weights.head_weight_offset[li], weights.head_bias_offset[li],
+                        weights.logit_offset[li]) if hs else (0, 0, 0, 0)))
             graph += [indptr, indices]
             at += len(indptr) + len(indices)
         n_on = n0  # rows a pose computes: without the entities of others nearer to it
@@ -225,6 +259,7 @@ class KernelPlan:
         # the layout of forward()'s workspace (csrc/gat_kernel.c checks the size)
         workspace = (n0 * block * (weights.max_zpad + weights.max_hc)
                      + n0 * 2 * max_h * _pad(block, 8)  # the logits
+                     + block * max_h * weights.max_hc  # hspace_layer's sums
                      + (max_h * max_deg + 2 + max_h) * BLOCK + max_deg + 4 * block + 1)
         sel = None
         if nearest is not None:
@@ -235,6 +270,31 @@ class KernelPlan:
         return cls(meta=meta, graph=np.concatenate(graph).astype(np.int64), rmeta=rmeta,
                    geom=geom, humans=np.ascontiguousarray(topo.ent_xy[: topo.n_present]),
                    block=block, workspace=workspace, sel=sel, rows_on=n_on)
+
+
+def hspace_pays(weights: KernelWeights, layer: int, lp) -> bool:
+    """Whether `layer` (its `_LayerPlan`) costs less in h-space (csrc/gat_forward.h,
+    hspace_layer: each row with attention projects its own weighted sum of the input
+    rows, head by head, instead of every input row being projected): multiply-adds of
+    the projections, the logits and the sums, against those of projecting every input
+    row (its logits from z: 2H units each). The layer before the robot's, whose inputs'
+    walls and interactions only the room and the people read, with the shipped model
+    and 8-float vectors (16): 0.46 (0.58) of the work in the typical dev scene, 0.66
+    (0.83) in the largest; the robot's layer 0.43 (0.30) and 0.29 (0.17)."""
+    if layer == 0 or lp.n_out >= lp.n_in:
+        return False
+    k_in = weights.heads[layer - 1] * weights.units[layer - 1]
+    if k_in % 8:  # the logits read the input rows in 8-float pieces
+        return False
+    h, c = weights.heads[layer], weights.units[layer]
+    indptr, indices = lp.indptr.numpy(), lp.indices.numpy()
+    deg = np.diff(indptr)
+    self_only = (deg == 1) & (indices[indptr[:-1]] == np.arange(lp.n_out))
+    z_space = lp.n_in * k_in * weights.zpad[layer] + lp.n_in * 2 * h * c + deg.sum() * h * c
+    h_space = (self_only.sum() * k_in * weights.zpad[layer]
+               + (~self_only).sum() * h * k_in * weights.upad[layer]
+               + (lp.n_in + lp.n_out) * h * k_in + deg[~self_only].sum() * h * k_in)
+    return bool(h_space < 0.85 * z_space)
 
 
 def selection(topo: Topology, rows: NDArray[np.int64], people: int,

@@ -15,8 +15,9 @@
  *   FN(name)   the name with the level's suffix;
  *
  * all four are undefined again at the end, ready for the next level.
- * The padded widths are multiples of the widest level's vector that the CPU runs
- * (gat_kernel.c, pad_floats), so every level it runs reads the same packed weights.
+ * The padded widths are multiples of the vector of the level in use, by default the
+ * widest that the CPU runs (gat_kernel.c, pad_floats), so every level it runs reads the
+ * same packed weights.
  *
  * forward() runs every layer of the network for a range of poses in one call,
  * features included, so that a chunk of poses costs one release of the GIL
@@ -68,10 +69,10 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
 }
 
 #define GEMM_TILE(NR, NV)                                                                  \
-    (idx != NULL ? FN(gemm_tile)(x, kdim, kdim, w + c0, zpad, b + c0, o + c0, zpad, NR, NV,   \
+    (idx != NULL ? FN(gemm_tile)(x, ldx, kdim, w + c0, ncols, b + c0, o + c0, ldo, NR, NV,     \
                                  idx + m0)                                                 \
-                 : FN(gemm_tile)(x + m0 * kdim, kdim, kdim, w + c0, zpad, b + c0,           \
-                                 o + m0 * zpad + c0, zpad, NR, NV, NULL))
+                 : FN(gemm_tile)(x + m0 * ldx, ldx, kdim, w + c0, ncols, b + c0,            \
+                                 o + m0 * ldo + c0, ldo, NR, NV, NULL))
 /* the rows of one panel: whole tiles, then one tile of the rows left (each row's sums
  * run over k in the same order whatever the tile, so the tiling never changes a bit) */
 #define GEMM_PANEL(NV)                                                                    \
@@ -92,16 +93,17 @@ FN(gemm_tile)(const float *restrict x, int64_t ldx, int64_t kdim, const float *r
         }                                                                                  \
     } while (0)
 
-/* o (m x zpad) = x (m x kdim) @ w (kdim x zpad) + b, in panels of up to PANEL_VECS
- * vectors (a last 3 vectors: one panel of 3); with `idx` (a constant NULL or not at
- * each call), the m rows x[idx[i]] into o[idx[i]]: a selection's rows that are on, in
- * whole tiles however short their runs of poses are. */
+/* o (m x ncols, rows ldo apart) = x (m x kdim, rows ldx apart) @ w (kdim x ncols) + b, in
+ * panels of up to PANEL_VECS vectors (a last 3 vectors: one panel of 3); with `idx` (a
+ * constant NULL or not at each call), the m rows x[idx[i]] into o[idx[i]]: a selection's
+ * rows that are on, in whole tiles however short their runs of poses are. */
 static __attribute__((noinline)) void
-FN(gemm)(const float *restrict x, int64_t m, int64_t kdim, const float *restrict w,
-         const float *restrict b, int64_t zpad, float *restrict o, const int32_t *restrict idx)
+FN(gemm)(const float *restrict x, int64_t ldx, int64_t m, int64_t kdim,
+         const float *restrict w, int64_t ncols, const float *restrict b, float *restrict o,
+         int64_t ldo, const int32_t *restrict idx)
 {
-    for (int64_t c0 = 0, nv; c0 < zpad; c0 += nv * VL) {
-        const int64_t left = (zpad - c0) / VL;
+    for (int64_t c0 = 0, nv; c0 < ncols; c0 += nv * VL) {
+        const int64_t left = (ncols - c0) / VL;
         nv = left <= PANEL_VECS || left == 3 ? left : PANEL_VECS;
         if (nv == 4)
             GEMM_PANEL(4);
@@ -267,6 +269,77 @@ FN(logits)(const float *restrict zc, int64_t nq, int64_t stride, int64_t n_rows,
     }
 }
 
+/* The h-space layer's logits from its input rows x (n wide, n a multiple of 8): a_src of
+ * rows 0..n_src-1 and a_dst of rows 0..n_dst-1 (lg as logits() lays it out), x . u_t with
+ * u_t = W_h a_t (the folded weights' logit columns, 2H vectors of n floats). */
+static inline __attribute__((always_inline)) void
+FN(logits_x)(const float *restrict x, int64_t nq, int64_t n, int64_t n_src, int64_t n_dst,
+             int64_t heads, const float *restrict u, float *restrict lg, int64_t lgs)
+{
+    for (int64_t r = 0; r < n_src; ++r) {
+        const float *xr = x + r * nq * n;
+        float *lr = lg + r * 2 * heads * lgs;
+        for (int64_t q0 = 0; q0 < nq; q0 += 8) {
+            const int64_t n8 = nq - q0 < 8 ? nq - q0 : 8;
+            const float *xi[8]; /* past the block's end: its last pose again */
+            for (int i = 0; i < 8; ++i)
+                xi[i] = xr + (q0 + (i < n8 ? i : n8 - 1)) * n;
+            for (int64_t t = 0; t < (r < n_dst ? 2 * heads : heads); ++t) {
+                const float *a = u + t * n;
+                FN(v8) s8[8], av = *(const FN(v8) *)a;
+                for (int i = 0; i < 8; ++i)
+                    s8[i] = *(const FN(v8) *)xi[i] * av;
+                for (int64_t c = 8; c < n; c += 8) {
+                    av = *(const FN(v8) *)(a + c);
+                    for (int i = 0; i < 8; ++i)
+                        s8[i] += *(const FN(v8) *)(xi[i] + c) * av;
+                }
+                FN(sum8)(s8, 0.0f, lr + t * lgs + q0);
+            }
+        }
+    }
+}
+
+/* A layer whose output rows (n_out) are fewer than its input rows (n_in), in "h-space":
+ * sum_j alpha_jh (W x_j + b) = W_h (sum_j alpha_jh x_j) + b, so a row with attention
+ * projects its own weighted sum of the input rows x, head by head, instead of every
+ * input row being projected (the layer before the robot's: its inputs' walls and
+ * interactions are read by the room and the people only). The logits come from x
+ * (logits_x); rows with only their self-loop are projected as in any layer. The
+ * projections land in zc (rows zs floats apart: head h's upad columns start at h C),
+ * then, every row done, out = act(z) (out may be x: no row is read after that). `sums`:
+ * nq * H * n floats. lm: the layer's meta (see forward()). Not with a selection. */
+static __attribute__((noinline)) void
+FN(hspace_layer)(const float *x, int64_t nq, const int64_t *restrict lm,
+                 const float *restrict pool, const int64_t *restrict graph, float alpha,
+                 float *restrict zc, float *restrict lg, int64_t lgs, float *restrict work,
+                 float *restrict sums, float *out)
+{
+    const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3], n = lm[4];
+    const int64_t zpad = lm[5], upad = lm[13], hc = heads * units;
+    const int64_t zs = hspace_stride(heads, units, zpad, upad);
+    const int64_t *indptr = graph + lm[9], *indices = graph + lm[10];
+    FN(logits_x)(x, nq, n, n_in, n_out, heads, pool + lm[16], lg, lgs);
+    for (int64_t r = 0; r < n_out; ++r) {
+        const int64_t k = indptr[r + 1] - indptr[r];
+        const int64_t *nbr = indices + indptr[r];
+        float *zr = zc + r * nq * zs;
+        if (k == 1 && nbr[0] == r) { /* self-loop only: weight 1, every head at once */
+            FN(gemm)(x + r * nq * n, n, nq, n, pool + lm[7], zpad, pool + lm[8], zr, zs, NULL);
+        } else {
+            attend_row(x, nq, n, heads, -n, sums, r, k, nbr, alpha, ACT_NONE, work, NULL, lg,
+                       lgs, 0);
+            for (int64_t h = 0; h < heads; ++h) /* in order: head h + 1 overwrites h's pad */
+                FN(gemm)(sums + h * n, heads * n, nq, n, pool + lm[14] + h * n * upad, upad,
+                         pool + lm[15] + h * upad, zr + h * units, zs, NULL);
+        }
+    }
+    for (int64_t i = 0; i < n_out * nq; ++i) {
+        memcpy(out + i * hc, zc + i * zs, (size_t)hc * sizeof(float));
+        activate(out + i * hc, hc, (int)lm[6]);
+    }
+}
+
 /* gat_layer_body for this build, out of line: with the forward pass's loops around it
  * inlined, its own loops had their constants spilled to the stack */
 static __attribute__((noinline)) void
@@ -286,8 +359,12 @@ FN(layer_body)(const float *restrict zc, int64_t n_poses, int64_t stride, int64_
  * width; unused for layer 0), zpad, act, weight offset, bias offset (both into
  * pool; unused for layer 0, whose weights the rows name), indptr offset,
  * indices offset (into graph), max in-degree, attention offset (into pool: see
- * logits()). The workspace holds n_in0 * block * (max zpad + max H*C) floats, then
- * the logits (n_in0 * 2 max H * lgs floats, lgs = block rounded up to 8), then the
+ * logits()), then for a layer run in h-space (see hspace_layer; 0s otherwise) the
+ * padded width upad of a head's projection, the offsets of the heads' weights
+ * (H x (k_in x upad)) and biases (H x upad) and of the 2H folded logit columns
+ * (2H x k_in). The workspace holds n_in0 * block * (max zpad + max H*C) floats (max
+ * zpad: also hspace_stride's), then the logits (n_in0 * 2 max H * lgs floats, lgs =
+ * block rounded up to 8), then hspace_layer's sums (block * max H * max H*C), then the
  * attention scratch (`scratch` = scratch_floats(max H, max degree) floats), then 2 * block doubles
  * (one float more, to align them), then, with a selection (`sel`, see select_rows in
  * gat_kernel.c; NULL: every row at every pose), `select_bytes` for the block's switches
@@ -304,7 +381,8 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
     const int64_t n0 = meta[0], lgs = (block + 7) / 8 * 8;
     float *zc = ws, *h = ws + n0 * block * max_zpad;
     float *lg = h + n0 * block * max_hc;
-    float *work = lg + n0 * 2 * max_h * lgs;
+    float *hs_sums = lg + n0 * 2 * max_h * lgs; /* hspace_layer's: block * max H * max H*C */
+    float *work = hs_sums + block * max_h * max_hc;
     const int64_t off = (int64_t)(work - ws) + scratch;
     double *trig = (double *)(ws + off + (off & 1)); /* 8-byte aligned */
     uint8_t *on = NULL;
@@ -335,14 +413,21 @@ static void FN(forward)(const double *restrict poses, int64_t n_poses, float *re
             const int64_t *lm = meta + LAYER_META * l;
             const int64_t n_in = lm[0], n_out = lm[1], heads = lm[2], units = lm[3];
             const int64_t zpad = lm[5], act = lm[6];
+            if (l > 0 && lm[13] > 0) { /* fewer rows out than in: see hspace_layer */
+                FN(hspace_layer)(h, nq, lm, pool, graph, alphas[l], zc, lg, lgs, work,
+                                 hs_sums, h);
+                hc_prev = heads * units;
+                continue;
+            }
             if (l == 0)
                 FN(first_layer)(poses, p0, nq, n_in, rmeta, geom, humans, n_h, pool, zpad, zc,
                                 trig, sel, on);
             else if (on == NULL)
-                FN(gemm)(h, n_in * nq, hc_prev, pool + lm[7], pool + lm[8], zpad, zc, NULL);
+                FN(gemm)(h, hc_prev, n_in * nq, hc_prev, pool + lm[7], zpad, pool + lm[8], zc,
+                         zpad, NULL);
             else /* the (row, pose) pairs that are on, rows r < n_in first */
-                FN(gemm)(h, on_start[n_in], hc_prev, pool + lm[7], pool + lm[8], zpad, zc,
-                         on_idx);
+                FN(gemm)(h, hc_prev, on_start[n_in], hc_prev, pool + lm[7], zpad, pool + lm[8],
+                         zc, zpad, on_idx);
             FN(logits)(zc, nq, zpad, n_in, heads, units, pool + lm[12], lg, lgs, on);
             FN(layer_body)(zc, nq, zpad, heads, units, h, n_out, graph + lm[9], graph + lm[10],
                            alphas[l], (int)act, work, on, lg, lgs);

@@ -109,16 +109,17 @@ static inline __attribute__((always_inline)) void activate(float *restrict v, in
     }
 }
 
-/* oq[h * units + c] += w[h * w_stride] * zq[h * units + c]: one neighbour's share of one
- * pose's output, every head. */
+/* oq[h * n + c] += w[h * w_stride] * zq[h * vo + c], c < n: one neighbour's share of one
+ * pose's output, every head (each head's z: vo = n = units; each head's sum of the
+ * layer's input rows, see attend_row's `hspace`: vo = 0, n = the input's width). */
 static inline __attribute__((always_inline)) void
 add_weighted(float *restrict oq, const float *restrict zq, const float *restrict w,
-             int64_t w_stride, int64_t heads, int64_t units)
+             int64_t w_stride, int64_t heads, int64_t n, int64_t vo)
 {
     for (int64_t h = 0; h < heads; ++h) {
         const float wj = w[h * w_stride];
-        for (int64_t c = 0; c < units; ++c)
-            oq[h * units + c] += wj * zq[h * units + c];
+        for (int64_t c = 0; c < n; ++c)
+            oq[h * n + c] += wj * zq[h * vo + c];
     }
 }
 
@@ -140,14 +141,20 @@ add_weighted(float *restrict oq, const float *restrict zq, const float *restrict
  * weight exactly 0 (its a_src is -inf there, see logits() in gat_forward.h) and its z
  * is not read: rows that are off hold whatever the buffers held. Per block only the
  * in-neighbours on at one of its poses at least are visited
- * (the robot's in a crowd: its nearest people, a fraction of them all). */
+ * (the robot's in a crowd: its nearest people, a fraction of them all).
+ *
+ * `units` > 0: zc holds each row's z (+ bias), and o[p][h C + c] = act(sum_j alpha_jh
+ * z_j[h C + c]). `units` = -n (the h-space layer of gat_forward.h; neither masked nor
+ * activated): zc holds the layer's input rows, n wide, and o[p][h n + c] = sum_j
+ * alpha_jh x_j[c], the sum that the layer's weights of head h then project. */
 static inline __attribute__((always_inline)) void
 attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t heads,
            int64_t units, float *restrict o, int64_t r, int64_t k_all,
            const int64_t *restrict nbr_all, float alpha, int act, float *restrict work,
            const uint8_t *restrict on, const float *restrict lg, int64_t lgs, const int masked)
 {
-    const int64_t hc = heads * units;
+    const int64_t n_add = units > 0 ? units : -units, vo = units > 0 ? units : 0;
+    const int64_t hc = heads * n_add; /* floats of o per pose */
     const int64_t row = n_poses * stride;
     const uint8_t *onr = masked ? on + r * n_poses : NULL;
     const float *a_dst0 = lg + (r * 2 * heads + heads) * lgs;
@@ -219,7 +226,7 @@ attend_row(const float *restrict zc, int64_t n_poses, int64_t stride, int64_t he
             for (int64_t q = 0; q < nq; ++q)
                 if (!masked || (onj[q] && onr[p0 + q]))
                     add_weighted(ob + q * hc, zb + q * stride, work + j * BLOCK + q,
-                                 k * BLOCK, heads, units);
+                                 k * BLOCK, heads, n_add, vo);
         }
         activate(ob, nq * hc, act);
     }
@@ -417,7 +424,15 @@ static int64_t select_bytes(const int64_t *sel, int64_t n0, int64_t block)
  * get the 4-float (SSE2 / NEON) build.
  */
 enum { ROW_CONST = 0, ROW_ENTITY = 1, ROW_POINT_ANGLE = 2, ROW_ROOM = 3 };
-enum { LAYER_META = 13 }; /* int64s per layer in `meta`, see forward() */
+enum { LAYER_META = 17 }; /* int64s per layer in `meta`, see forward() */
+
+/* Floats between the rows of zc in an h-space layer (gat_forward.h, hspace_layer): the
+ * self-loop rows' zpad columns, and the last head's upad from (H - 1) C, rounded to 8. */
+static inline int64_t hspace_stride(int64_t heads, int64_t units, int64_t zpad, int64_t upad)
+{
+    const int64_t last = ((heads - 1) * units + upad + 7) / 8 * 8;
+    return last > zpad ? last : zpad;
+}
 
 typedef void (*forward_fn)(const double *restrict, int64_t, float *restrict, int64_t,
                            const int64_t *restrict, const float *restrict,
@@ -516,13 +531,15 @@ static PyObject *py_forward_level(PyObject *self, PyObject *args)
     return PyUnicode_FromString(levels[current].name);
 }
 
-/* The width the packed rows are whole multiples of: the widest build's vector (levels[0]),
- * which every narrower build this CPU runs divides. */
+/* The width the packed rows are whole multiples of: the vector of the build in use (the
+ * widest this CPU runs unless set_forward_level picked another), which every narrower
+ * build divides. Weights packed after set_forward_level("avx2") are those of an AVX2 CPU
+ * (sngnn bench --kernel-level: what such a CPU computes); a wider build refuses them. */
 static PyObject *py_pad_floats(PyObject *self, PyObject *args)
 {
     (void)self;
     (void)args;
-    return PyLong_FromLongLong((long long)levels[0].lanes);
+    return PyLong_FromLongLong((long long)levels[current].lanes);
 }
 
 static PyObject *py_forward_levels(PyObject *self, PyObject *args)
@@ -577,12 +594,16 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
     for (Py_ssize_t l = 0; l < n_layers; ++l) {
         const int64_t *lm = m + LAYER_META * l;
         const int64_t hc = lm[2] * lm[3], c8 = (lm[3] + 7) / 8 * 8;
+        const int hs = lm[13] != 0; /* h-space: upad whole vectors, a unit's at least */
         if (lm[0] < 1 || lm[1] < 1 || lm[1] > lm[0] || lm[2] < 1 || lm[3] < 1
             || lm[5] % levels[current].lanes || lm[5] < hc || lm[5] < hc - lm[3] + c8
             || lm[5] > max_zpad || hc > max_hc || lm[6] < ACT_NONE || lm[6] > ACT_RELU
             || lm[11] < 1 || lm[12] < 0
             || (l > 0 && (lm[4] != hc_prev || lm[0] > m[LAYER_META * (l - 1) + 1]))
-            || lm[0] > m[0]) {
+            || lm[0] > m[0]
+            || (hs && (l == 0 || sl != NULL || lm[13] < lm[3] || lm[13] % levels[current].lanes
+                       || lm[4] % 8 || lm[14] < 0 || lm[15] < 0 || lm[16] < 0
+                       || hspace_stride(lm[2], lm[3], lm[5], lm[13]) > max_zpad))) {
             PyErr_Format(PyExc_ValueError, "forward: inconsistent sizes of layer %zd", l);
             return NULL;
         }
@@ -599,8 +620,8 @@ static PyObject *py_forward(PyObject *self, PyObject *args)
     /* the selection's bytes, and one float more: the doubles before it may start a float in */
     const int64_t extra = sl != NULL ? (select_bytes(sl, m[0], block) + 3) / 4 + 1 : 0;
     const int64_t logits = m[0] * 2 * max_h * ((block + 7) / 8 * 8);
-    const int64_t need =
-        m[0] * block * (max_zpad + max_hc) + logits + scratch + 4 * block + 1 + extra;
+    const int64_t need = m[0] * block * (max_zpad + max_hc) + logits + block * max_h * max_hc
+                         + scratch + 4 * block + 1 + extra;
     if (ws_floats < need) {
         PyErr_Format(PyExc_ValueError, "forward: workspace of %zd floats, %lld needed",
                      ws_floats, (long long)need);
@@ -678,7 +699,8 @@ static PyMethodDef methods[] = {
      "The builds of forward() this CPU can run, widest first."},
     {"pad_floats", py_pad_floats, METH_NOARGS,
      "The width in floats that forward()'s packed rows must be whole multiples of (the\n"
-     "vector of the widest build this CPU runs: every build it runs reads them)."},
+     "vector of the build in use, by default the widest this CPU runs: every build it\n"
+     "runs reads them)."},
     {"set_forward_level", py_set_forward_level, METH_VARARGS,
      "set_forward_level(name): run that build of forward() from now on (for tests and\n"
      "benchmarks; ValueError if this CPU or build lacks it)."},
