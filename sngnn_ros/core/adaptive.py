@@ -165,7 +165,7 @@ class _Lattice:
         """Flat indices (ascending, each once) of the points (r, c) not scored yet."""
         mark = np.zeros(self.rows * self.cols, dtype=bool)
         mark[r * self.cols + c] = True
-        mark &= ~self.scored.ravel()
+        np.greater(mark, self.scored.ravel(), out=mark)  # and not scored
         return np.flatnonzero(mark)
 
     def score(self, r: NDArray[np.int64], c: NDArray[np.int64]) -> None:
@@ -177,11 +177,13 @@ class _Lattice:
         if len(flat) == 0:
             return
         rr, cc = np.divmod(flat, self.cols)
-        x = self.origin[0] + (cc + 0.5) * self.res
-        y = self.origin[1] + (rr + 0.5) * self.res
         n_y = len(self.yaws)
-        poses = np.column_stack([np.tile(x, n_y), np.tile(y, n_y), np.repeat(self.yaws, len(x))])
-        out = self.est.score_plan(self.plan, poses).reshape(n_y, len(x))
+        poses = np.empty((n_y, len(flat), 3))  # every point at each heading in turn
+        poses[:, :, 0] = self.origin[0] + (cc + 0.5) * self.res
+        poses[:, :, 1] = self.origin[1] + (rr + 0.5) * self.res
+        poses[:, :, 2] = self.yaws[:, None]
+        poses = poses.reshape(-1, 3)
+        out = self.est.score_plan(self.plan, poses).reshape(n_y, len(flat))
         agg = out.min(0) if self.aggregate == "min" else out.mean(0)
         self.values.ravel()[flat] = agg
         if self.per is not None:
@@ -200,15 +202,18 @@ class _Lattice:
         across it: a valley of the cost filled in by up to several cost units).
         """
         src = self.values if self.per is None else self.per
-        dt = u.dtype.type
-        v00, v01 = src[..., r0, c0].astype(dt), src[..., r0, c0 + s].astype(dt)
-        v10, v11 = src[..., r0 + s, c0].astype(dt), src[..., r0 + s, c0 + s].astype(dt)
+        corner = r0 * self.cols + c0  # the four corners in one gather
+        at = np.concatenate([corner, corner + s, corner + s * self.cols,
+                             corner + s * self.cols + s])
+        v = src.reshape(*src.shape[:-2], -1)[..., at, None].astype(u.dtype, copy=False)
+        b = len(r0)
+        v00, v01, v10, v11 = (v[..., i * b : (i + 1) * b, :] for i in range(4))
         # along the block's two columns first (small), then across: three passes over
         # the (..., B, K, K) result instead of seven; exact at the corners (weights 0, 1)
-        v, w = 1 - u, u
-        left = v00[..., None] * v + v10[..., None] * w  # (..., B, K) down column c0
-        right = v01[..., None] * v + v11[..., None] * w  # and column c0 + s
-        out = left[..., :, None] * v + right[..., :, None] * w
+        a, w = 1 - u, u
+        left = v00 * a + v10 * w  # (..., B, K) down column c0
+        right = v01 * a + v11 * w  # and column c0 + s
+        out = left[..., :, None] * a + right[..., :, None] * w
         return out if self.per is None else out.min(0)
 
 
