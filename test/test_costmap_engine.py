@@ -569,6 +569,37 @@ def test_c_passes_share_chunks_between_caller_and_workers(shipped, fixture_scene
         np.testing.assert_array_equal(got, sequential.score_plan(plan, poses))
 
 
+@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+def test_a_pass_never_waits_for_a_helper_that_has_not_started(shipped, fixture_scenes):
+    """C backend: when the pool's threads are all busy (or not woken yet), the caller
+    scores every chunk of a pass itself and returns: the helper it asked for is
+    cancelled, not waited for (before, the pass waited until a pool thread ran it)."""
+    import threading
+
+    sc = fixture_scenes[4].scene
+    est = ComplianceEstimator(shipped.model, workers=2, backend="c")
+    plan = est.plan(sc)
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.uniform(-4, 4, 3000), rng.uniform(-4, 4, 3000),
+                             rng.uniform(-3, 3, 3000)])
+    assert -(-len(poses) // est.chunk_size(plan, len(poses))) >= 2  # a helper is asked for
+    release = threading.Event()
+    blockers = [est._executor().submit(release.wait) for _ in range(est.workers)]
+    done: list[np.ndarray] = []
+    caller = threading.Thread(target=lambda: done.append(est.score_plan(plan, poses)))
+    try:
+        caller.start()
+        caller.join(timeout=60)
+        assert done, "the pass waited for a pool thread that was busy"
+    finally:
+        release.set()
+        caller.join()
+        for b in blockers:
+            b.result()
+    np.testing.assert_array_equal(done[0], ComplianceEstimator(shipped.model, workers=1)
+                                  .score_plan(plan, poses))
+
+
 def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
     """Passes hold at most `chunk` poses and ~CHUNK_ROWS pose-rows; workers get equal shares."""
     sizes = sorted(fixture_scenes, key=lambda ls: len(ls.scene.room) + len(ls.scene.humans))

@@ -26,11 +26,13 @@ def add_arguments(b: argparse.ArgumentParser) -> None:
                    "extension when built)")
     b.add_argument("--kernel-level", choices=["avx512", "avx2", "base"],
                    help="run this build of the C forward pass instead of the widest the CPU "
-                   "has (to measure what an AVX2-only or other CPU gets)")
+                   "has, its weights padded as such a CPU pads them (to measure what an "
+                   "AVX2-only or other CPU gets)")
     b.add_argument("--memory-poses", type=int, default=40000,
                    help="poses scored in a fresh process to measure peak memory")
     b.add_argument("--adaptive", action="store_true", help="instead: whole costmaps, exact "
-                   "against adaptive evaluation, for the maps of issue 12 (see docs/speed.md)")
+                   "against adaptive evaluation, for the maps of issues 12 and 45 (see "
+                   "docs/speed.md)")
     add_adaptive_arguments(b)
     from ..core.nearest import SOCNAV1_MAX_OBJECTS, SOCNAV1_MAX_PEOPLE
 

@@ -583,7 +583,9 @@ class ComplianceEstimator:
         own pose, a service request, most refinement passes of a small map) is
         no thread hand-off at all, and a pool thread whose core was idle
         (waking one can take a millisecond on a virtual machine) leaves its
-        share to the caller instead of holding up the pass.
+        share to the caller instead of holding up the pass: once the queue is
+        empty, a helper that has not started yet is cancelled, not waited for
+        (only one scoring a chunk is).
         """
         n_p = poses.shape[0]
         starts = iter(range(0, n_p, chunk))  # next() on it is atomic under the GIL
@@ -598,7 +600,8 @@ class ComplianceEstimator:
             drain()
         finally:
             for h in helpers:
-                h.result()
+                if not h.cancel():  # it started: it may be scoring a chunk
+                    h.result()
 
     def score(self, scene: Scene, poses: NDArray[np.float64]) -> NDArray[np.float32]:
         """Compliance (0..1) of `scene` at each robot pose (P, 3) [m, m, rad]."""

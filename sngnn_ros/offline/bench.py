@@ -13,7 +13,9 @@ and the ratios stay meaningful):
 - a large fp32 matmul, as the machine's arithmetic ceiling.
 
 `sngnn bench --adaptive` (`run_adaptive_bench`) instead times whole costmaps,
-exact against adaptive (`sngnn_ros.core.adaptive`), for the maps of issue 12.
+exact against adaptive (`sngnn_ros.core.adaptive`), for the maps of issue 12, with
+its targets and those of issue 45 (on AVX2 CPUs; `--kernel-level avx2` runs that
+build here).
 
 GFLOP/s counts the multiply-adds of the pruned forward the engine actually
 runs (weight matmuls + attention-weighted sums), so it is an efficiency
@@ -278,16 +280,18 @@ def walking_crowd(n: int = 8, side_m: float = 12.0, seed: int = 0) -> Scene:
     return Scene(people, (), (), [(-h, -h), (h, -h), (h, h), (-h, h)])
 
 
-# (scene, map size [m], resolution [m/cell], headings (1 = fixed), target [ms] from issue 12)
+# (scene, map size [m], resolution [m/cell], headings (1 = fixed), target [ms] of the
+# adaptive map from issue 12, and from issue 45 (AVX2 CPUs; the crowd's adaptive map also
+# no slower than its exact one))
 ADAPTIVE_ROWS = (
-    ("typical", 8.0, 0.1, 1, None),
-    ("typical", 8.0, 0.05, 1, 40.0),
-    ("largest", 8.0, 0.05, 1, 100.0),
-    ("typical", 13.0, 0.05, 1, 100.0),
-    ("typical", 8.0, 0.1, 8, 60.0),
-    ("crowd", 8.0, 0.1, 1, 60.0),
-    ("standing", 8.0, 0.05, 1, None),  # issue 24: the same 8 people standing and walking
-    ("walking", 8.0, 0.05, 1, None),
+    ("typical", 8.0, 0.1, 1, None, None),
+    ("typical", 8.0, 0.05, 1, 40.0, 8.0),
+    ("largest", 8.0, 0.05, 1, 100.0, 25.0),
+    ("typical", 13.0, 0.05, 1, 100.0, None),
+    ("typical", 8.0, 0.1, 8, 60.0, 25.0),
+    ("crowd", 8.0, 0.1, 1, 60.0, 30.0),
+    ("standing", 8.0, 0.05, 1, None, None),  # issue 24: the same 8 people standing and walking
+    ("walking", 8.0, 0.05, 1, None, 15.0),
 )
 
 
@@ -323,9 +327,9 @@ def run_adaptive_bench(
     print(f"engine {backend_name(est)}, workers {est.workers}, nearest {est.nearest.people} "
           f"people / {est.nearest.objects} objects; adaptive {settings}", file=log)
     print(f"{'scene':<22}{'map':>16}{'cells':>7}{'exact ms':>10}{'adapt ms':>10}{'x':>6}"
-          f"{'poses %':>9}{'max d':>6}{'target':>8}", file=log)
+          f"{'poses %':>9}{'max d':>6}{'#12':>6}{'#45':>5}", file=log)
     rows = []
-    for key, size, res, n_head, target in ADAPTIVE_ROWS:
+    for key, size, res, n_head, target, target_45 in ADAPTIVE_ROWS:
         name, sc = scenes[key]
         grid = GridGeometry.centred(0.0, 0.0, size, size, res)
         pol = HeadingPolicy.fixed(0.0) if n_head == 1 else HeadingPolicy.around(n_head, "min")
@@ -339,12 +343,14 @@ def run_adaptive_bench(
                "exact_ms": med["exact"] * 1e3, "adaptive_ms": med["adaptive"] * 1e3,
                "speedup": med["exact"] / med["adaptive"],
                "poses_exact": ex.n_poses, "poses_adaptive": ad.n_poses,
-               "max_abs_dcost": int(d.max(initial=0)), "target_ms": target}
+               "max_abs_dcost": int(d.max(initial=0)), "target_ms": target,
+               "target_45_ms": target_45}
         rows.append(row)
         head = "" if n_head == 1 else f" x{n_head}h"
         print(f"{name[:21]:<22}{f'{size:g} m @ {res:g}{head}':>16}{grid.n_cells:>7}"
               f"{row['exact_ms']:>10.1f}{row['adaptive_ms']:>10.1f}{row['speedup']:>6.1f}"
               f"{100 * ad.n_poses / max(ex.n_poses, 1):>9.1f}{row['max_abs_dcost']:>6}"
-              f"{'' if target is None else f'{target:g}':>8}", file=log, flush=True)
+              f"{'' if target is None else f'{target:g}':>6}"
+              f"{'' if target_45 is None else f'{target_45:g}':>5}", file=log, flush=True)
     return {"engine_backend": backend_name(est), "settings": asdict(settings),
             "nearest": asdict(est.nearest), "rows": rows}
