@@ -180,12 +180,13 @@ def forward_level(request):
 
 @pytest.mark.parametrize(("hidden", "heads"), [(7, 3), (24, 2), (40, 2), (16, 5), (1, 1)])
 def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads, forward_level):
-    """The C forward pads each layer's projection to whole vectors (of the widest build
+    """The C forward pads each layer's z columns to whole vectors (of the widest build
     this CPU runs) and runs its matmuls in panels of 1 to 4 vectors, in register tiles of
-    2 to 8 rows and one tile of the rows left: widths on either side of those edges (27,
-    52, 84, 90 and 3 columns) give the per-pose loop's scores in every build, with people
-    in interactions, objects, and a pose on top of a person (distance 0: bearing
-    undefined)."""
+    2 to 8 rows and one tile of the rows left, and computes the attention logits from z
+    in 8-float pieces: widths on either side of those edges (21, 48 and 80 z columns,
+    1 unit; heads of 7, 24, 40, 16 and 1 units) give the per-pose loop's scores in every
+    build, with people in interactions, objects, and a pose on top of a person
+    (distance 0: bearing undefined)."""
     est = ComplianceEstimator(random_gat(hidden + heads, hidden=hidden, heads=heads, layers=3),
                               backend="c", workers=1)
     rng = np.random.default_rng(hidden)
@@ -196,6 +197,38 @@ def test_c_forward_any_width_equals_loop(fixture_scenes, hidden, heads, forward_
             poses[0] = (h.x, h.y, 0.3)
         np.testing.assert_allclose(est.score(ls.scene, poses),
                                    est.score_reference(ls.scene, poses), atol=1e-5)
+
+
+@pytest.mark.parametrize(("hidden", "heads"), [(24, 2), (40, 2), (16, 5), (8, 1)])
+def test_layers_in_h_space_equal_the_loop(fixture_scenes, hidden, heads, forward_level,
+                                          monkeypatch):
+    """A layer with fewer rows out than in (the layer before the robot's, and the robot's)
+    runs in h-space where that costs less (kernel.hspace_pays): each row with attention
+    projects its own weighted sum of the input rows, head by head. Its scores are the
+    per-pose loop's, in every build, and those of the same layers run as any other
+    (every input row projected) to float rounding; a scene scored with its nearest
+    entities only never runs a layer in h-space."""
+    from sngnn_ros.core import kernel as ckernel
+
+    model = random_gat(hidden * heads, hidden=hidden, heads=heads, layers=4)
+    est = ComplianceEstimator(model, backend="c", workers=1)
+    rng = np.random.default_rng(heads)
+    used = 0
+    for ls in fixture_scenes[::6]:
+        plan = est.plan(ls.scene)
+        used += int((plan.kernel.meta[:, 13] > 0).sum())
+        poses = random_poses(rng, 50, 6.0)
+        got = est.score_plan(plan, poses)
+        np.testing.assert_allclose(got, est.score_reference(ls.scene, poses), atol=1e-5)
+        with monkeypatch.context() as m:
+            m.setattr(ckernel, "hspace_pays", lambda *a: False)
+            z_space = est.plan(ls.scene)
+            assert not (z_space.kernel.meta[:, 13] > 0).any()
+            np.testing.assert_allclose(got, est.score_plan(z_space, poses), atol=2e-6)
+    assert used >= len(fixture_scenes[::6]), "h-space must be used in these scenes"
+    crowd = Scene(humans=tuple(Entity(i, float(i % 7) - 3.0, float(i // 7) - 2.0, 0.1 * i)
+                               for i in range(30)), room=ROOM)
+    assert not (est.plan(crowd).kernel.meta[:, 13] > 0).any()  # nearest 20: a selection
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -421,10 +454,11 @@ def test_the_c_forward_reads_and_writes_whole_cache_lines(shipped):
 
 
 def test_the_c_forward_refuses_rows_its_vectors_do_not_tile(shipped):
-    """The weights are padded to the widest build's vector (8 floats on an AVX2 CPU: a
-    layer's 52 columns become 56, not 64), which every build the CPU runs reads; weights
-    padded to a narrower vector would be read past their rows, so the call refuses them
-    and changes nothing."""
+    """The weights are padded to the widest build's vector, which every build the CPU
+    runs reads: a layer's z columns only (the shipped hidden layers' 48, not their 52
+    with the attention logits as 56 or 64), and at least C8 = C rounded up to 8 past
+    the last head's start, which the logits read. Weights padded to a narrower vector
+    would be read past their rows, so the call refuses them and changes nothing."""
     from sngnn_ros.core.kernel import KernelWeights
 
     kernel = engine._gat_kernel
@@ -432,19 +466,59 @@ def test_the_c_forward_refuses_rows_its_vectors_do_not_tile(shipped):
         pytest.skip("sngnn_ros._gat_kernel not built")
     lanes = kernel.pad_floats()
     est = ComplianceEstimator(shipped.model, workers=1)
-    width = est._layers[0].weight.shape[1]  # heads x units + 2 heads
-    assert est._kweights.spad[0] == -(-width // lanes) * lanes
+    for fl, zpad in zip(est._layers, est._kweights.zpad, strict=True):
+        c8 = -(-fl.units // 8) * 8
+        assert zpad == -(-max(fl.heads * fl.units, (fl.heads - 1) * fl.units + c8) // lanes) * lanes
+    assert est._kweights.zpad[0] == 48  # 2 heads x 24 units: whole vectors of 8 and of 16
     if lanes == 4:
         pytest.skip("the widest build here has 4-float vectors: every padding tiles")
-    narrow = KernelWeights.pack(est._layers, est.config.activation, lanes // 2)
-    assert any(s % lanes for s in narrow.spad), "the shipped widths must need the padding"
+    # a width that needs the padding at this CPU's vector (the shipped ones may not)
+    for heads, hidden in ((1, 24), (2, 3), (2, 24)):
+        model = random_gat(heads + hidden, hidden=hidden, heads=heads, layers=2)
+        wide = ComplianceEstimator(model, workers=1)
+        narrow = KernelWeights.pack(wide._layers, wide.config.activation, lanes // 2)
+        if any(s % lanes for s in narrow.zpad):
+            break
+    else:
+        pytest.fail("no width here needs the padding")
     sc = Scene(humans=(Entity(1, 1.0, 0.0, math.pi),), room=ROOM)
-    plan = est.plan(sc)
+    plan = wide.plan(sc)
     out = np.full(1, 7.0, dtype=np.float32)
     with pytest.raises(ValueError, match="inconsistent sizes of layer"):
         engine.ckernel.forward(kernel, narrow, plan.kernel, np.zeros((1, 3)), out,
                                engine.ckernel.aligned_empty(plan.kernel.workspace))
     assert out[0] == 7.0
+    # the same call with the weights it packed itself runs
+    engine.ckernel.forward(kernel, wide._kweights, plan.kernel, np.zeros((1, 3)), out,
+                           engine.ckernel.aligned_empty(plan.kernel.workspace))
+    assert out[0] != 7.0
+
+
+def test_an_engine_made_for_a_narrower_build_pads_as_that_cpu_would(shipped, fixture_scenes):
+    """After set_forward_level (sngnn bench --kernel-level), a new engine packs its
+    weights to that build's vector, as a CPU whose widest build it is would (an AVX2
+    CPU: 8 floats, not the 16 of an AVX-512 one), and scores what the default engine
+    scores, bit for bit (padding adds zero columns, each sum keeps its order); the
+    builds that vector is too narrow for refuse those weights."""
+    kernel = engine._gat_kernel
+    if kernel is None or len(kernel.forward_levels()) < 3:
+        pytest.skip("needs a CPU with two vector builds besides the 4-float one")
+    default, narrow = kernel.forward_levels()[0], kernel.forward_levels()[1]
+    rng = np.random.default_rng(8)
+    sc, poses = fixture_scenes[3].scene, random_poses(rng, 120, 4.0)
+    want = shipped.score(sc, poses)
+    try:
+        kernel.set_forward_level(narrow)
+        lanes = kernel.pad_floats()
+        est = ComplianceEstimator(shipped.model, workers=1)
+        assert lanes < 16 and est._kweights.zpad[-1] == lanes  # the 1-unit last layer
+        np.testing.assert_array_equal(est.score(sc, poses), want)
+        kernel.set_forward_level(default)
+        with pytest.raises(ValueError, match="inconsistent sizes"):
+            est.score(sc, poses)
+    finally:
+        kernel.set_forward_level(default)
+    assert kernel.pad_floats() == 16
 
 
 def test_small_passes_run_on_the_engines_single_torch_thread(shipped, fixture_scenes,
@@ -511,6 +585,37 @@ def test_c_passes_share_chunks_between_caller_and_workers(shipped, fixture_scene
         if est.chunk_size(plan, n) >= n:
             assert [name for name, _ in seen] == [caller]
         np.testing.assert_array_equal(got, sequential.score_plan(plan, poses))
+
+
+@pytest.mark.skipif(engine._gat_kernel is None, reason="sngnn_ros._gat_kernel not built")
+def test_a_pass_never_waits_for_a_helper_that_has_not_started(shipped, fixture_scenes):
+    """C backend: when the pool's threads are all busy (or not woken yet), the caller
+    scores every chunk of a pass itself and returns: the helper it asked for is
+    cancelled, not waited for (before, the pass waited until a pool thread ran it)."""
+    import threading
+
+    sc = fixture_scenes[4].scene
+    est = ComplianceEstimator(shipped.model, workers=2, backend="c")
+    plan = est.plan(sc)
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.uniform(-4, 4, 3000), rng.uniform(-4, 4, 3000),
+                             rng.uniform(-3, 3, 3000)])
+    assert -(-len(poses) // est.chunk_size(plan, len(poses))) >= 2  # a helper is asked for
+    release = threading.Event()
+    blockers = [est._executor().submit(release.wait) for _ in range(est.workers)]
+    done: list[np.ndarray] = []
+    caller = threading.Thread(target=lambda: done.append(est.score_plan(plan, poses)))
+    try:
+        caller.start()
+        caller.join(timeout=60)
+        assert done, "the pass waited for a pool thread that was busy"
+    finally:
+        release.set()
+        caller.join()
+        for b in blockers:
+            b.result()
+    np.testing.assert_array_equal(done[0], ComplianceEstimator(shipped.model, workers=1)
+                                  .score_plan(plan, poses))
 
 
 def test_chunk_size_bounds_rows_and_balances_workers(shipped, fixture_scenes):
