@@ -78,9 +78,6 @@ NS = 10**9
 AT_10_HZ = BenchSettings(sim=SimSettings(rate_hz=10.0))
 
 
-ROOM_RESEND_S = 1.0  # [s] the pre-roll sends the (latched) room again this often
-
-
 @dataclass(frozen=True)
 class ReplaySettings:
     track_timeout_s: float = 0.3  # [s] the node's: a person gone from the messages leaves
@@ -222,13 +219,10 @@ def _preroll(link: Link, room: np.ndarray, publish: Publish, dt: float, tag: str
     """Publish the run's first instant every period until a map made from it arrives:
     stamped with one of those messages' stamps (not the node's placeholder map, stamped
     with its own clock) and after `after_ns` (the previous run's tracks gone)."""
+    link.send_room(room)
     sent: set[int] = set()
-    start = time.monotonic()
-    resent = -math.inf
-    while time.monotonic() < start + timeout_s:
-        if time.monotonic() - resent >= ROOM_RESEND_S:  # latched, and sent again: the same
-            link.send_room(room)
-            resent = time.monotonic()
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
         sent.add(publish()[0])
         got = link.latest()
         if got is not None and got.stamp_ns in sent and got.stamp_ns > after_ns:
