@@ -20,7 +20,6 @@ from __future__ import annotations
 import os
 import random
 import signal
-import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -125,17 +124,13 @@ def env() -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def player(env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
-    """Inputs for every estimator of the module: a SocNav1 scene at 20 Hz."""
-    p = subprocess.Popen([str(PLAYER), "--rate", "20"], env=env,
-                         cwd=tmp_path_factory.mktemp("player"), stdout=subprocess.DEVNULL,
-                         stderr=subprocess.DEVNULL, start_new_session=True)
+    """Inputs for every estimator of the module: a SocNav1 scene at 20 Hz, publishing before
+    the first estimator starts (on a loaded machine its start-up can outlast a case's wait
+    for maps); its output kept for the message of a case that gets no maps."""
+    p = Installed([str(PLAYER), "--rate", "20"], env, tmp_path_factory.mktemp("player"))
+    p.wait_for(lambda: "publishing SocNav1 scene" in p.output, 60, "publishing")
     yield
-    p.send_signal(signal.SIGINT)
-    try:
-        p.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        p.wait()
+    p.stop(signal.SIGINT, group=False)
 
 
 @pytest.fixture(scope="module")
