@@ -206,6 +206,21 @@ static inline __attribute__((always_inline)) void FN(sum8)(const FN(v8) *s, floa
                    + SHUFFLE8(u[0], u[1], 4, 5, 6, 7, 12, 13, 14, 15) - sub;
 }
 
+/* s[i] = the lane-wise products p[i][0..n) * a[0..n), n a multiple of 8, summed over the
+ * 8-float steps (lane j of s[i] holds the terms c = j mod 8; sum8 adds the lanes) */
+static inline __attribute__((always_inline)) void
+FN(dots8)(const float *const *p, const float *restrict a, int64_t n, FN(v8) *s)
+{
+    FN(v8) av = *(const FN(v8) *)a;
+    for (int i = 0; i < 8; ++i)
+        s[i] = *(const FN(v8) *)p[i] * av;
+    for (int64_t c = 8; c < n; c += 8) {
+        av = *(const FN(v8) *)(a + c);
+        for (int i = 0; i < 8; ++i)
+            s[i] += *(const FN(v8) *)(p[i] + c) * av;
+    }
+}
+
 /* The attention logits of rows 0..n_rows-1 at poses 0..nq-1 from their z (+ bias):
  * lg[(r * 2H + t) * lgs + q] = att_t . z[r][q][h C : h C + C] - ab[t], h = t mod H
  * (t < H: a_src, else a_dst), that is a . (W x) as the folded weights' columns gave it.
@@ -247,14 +262,8 @@ FN(logits)(const float *restrict zc, int64_t nq, int64_t stride, int64_t n_rows,
                 const float *a = att + t * c8, *zt[8];
                 for (int i = 0; i < 8; ++i)
                     zt[i] = z[i] + (t % heads) * units;
-                FN(v8) s[8], av = *(const FN(v8) *)a;
-                for (int i = 0; i < 8; ++i)
-                    s[i] = *(const FN(v8) *)zt[i] * av;
-                for (int64_t c = 8; c < c8; c += 8) {
-                    av = *(const FN(v8) *)(a + c);
-                    for (int i = 0; i < 8; ++i)
-                        s[i] += *(const FN(v8) *)(zt[i] + c) * av;
-                }
+                FN(v8) s[8];
+                FN(dots8)(zt, a, c8, s);
                 if (n_on == 8 || t >= heads) {
                     FN(sum8)(s, ab[t], lr + t * lgs + q0);
                 } else { /* a_src where the row is on */
@@ -286,14 +295,8 @@ FN(logits_x)(const float *restrict x, int64_t nq, int64_t n, int64_t n_src, int6
                 xi[i] = xr + (q0 + (i < n8 ? i : n8 - 1)) * n;
             for (int64_t t = 0; t < (r < n_dst ? 2 * heads : heads); ++t) {
                 const float *a = u + t * n;
-                FN(v8) s8[8], av = *(const FN(v8) *)a;
-                for (int i = 0; i < 8; ++i)
-                    s8[i] = *(const FN(v8) *)xi[i] * av;
-                for (int64_t c = 8; c < n; c += 8) {
-                    av = *(const FN(v8) *)(a + c);
-                    for (int i = 0; i < 8; ++i)
-                        s8[i] += *(const FN(v8) *)(xi[i] + c) * av;
-                }
+                FN(v8) s8[8];
+                FN(dots8)(xi, a, n, s8);
                 FN(sum8)(s8, 0.0f, lr + t * lgs + q0);
             }
         }

@@ -293,15 +293,35 @@ def _people_msgs_or_why() -> None:
                            "(bash tools/build_people_msgs builds one and prints it)") from None
 
 
-def _explained(proc: Any, run: Callable[[], list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """`run()`'s records; a run that got no map says why the estimator gave none (its
-    status and the end of its log)."""
-    from .soak import log_tail
+def _through_node(params: list[str], rooms: bool, verbose: bool, items: Sequence[Any],
+                  run_one: Callable[[Link, Any, dict[str, Any]], list[dict[str, Any]]],
+                  progress: Callable[[int, int, list[dict[str, Any]]], None] | None
+                  ) -> list[dict[str, Any]]:
+    """The records of `run_one(link, item, state)` for each item, through an installed
+    estimator started with `params` in a namespace of its own; a run that got no map says
+    why the estimator gave none (its status and the end of its log)."""
+    import rclpy
 
-    try:
-        return run()
-    except RuntimeError as err:
-        raise RuntimeError(f"{err}\n{log_tail(proc)}") from None
+    from .soak import estimator_process, isolation, log_tail
+
+    namespace, env = isolation("sngnn_navigate")
+    records: list[dict[str, Any]] = []
+    state = {"runs": 0, "last_ns": 0}
+    with estimator_process(params, namespace, env, verbose=verbose) as proc:
+        rclpy.init(args=[])
+        link = Link(namespace, rooms=rooms)
+        try:
+            for n, item in enumerate(items):
+                try:
+                    records += run_one(link, item, state)
+                except RuntimeError as err:
+                    raise RuntimeError(f"{err}\n{log_tail(proc)}") from None
+                if progress is not None:
+                    progress(n + 1, len(items), records)
+        finally:
+            link.close()
+            rclpy.try_shutdown()
+    return records
 
 
 def run_replay(data: str, layer: Layer, factors: Sequence[float],
@@ -311,29 +331,13 @@ def run_replay(data: str, layer: Layer, factors: Sequence[float],
                ) -> dict[str, Any]:
     """`run_benchmark`'s result for `layer` through the estimator over DDS (module
     docstring): the same episodes (`settings.episodes`, `settings.shard`), no walker rows."""
-    import rclpy
-
-    from .soak import estimator_process, isolation
-
     params = node_params(layer, settings.sim.rate_hz, replay.track_timeout_s)
     _people_msgs_or_why()  # before the node starts
     crowds, all_eps, eps = select(data, settings)
-    namespace, env = isolation("sngnn_navigate")
-    records: list[dict[str, Any]] = []
-    state = {"runs": 0, "last_ns": 0}
     t0 = time.monotonic()
-    with estimator_process(params, namespace, env, verbose=replay.verbose) as proc:
-        rclpy.init(args=[])
-        link = Link(namespace)
-        try:
-            for n, ep in enumerate(eps):
-                records += _explained(proc, lambda ep=ep: _episode(
-                    link, ep, crowds[ep.folder], layer, factors, settings, replay, state))
-                if progress is not None:
-                    progress(n + 1, len(eps), records)
-        finally:
-            link.close()
-            rclpy.try_shutdown()
+    records = _through_node(params, False, replay.verbose, eps, lambda link, ep, state: (
+        _episode(link, ep, crowds[ep.folder], layer, factors, settings, replay, state)),
+        progress)
     return {"data": str(data), "settings": asdict(settings), "replay": asdict(replay),
             "node_params": params, "episodes_available": len(all_eps), "episodes": len(eps),
             "layers": [layer.name + ROS_SUFFIX], "factors": list(factors),
@@ -374,29 +378,13 @@ def run_room_replay(scenes: str, layer: Layer, factors: Sequence[float], bench: 
                     ) -> dict[str, Any]:
     """`room_run.run_rooms`'s result for `layer` through the estimator over DDS (module
     docstring): the same tasks (`bench.tasks`, `bench.shard`)."""
-    import rclpy
-
     from ..offline.navigate.room_run import select_tasks
-    from .soak import estimator_process, isolation
 
     params = node_params(layer, bench.sim.rate_hz, replay.track_timeout_s, "pose_array")
     every, tasks = select_tasks(scenes, bench)
-    namespace, env = isolation("sngnn_navigate")
-    records: list[dict[str, Any]] = []
-    state = {"runs": 0, "last_ns": 0}
     t0 = time.monotonic()
-    with estimator_process(params, namespace, env, verbose=replay.verbose) as proc:
-        rclpy.init(args=[])
-        link = Link(namespace, rooms=True)
-        try:
-            for n, task in enumerate(tasks):
-                records += _explained(proc, lambda task=task: _task(
-                    link, task, layer, factors, bench, replay, state))
-                if progress is not None:
-                    progress(n + 1, len(tasks), records)
-        finally:
-            link.close()
-            rclpy.try_shutdown()
+    records = _through_node(params, True, replay.verbose, tasks, lambda link, task, state: (
+        _task(link, task, layer, factors, bench, replay, state)), progress)
     return {"scenes": str(scenes), "settings": asdict(bench), "replay": asdict(replay),
             "node_params": params, "tasks_available": len(every), "tasks": len(tasks),
             "episodes": len(tasks), "layers": [layer.name + ROS_SUFFIX],
