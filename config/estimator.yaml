@@ -15,7 +15,7 @@ sngnn_estimator:
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/robot_pose older than this [s] (room, objects never age); 0 = no limit
-    grid_mode: "robot"        # robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic
+    grid_mode: "robot"        # robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic | room: the room's bounding box
     grid_width_m: 8.0         # [m]
     grid_height_m: 8.0        # [m]
     resolution: 0.05          # [m/cell] (Nav2's default)

@@ -397,6 +397,26 @@ def test_grid_mode_map_takes_the_geometry_of_the_map_topic(rig) -> None:
              what="a map in another frame refused")
 
 
+def test_grid_mode_room_covers_the_room_given_and_follows_it(rig) -> None:
+    r = rig([Parameter("grid_mode", value="room"), Parameter("global_frame", value="map")],
+            source=odom_source())
+    people, room = r.pub(PoseArray, "people"), r.pub(PolygonStamped, "room")
+    robot = r.pub(PoseStamped, "robot_pose")
+    now = r.now()
+    robot.publish(xyyaw_to_pose_stamped(0.0, 0.0, 0.0, "map", now))
+    people.publish(entities_to_pose_array((PERSON,), "map", now))
+    room.publish(room_to_polygon(ROOM, "map", now))
+    grid, cost = occupancy_grid_to_cost(r.next_map(0, lambda m: any(m.data)))
+    # the room's box at 0.2 m (not the 4 m window around the robot)
+    assert (grid.width, grid.height) == (30, 30)
+    assert (grid.origin_x, grid.origin_y) == pytest.approx((-3.0, -3.0), abs=1e-6)
+    seen = len(r.maps)
+    room.publish(room_to_polygon(ROOM + (1.0, 0.0), "map", r.now()))  # another room
+    grid, _ = occupancy_grid_to_cost(
+        r.next_map(seen, lambda m: abs(m.info.origin.position.x + 2.0) < 1e-6))
+    assert (grid.width, grid.height, grid.origin_y) == pytest.approx((30, 30, -3.0))
+
+
 # ------------------------------------------------------------------ markers
 
 
@@ -551,10 +571,14 @@ def test_hri_persons_whose_tf_comes_after_the_ids_keep_their_pose_in_every_map(
     first = r.next_map(0, lambda m: max(m.data) > 0)  # a map with people (not the blank one)
     wait_for(lambda: scores, what="a compliance score")
     n_maps, n_scores = r.maps.index(first), len(scores)
-    for k in range(40):
+    # by the clock, not by rounds: a round can take much longer than its 50 ms sleep (the
+    # node's warnings look their caller's file up on a slow file system), and what the
+    # test is about is how long the transforms stay away (0.6 s, twice)
+    start = time.monotonic()
+    while (elapsed := time.monotonic() - start) < 2.0:
         stamp = r.now()
         ids(standins.IdsList(header=header("", stamp), ids=list(HRI_PEOPLE)))
-        gap = pattern in ("stale", "partial") and 8 <= k % 20 < 20
+        gap = pattern in ("stale", "partial") and elapsed % 1.0 >= 0.4
         if not gap:
             deliver(stamp)  # after the ids, as tf does when it is behind
         elif pattern == "partial":

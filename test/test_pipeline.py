@@ -24,6 +24,7 @@ from sngnn_ros.estimator.pipeline import (
     describe_age,
     grid_for,
     headings_for,
+    room_grid,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -306,6 +307,27 @@ def test_grid_for_fixed_and_robot_centred_snapped() -> None:
     assert abs(cx - 1.03) <= 0.1 + 1e-9 and abs(cy + 0.97) <= 0.1 + 1e-9
     with pytest.raises(ValueError, match="robot pose"):
         grid_for(EstimatorConfig(), None)
+
+
+def test_grid_mode_room_covers_the_room_on_cells_of_the_resolution() -> None:
+    """The planner of a whole room gets every cell of it, wherever the robot is."""
+    cfg = EstimatorConfig(grid_mode="room", resolution=0.25)
+    room = np.array([(-1.1, 0.3), (2.6, -0.6), (3.0, 2.2), (-0.9, 2.9)])
+    g = grid_for(cfg, (0.0, 0.0, 0.0), None, room)
+    assert (g.origin_x, g.origin_y, g.resolution) == (-1.25, -0.75, 0.25)
+    assert (g.width, g.height) == (17, 15)  # up to x 3.0 and y 3.0, no cell more
+    xs, ys = room[:, 0], room[:, 1]
+    assert g.origin_x <= xs.min() and g.origin_x + g.width * 0.25 >= xs.max()
+    assert g.origin_y <= ys.min() and g.origin_y + g.height * 0.25 >= ys.max()
+    assert grid_for(cfg, (2.0, 2.0, 1.0), None, room) == g  # not the robot's
+    assert grid_for(cfg, None, None, room) == g
+    for none in (None, np.zeros((0, 2))):
+        with pytest.raises(InputError, match="waiting for a room") as err:
+            grid_for(cfg, (0.0, 0.0, 0.0), None, none)
+        assert err.value.kind == "missing"
+    with pytest.raises(InputError, match="more than 1000000") as err:
+        room_grid(np.array([(0.0, 0.0), (60.0, 0.0), (60.0, 60.0)]), 0.05)
+    assert err.value.kind == "invalid"
 
 
 def test_headings_for() -> None:

@@ -256,7 +256,7 @@ class Estimation:
         """
         cfg = self._config()
         snap = self._map_snapshot(cfg)
-        grid = grid_for(cfg, snap.robot, self.map_grid)
+        grid = grid_for(cfg, snap.robot, self.map_grid, snap.room)
         prep = self._scene(snap, grid_region(grid))
         self.stats.scene_people(len(prep.scene.humans), prep.moving)
         job = map_job(prep.key, prep.scored, grid, cfg, snap.robot, prep.outline)

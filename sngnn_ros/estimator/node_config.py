@@ -27,7 +27,7 @@ from ..core.scene import polygon_problem
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
-GRID_MODES = ("robot", "fixed", "map")
+GRID_MODES = ("robot", "fixed", "map", "room")
 ROBOT_POSE_SOURCES = ("pose_stamped", "pose_with_covariance", "odometry", "tf")
 PEOPLE_TYPES = ("pose_array", "people_msgs", "hri", "detection3d")
 OBJECT_TYPES = ("pose_array", "detection3d")
@@ -79,7 +79,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               (0.0, 86400.0)),
     ParamSpec("grid_mode", "robot", "'robot': the grid is centred on the robot and follows it; "
               "'fixed': corner at fixed_origin_x/y; 'map': the geometry of the latched `map` "
-              "topic's info (must be in global_frame)", choices=GRID_MODES),
+              "topic's info (must be in global_frame); 'room': the room polygon's bounding "
+              "box, the whole room wherever the robot is (grid_width_m/height_m unused)",
+              choices=GRID_MODES),
     ParamSpec("grid_width_m", 8.0, "grid size along x [m]", (0.01, 1000.0)),
     ParamSpec("grid_height_m", 8.0, "grid size along y [m]", (0.01, 1000.0)),
     ParamSpec("resolution", 0.05, "cell size [m/cell] (0.05 = Nav2's default)", (0.005, 10.0)),

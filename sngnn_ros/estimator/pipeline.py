@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from ..core.costmap import GridGeometry, HeadingPolicy
 from ..core.interactions import infer_interactions
 from ..core.scene import Entity, Interaction, Scene
-from .node_config import EstimatorConfig
+from .node_config import MAX_CELLS, EstimatorConfig
 
 __all__ = [
     "InputError",
@@ -41,6 +41,7 @@ __all__ = [
     "describe_age",
     "grid_for",
     "headings_for",
+    "room_grid",
 ]
 
 T = TypeVar("T")
@@ -371,11 +372,15 @@ def build_scene(snap: Snapshot, config: EstimatorConfig) -> tuple[Scene, list[st
 
 
 def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
-             map_grid: GridGeometry | None = None) -> GridGeometry:
-    """The grid to evaluate: fixed, the `map` topic's, or centred on the robot (snapped).
+             map_grid: GridGeometry | None = None,
+             room: NDArray[np.float64] | None = None) -> GridGeometry:
+    """The grid to evaluate: fixed, the `map` topic's, the room's, or centred on the robot
+    (snapped).
 
     ``grid_mode`` 'map' uses `map_grid` (the geometry of the latest ``map``
-    message) as it is; `InputError('missing')` until there is one.
+    message) as it is; `InputError('missing')` until there is one. ``grid_mode`` 'room'
+    covers `room` (the room polygon (N, 2) [m] of the snapshot: `room_grid`);
+    `InputError('missing')` without one.
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
     shimmer): the grid centre is within one cell of the robot. The resolution
@@ -390,11 +395,37 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
         if map_grid is None:
             raise InputError("missing", "waiting for map (grid_mode 'map')")
         return map_grid
+    if config.grid_mode == "room":
+        return room_grid(room, res)
     if robot is None:
         raise ValueError("grid_mode 'robot' needs the robot pose")
     ox = math.floor((robot[0] - 0.5 * w * res) / res + 0.5) * res
     oy = math.floor((robot[1] - 0.5 * h * res) / res + 0.5) * res
     return GridGeometry(ox, oy, res, w, h)
+
+
+def room_grid(room: NDArray[np.float64] | None, resolution: float) -> GridGeometry:
+    """The smallest grid of cells on multiples of `resolution` [m] that holds the room
+    polygon (N, 2) [m] (``grid_mode`` 'room': the planner's whole room costed, wherever the
+    robot is in it).
+
+    Raises:
+        InputError: 'missing' without a room; 'invalid' for a room of more than
+            `MAX_CELLS` cells.
+    """
+    if room is None or len(room) < 3:
+        raise InputError("missing", "waiting for a room (grid_mode 'room': the room topic, "
+                                    "room_polygon or room_source 'map')")
+    pts = np.asarray(room, np.float64)
+    x0, y0 = (math.floor(v / resolution) * resolution for v in pts.min(axis=0))
+    x1, y1 = pts.max(axis=0)
+    w = max(1, math.ceil((x1 - x0) / resolution - 1e-9))
+    h = max(1, math.ceil((y1 - y0) / resolution - 1e-9))
+    if w * h > MAX_CELLS:
+        raise InputError("invalid", f"the room's grid of {w * resolution:g} x "
+                                    f"{h * resolution:g} m at {resolution:g} m/cell has "
+                                    f"{w * h} cells, more than {MAX_CELLS} (grid_mode 'room')")
+    return GridGeometry(x0, y0, resolution, w, h)
 
 
 def headings_for(config: EstimatorConfig, robot: Sequence[float] | None) -> HeadingPolicy:

@@ -48,7 +48,7 @@ def published_costmap(scene_path: str | Path, index: int = 0, model: str | None 
     # the room as the node gives it to the network (a polygon traced on a map: docs/rooms.md)
     scene = replace(given, room=learned_room(given.room, Bounds.of(cfg)))
     robot = (0.0, 0.0, 0.0)
-    grid = grid_for(cfg, robot)
+    grid = grid_for(cfg, robot, None, given.room)
     scorer = make_scorer(model or str(default_model_path()), cfg.chunk, cfg.threads or None,
                          in_process=True, nearest=cfg.nearest)
     try:

@@ -573,7 +573,12 @@ class SocialCostmapNode(LifecycleNode):
             self.get_logger().info("no placeholder map at activation: grid_mode 'map' waits "
                                    "for the map topic (one is published when it arrives)")
             return
-        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0), map_grid), frame)
+        if cfg.grid_mode == "room" and cfg.room_points is None:
+            self.get_logger().info("no placeholder map at activation: grid_mode 'room' waits "
+                                   "for the room")
+            return
+        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0), map_grid,
+                                           cfg.room_points), frame)
 
     def _log_stats(self, now: float) -> None:
         if now - self._stats_at < STATS_PERIOD_S:

@@ -255,8 +255,9 @@ class Replay:
         if room is not None:  # the configured room, until a `room` message replaces it
             self.inputs.put(ROOM, Stamped(room, self.cfg.target_frame, 0), t0)
             self.intake.given(ROOM, t0)
-        if self.cfg.target_frame and self.cfg.grid_mode != "map":
-            grid = grid_for(self.cfg, (0.0, 0.0, 0.0))
+        if self.cfg.target_frame and self.cfg.grid_mode != "map" \
+                and (self.cfg.grid_mode != "room" or room is not None):
+            grid = grid_for(self.cfg, (0.0, 0.0, 0.0), None, room)
             yield self._placeholder(grid, self.cfg.target_frame)
         # the timers were created at clock 0: both are due at the first /clock, which the
         # player publishes before its first message; then on their grid
