@@ -192,6 +192,24 @@ def test_a_social_layer_at_a_high_factor_keeps_the_robot_further_from_people(gap
     assert social["path_length"] > plain["path_length"]
 
 
+@needs_skimage
+def test_the_time_of_each_layer_is_tallied_by_part(gap_run):
+    """--timings: where a run's time went, layer by layer (docs/speed.md)."""
+    from sngnn_ros.offline.navigate.timing import format_timings
+
+    t = gap_run["timings"]
+    assert set(t) == {"none", "proxemics", "gat"}
+    first = {name: len(gap_run["kept"]["paths"][f"{name}@20"]) - 1 for name in t}
+    for name, parts in t.items():  # one run per episode (one factor); its periods
+        assert parts["runs"] == gap_run["episodes"] and parts["periods"] > first[name]
+        assert parts["run"] >= parts.get("map", 0.0) + parts["plan costs"] \
+            + parts["plan search"] > 0
+    assert "maps" not in t["none"] and t["gat"]["maps"] == t["gat"]["periods"]
+    assert t["gat"]["map"] >= t["gat"]["scorer"] > 0 and t["gat"]["poses"] > 0
+    table = format_timings(t, gap_run["seconds"], 1)
+    assert table.count("\n| ") == 4 and "| gat | 2 |" in table  # a row per layer
+
+
 def _tool(name: str, monkeypatch):
     """tools/NAME.py loaded as a module (registered, for its dataclasses; tools/ on the path,
     as when it runs as a script, for the tools it imports)."""
@@ -543,3 +561,6 @@ def test_a_crowd_run_on_two_processes_gives_the_records_of_one(gap_run, tmp_path
     two = run_benchmark(folder, layers, [20.0], keep=0, jobs=2, quiet=True)
     assert json.dumps(two["records"]) == json.dumps(gap_run["records"])  # NaN == NaN
     assert two["kept"] == gap_run["kept"]
+    counts = ("runs", "periods", "maps", "poses")  # the same work, tallied in two processes
+    assert {k: {c: t.get(c) for c in counts} for k, t in two["timings"].items()} == \
+        {k: {c: t.get(c) for c in counts} for k, t in gap_run["timings"].items()}

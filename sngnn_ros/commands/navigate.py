@@ -74,6 +74,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--spl-between", nargs=2, type=float, metavar=("W1", "W2"),
                    help="with --compare: only the SPL levels layer B's curve covers between "
                    "its cost factors W1 and W2 (e.g. 3 8)")
+    p.add_argument("--timings", action="store_true", help="also print where the run's time "
+                   "went, per layer: ms per period in the map (of it the scorer), the "
+                   "planner's cell costs and search, and the rest (docs/speed.md)")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -133,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
     if args.compare:
         result["compare"] = _compare(result["records"], args.compare, args.by_sequence, rooms,
                                      args.spl_between)
+    if args.timings:
+        _print_timings(result)
     if "ros" in result:
         from .navigate_ros import report
 
@@ -144,6 +149,18 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(text)
     return 0
+
+
+def _print_timings(result: dict) -> None:
+    from ..offline.navigate.timing import format_timings
+
+    if not result.get("timings"):
+        print("\n--timings: this result holds no timings (saved before they were kept, or "
+              "through ROS)")
+        return
+    print("\nwhere the time went:\n" + format_timings(result["timings"],
+                                                     result.get("seconds", math.nan),
+                                                     int(result.get("jobs", 1))))
 
 
 def _metrics(rooms: bool) -> tuple[str, ...]:

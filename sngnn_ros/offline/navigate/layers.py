@@ -59,6 +59,7 @@ from ...estimator.pipeline import (
     Stamped,
 )
 from ...estimator.scorer import MapJob, MapResult
+from .timing import TALLY
 
 __all__ = ["DEFAULT_LAYERS", "Layer", "ProxemicsScorer", "SocialMap", "layer_config"]
 
@@ -243,12 +244,17 @@ class SocialMap:
         yaw) and the robot pose; None for no social layer."""
         if self._est is None:
             return None
-        tracked = tuple(Entity(0, float(p[0]), float(p[1]), float(p[4]), float(p[2]),
-                               float(p[3])) for p in people)
-        self.inputs.put(PEOPLE, Stamped(tracked, FRAME, 0), now_ns=0)
-        self.inputs.put(ROBOT, Stamped(tuple(map(float, robot)), FRAME, 0), now_ns=0)
-        made = self._est.make_map()
-        return made.grid, published(made.result.costmap, self.config).cost
+        with TALLY.part("map"):
+            tracked = tuple(Entity(0, float(p[0]), float(p[1]), float(p[4]), float(p[2]),
+                                   float(p[3])) for p in people)
+            self.inputs.put(PEOPLE, Stamped(tracked, FRAME, 0), now_ns=0)
+            self.inputs.put(ROBOT, Stamped(tuple(map(float, robot)), FRAME, 0), now_ns=0)
+            made = self._est.make_map()
+            out = made.grid, published(made.result.costmap, self.config).cost
+        TALLY.add("scorer", made.result.compute_s)
+        TALLY.count("maps")
+        TALLY.count("poses", made.result.costmap.n_poses or 0)
+        return out
 
     def close(self) -> None:
         if self._est is not None:

@@ -33,6 +33,7 @@ from .rooms import RoomWorld, WorldSettings
 from .run import pick
 from .simulate import Drive, Trajectory
 from .tasks import RoomTask, TaskRule, room_tasks
+from .timing import TALLY, merge
 
 __all__ = ["ROOM_COLUMNS", "RoomBench", "TaskSettings", "format_room_table", "run_rooms",
            "select_tasks", "simulate_task", "task_run"]
@@ -90,9 +91,10 @@ def simulate_task(task: RoomTask, world: RoomWorld, social: SocialMap,
     run = task_run(task, world, planner, sim)
     social.start(task.scene.room, task.scene.objects, world.links())
     bodies = np.zeros((0, 5))  # the people's bodies are in world.blocked
-    for _ in range(run.periods):
-        if run.step(social.costs(world.people, run.state.pose), bodies):
-            break
+    with TALLY.layer(social.layer.name):
+        for _ in range(run.periods):
+            if run.step(social.costs(world.people, run.state.pose), bodies):
+                break
     return run.trajectory()
 
 
@@ -112,9 +114,9 @@ def _setup(layers: Sequence[str]) -> _Maps:
 
 
 def _drive(maps: _Maps, job: tuple[RoomTask, Sequence[float], RoomBench]
-           ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+           ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any]]:
     """The records of one task (a layer without a map once: its path is the same at every
-    factor) and its paths (key 'LAYER@W')."""
+    factor), its paths (key 'LAYER@W') and where its time went (`timing.Tally.take`)."""
     task, factors, bench = job
     world = RoomWorld(task.scene, bench.world)
     key = task.key()
@@ -130,7 +132,7 @@ def _drive(maps: _Maps, job: tuple[RoomTask, Sequence[float], RoomBench]
                 records.append(key | {"layer": social.layer.name, "factor": v} | metrics)
                 paths[f"{social.layer.name}@{v:g}"] = traj.xy.tolist()
     return records, {"task": key | {"start_xy": task.start_xy, "goal_xy": task.goal_xy},
-                     "paths": paths}
+                     "paths": paths}, TALLY.take()
 
 
 def run_rooms(scenes: str | Path, layers: Sequence[Layer], factors: Sequence[float],
@@ -149,12 +151,13 @@ def run_rooms(scenes: str | Path, layers: Sequence[Layer], factors: Sequence[flo
 
     out = run_items([(task, tuple(factors), bench) for task in tasks], _setup, (specs,),
                     _drive, jobs, report, quiet)
-    records = [r for mine, _ in out for r in mine]
+    records = [r for mine, _, _ in out for r in mine]
     return {"scenes": str(scenes), "settings": asdict(bench), "tasks_available": len(every),
             "tasks": len(tasks), "episodes": len(tasks), "layers": specs,
             "factors": list(factors), "shard": list(bench.shard), "jobs": jobs,
             "seconds": time.monotonic() - t0, "records": records,
-            "kept": out[keep][1] if 0 <= keep < len(out) else {}}
+            "kept": out[keep][1] if 0 <= keep < len(out) else {},
+            "timings": merge([spent for _, _, spent in out])}
 
 
 ROOM_COLUMNS = (("success", "success %", 100.0), ("spl", "SPL", 1.0),

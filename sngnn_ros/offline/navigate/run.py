@@ -30,6 +30,7 @@ from .metrics import METRICS, bootstrap_mean, episode_metrics
 from .planner import PlannerSettings
 from .pool import run_items
 from .simulate import SimSettings, simulate, walker_trajectory
+from .timing import TALLY, merge
 
 __all__ = ["DEFAULT_FACTORS", "WALKER", "BenchSettings", "format_table", "load",
            "join_runs", "join_shards", "pick", "run_benchmark", "select", "summarise"]
@@ -116,9 +117,11 @@ class _Context:
 
 
 def _drive(context: _Context, job: tuple[Episode, Sequence[float], BenchSettings]
-           ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+           ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any]]:
+    """`_episode`'s records and paths, and where its time went (`timing.Tally.take`)."""
     ep, factors, settings = job
-    return _episode(ep, context.crowds[ep.folder], context.maps, factors, settings)
+    return _episode(ep, context.crowds[ep.folder], context.maps, factors, settings) \
+        + (TALLY.take(),)
 
 
 def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[float],
@@ -146,8 +149,9 @@ def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[f
     return {"data": str(data), "settings": asdict(settings), "episodes_available": len(all_eps),
             "episodes": len(eps), "layers": [layer.name for layer in layers],
             "factors": list(factors), "shard": list(settings.shard), "jobs": jobs,
-            "seconds": time.monotonic() - t0, "records": [r for mine, _ in out for r in mine],
-            "kept": out[keep][1] if 0 <= keep < len(out) else {}}
+            "seconds": time.monotonic() - t0, "records": [r for mine, _, _ in out for r in mine],
+            "kept": out[keep][1] if 0 <= keep < len(out) else {},
+            "timings": merge([spent for _, _, spent in out])}
 
 
 def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -170,6 +174,7 @@ def join_shards(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
                 records.extend(by_shard[k][i])
     return first | {"records": records, "episodes": sum(p["episodes"] for p in parts),
                     "seconds": max(p.get("seconds", math.nan) for p in parts),
+                    "timings": merge([p.get("timings") for p in parts]),
                     "partial": any(p.get("partial", False) for p in parts), "shard": [0, 1],
                     "kept": next((p["kept"] for p in parts if p.get("kept")), {})}
 
@@ -203,6 +208,7 @@ def join_runs(parts: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return first | {"records": records, "layers": list(dict.fromkeys(layers)),
                     "factors": factors,
                     "seconds": sum(run.get("seconds", math.nan) for run in whole),
+                    "timings": merge([run.get("timings") for run in whole]),
                     "partial": any(run.get("partial", False) for run in whole)}
 
 

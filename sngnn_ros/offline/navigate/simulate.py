@@ -26,6 +26,7 @@ from .episodes import Crowd, Episode
 from .layers import SocialMap
 from .planner import PlannerSettings, cell_costs, nearest_passable, plan_path, social_layer
 from .robot import RobotLimits, RobotState, drive
+from .timing import TALLY
 
 __all__ = ["Drive", "EpisodeRun", "SimSettings", "Trajectory", "room_of", "simulate",
            "walker_trajectory"]
@@ -94,12 +95,15 @@ class Drive:
              people: NDArray[np.float64]) -> bool:
         """Plan on `made` (the social map's grid and costs, None: no social layer) among
         `people` from where the robot is, drive one period; True when the goal is reached."""
-        layer = social_layer(self.grid, *(made if made is not None else (None, None)))
-        costs = cell_costs(self.grid, layer, people, self.planner, self.blocked)
-        here: tuple[float, float] | None = (self.state.x, self.state.y)
-        if self.clearing_m > 0:
-            here = nearest_passable(self.grid, costs, here, self.clearing_m)
-        path = None if here is None else plan_path(self.grid, costs, here, self.goal)
+        with TALLY.part("plan costs"):
+            layer = social_layer(self.grid, *(made if made is not None else (None, None)))
+            costs = cell_costs(self.grid, layer, people, self.planner, self.blocked)
+            here: tuple[float, float] | None = (self.state.x, self.state.y)
+            if self.clearing_m > 0:
+                here = nearest_passable(self.grid, costs, here, self.clearing_m)
+        with TALLY.part("plan search"):
+            path = None if here is None else plan_path(self.grid, costs, here, self.goal)
+        TALLY.count("periods")
         self.state = drive(self.state, path, self.goal, self.limits, self.dt)
         self.t += self.dt
         self.times.append(self.t)
@@ -140,10 +144,11 @@ def simulate(ep: Episode, crowd: Crowd, social: SocialMap, planner: PlannerSetti
     """The robot's run of episode `ep` on `social`'s maps, made at once (module docstring)."""
     run = EpisodeRun(ep, crowd, planner, sim)
     social.start(run.room)
-    for _ in range(run.periods):
-        people = run.people()
-        if run.step(social.costs(people, run.state.pose), people):
-            break
+    with TALLY.layer(social.layer.name):
+        for _ in range(run.periods):
+            people = run.people()
+            if run.step(social.costs(people, run.state.pose), people):
+                break
     return run.trajectory()
 
 
