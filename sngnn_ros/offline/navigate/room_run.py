@@ -149,6 +149,7 @@ def run_rooms(scenes: str | Path, layers: Sequence[Layer], factors: Sequence[flo
         if progress is not None:
             progress([r for i in sorted(done) for r in done[i][0]], len(done), len(tasks))
 
+    TALLY.take()  # what this process tallied before (a run in it) is not this run's
     out = run_items([(task, tuple(factors), bench) for task in tasks], _setup, (specs,),
                     _drive, jobs, report, quiet)
     records = [r for mine, _, _ in out for r in mine]

@@ -143,6 +143,7 @@ def run_benchmark(data: str | Path, layers: Sequence[Layer], factors: Sequence[f
         if progress is not None:
             progress(len(done), len(eps), [r for i in sorted(done) for r in done[i][0]])
 
+    TALLY.take()  # what this process tallied before (a run in it) is not this run's
     out = run_items([(ep, tuple(factors), settings) for ep in eps], _Context,
                     (str(data), settings.rule, [layer.name for layer in layers], tuple(maps)),
                     _drive, jobs, report, quiet)
