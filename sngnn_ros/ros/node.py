@@ -569,16 +569,12 @@ class SocialCostmapNode(LifecycleNode):
             pass
         est = self._estimation
         map_grid = est.map_grid if est is not None else None
-        if cfg.grid_mode == "map" and map_grid is None:
-            self.get_logger().info("no placeholder map at activation: grid_mode 'map' waits "
-                                   "for the map topic (one is published when it arrives)")
+        try:  # grid_mode 'map' without a map yet, 'room' without a room (or one too large)
+            grid = grid_for(cfg, robot or (0.0, 0.0, 0.0), map_grid, self.inputs.latest(ROOM))
+        except InputError as exc:
+            self.get_logger().info(f"no placeholder map at activation: {exc}")
             return
-        if cfg.grid_mode == "room" and cfg.room_points is None:
-            self.get_logger().info("no placeholder map at activation: grid_mode 'room' waits "
-                                   "for the room")
-            return
-        self._publish_placeholder(grid_for(cfg, robot or (0.0, 0.0, 0.0), map_grid,
-                                           cfg.room_points), frame)
+        self._publish_placeholder(grid, frame)
 
     def _log_stats(self, now: float) -> None:
         if now - self._stats_at < STATS_PERIOD_S:

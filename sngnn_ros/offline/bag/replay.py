@@ -255,10 +255,13 @@ class Replay:
         if room is not None:  # the configured room, until a `room` message replaces it
             self.inputs.put(ROOM, Stamped(room, self.cfg.target_frame, 0), t0)
             self.intake.given(ROOM, t0)
-        if self.cfg.target_frame and self.cfg.grid_mode != "map" \
-                and (self.cfg.grid_mode != "room" or room is not None):
-            grid = grid_for(self.cfg, (0.0, 0.0, 0.0), None, room)
-            yield self._placeholder(grid, self.cfg.target_frame)
+        if self.cfg.target_frame:
+            try:  # as the node: none for grid_mode 'map' (no map yet) or 'room' without one
+                grid = grid_for(self.cfg, (0.0, 0.0, 0.0), None, room)
+            except InputError:
+                grid = None
+            if grid is not None:
+                yield self._placeholder(grid, self.cfg.target_frame)
         # the timers were created at clock 0: both are due at the first /clock, which the
         # player publishes before its first message; then on their grid
         self._next_tf = self._next_diag = t0
