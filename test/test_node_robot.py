@@ -551,7 +551,7 @@ def test_hri_persons_whose_tf_comes_after_the_ids_keep_their_pose_in_every_map(
     r = rig([Parameter("people_type", value="hri"), Parameter("global_frame", value="map"),
              Parameter("robot_pose_source", value="tf"),
              Parameter("infer_interactions", value=False),
-             Parameter("track_timeout_s", value=2.0)], source=src)
+             Parameter("track_timeout_s", value=5.0)], source=src)  # far above the gaps
     scores: list[float] = []
     r.client.create_subscription(Float32, "compliance", lambda m: scores.append(m.data),
                                  COMPLIANCE_QOS)
@@ -574,8 +574,9 @@ def test_hri_persons_whose_tf_comes_after_the_ids_keep_their_pose_in_every_map(
     # by the clock, not by rounds: a round can take much longer than its 50 ms sleep (the
     # node's warnings look their caller's file up on a slow file system), and what the
     # test is about is how long the transforms stay away (0.6 s, twice)
-    start = time.monotonic()
-    while (elapsed := time.monotonic() - start) < 2.0:
+    start, rounds = time.monotonic(), 0
+    while (elapsed := time.monotonic() - start) < 2.0 or rounds < 40:  # 40 as before, at least
+        rounds += 1
         stamp = r.now()
         ids(standins.IdsList(header=header("", stamp), ids=list(HRI_PEOPLE)))
         gap = pattern in ("stale", "partial") and elapsed % 1.0 >= 0.4
