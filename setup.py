@@ -14,6 +14,9 @@ Installed layout (colcon build, or ``pip install .`` into a venv):
   optional: without a C compiler the package installs without it and the
   engine runs the same maths as PyTorch ops (about 4x slower; ``sngnn bench``
   says which is in use).
+* ``sngnn_ros._grid_astar``: a second optional C extension (csrc/grid_astar.c): the
+  benchmark planner's A* search; without it the same search runs in Python, path for
+  path the same, far slower.
 * Executables: ``sngnn`` (CLI), ``estimator`` (the node), ``scene_player``.
   setup.cfg sends them to ``lib/sngnn_ros`` for ``ros2 run``; a wheel install
   (pip) puts them in the environment's ``bin/``.
@@ -47,6 +50,13 @@ setup(
             depends=[f"{PACKAGE}/csrc/gat_forward.h"],  # included once per vector width
             extra_compile_args=["-O3", "-std=c11", "-ffp-contract=fast"],
             optional=True,  # no compiler: install without it (engine falls back to torch)
+        ),
+        Extension(
+            f"{PACKAGE}._grid_astar",
+            [f"{PACKAGE}/csrc/grid_astar.c"],
+            # no contraction: the Python search it must equal rounds every step
+            extra_compile_args=["-O2", "-std=c11", "-ffp-contract=off"],
+            optional=True,  # no compiler: the benchmark's planner runs the same search in Python
         ),
     ],
     data_files=[

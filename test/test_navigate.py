@@ -290,6 +290,37 @@ def test_cli_runs_on_a_tiny_folder(tmp_path):
     reported = json.loads(again.getvalue().strip().splitlines()[-1])
     assert json.dumps(reported["summary"]) == json.dumps(result["summary"])  # NaN == NaN
     assert (tmp_path / "curves.png").stat().st_size > 0
+    assert result["settings"]["planner"]["search"] == "dijkstra"  # the record names its search
+
+
+@needs_skimage
+def test_both_searches_drive_the_robot_through_the_crowd(tmp_path, monkeypatch):
+    """--search astar beside the default Dijkstra search: both find paths of the least cost,
+    so on the gap's crowd both layers reach the goal on either; and tools/same_figures.py
+    pairs the two runs record by record."""
+    from sngnn_ros.cli import main
+
+    gap_crowd(tmp_path / "data" / "seq")
+    runs = {}
+    for search in ("astar", "dijkstra"):
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+            assert main(["navigate", "--data", str(tmp_path / "data"), "--episodes", "2",
+                         "--layer", "none", "proxemics", "--factors", "3", "--json",
+                         "--search", search, "--out", str(tmp_path / f"{search}.json")]) == 0
+        runs[search] = json.loads(out.getvalue().strip().splitlines()[-1])
+        assert runs[search]["settings"]["planner"]["search"] == search
+    for search, run in runs.items():
+        reached = [r["success"] for r in run["records"] if r["layer"] != "walker"]
+        assert len(reached) == 4 and all(reached), search
+    same = _tool("same_figures", monkeypatch)
+    a, b = (same._records(str(tmp_path / f"{s}.json")) for s in ("dijkstra", "astar"))
+    rows = same.compare(a, b, ("success", "within_1.2"))
+    assert {(r["layer"], r["n"]) for r in rows} == {("none", 2), ("proxemics", 2)}
+    assert all(r["success"][2] == 0.0 for r in rows)  # both reach the goal every time
+    itself = same.compare(a, a, ("success", "within_1.2"))
+    assert all(r["identical"] == r["n"] and r["within_1.2"][2:] == (0.0, 0.0, 0.0)
+               for r in itself)
 
 
 def test_layer_names_give_model_motion_and_cost_exponent():

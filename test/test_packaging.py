@@ -157,7 +157,7 @@ def test_installed_package_layout(tmp_path: Path) -> None:
         import importlib.util, json
         out = {}
         for name in ("sngnn_ros", "sngnn_ros.msg_adapters", "msg_adapters", "models",
-                     "sngnn_ros._gat_kernel"):
+                     "sngnn_ros._gat_kernel", "sngnn_ros._grid_astar"):
             spec = importlib.util.find_spec(name)
             out[name] = spec.origin if spec else None
         print(json.dumps(out))
@@ -185,6 +185,7 @@ def test_installed_package_layout(tmp_path: Path) -> None:
     assert origins["models"] is None, "a top-level models module is installed"
     if _have_c_compiler():
         assert origins["sngnn_ros._gat_kernel"], "the engine's C kernel was not built"
+        assert origins["sngnn_ros._grid_astar"], "the planner's C search was not built"
 
 
 def _have_c_compiler() -> bool:

@@ -77,6 +77,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timings", action="store_true", help="also print where the run's time "
                    "went, per layer: ms per period in the map (of it the scorer), the "
                    "planner's cell costs and search, and the rest (docs/speed.md)")
+    p.add_argument("--search", choices=("dijkstra", "astar"), default="dijkstra",
+                   help="the planner's least-cost search: dijkstra (default: scikit-image's "
+                   "MCP_Geometric, every record's) or astar (1.6-1.8x faster crowd runs; "
+                   "equally cheap paths go along the straight line, so the figures move "
+                   "somewhat: docs/speed.md)")
     p.add_argument("--json", action="store_true", help="print a JSON object on the last line")
     p.add_argument("--ros", action="store_true", help="replay the episodes through the "
                    "installed estimator over DDS in real time (people as people_msgs/People, "
@@ -224,14 +229,16 @@ def _compare(records: list, pairs: list[list[str]], by_sequence: bool = False,
 
 
 def _simulate(args: argparse.Namespace) -> dict | None:
-    """Run the benchmark the flags ask for (None: scikit-image is missing, said why)."""
+    """Run the benchmark the flags ask for (None: scikit-image, which --search dijkstra
+    needs, is missing, said why)."""
     from ..offline.navigate.planner import NEEDS_SKIMAGE
 
-    try:
-        import skimage.graph  # noqa: F401 - the planner's; a clear message when missing
-    except ModuleNotFoundError:
-        print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
-        return None
+    if args.search == "dijkstra":
+        try:
+            import skimage.graph  # noqa: F401 - that search's; a clear message when missing
+        except ModuleNotFoundError:
+            print(f"sngnn navigate: {NEEDS_SKIMAGE}", file=sys.stderr)
+            return None
     from ..offline.navigate.layers import DEFAULT_LAYERS, Layer
 
     if not (args.data or args.scenes):
@@ -258,13 +265,15 @@ def _simulate(args: argparse.Namespace) -> dict | None:
 
 def _crowds(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs: int,
             names: list[str]) -> dict:
+    from ..offline.navigate.planner import PlannerSettings
     from ..offline.navigate.run import BenchSettings, run_benchmark
     from ..offline.navigate.simulate import SimSettings
 
     sim = SimSettings(rate_hz=args.rate_hz or SimSettings.rate_hz)
     return run_benchmark(args.data, layers, args.factors,
                          BenchSettings(sim=sim, episodes=args.episodes, shard=shard,
-                                       rest=args.rest),
+                                       rest=args.rest,
+                                       planner=PlannerSettings(search=args.search)),
                          lambda done, total, records: _progress(args, names, shard, done,
                                                                 records),
                          keep=args.figure_episode, jobs=jobs)
@@ -272,12 +281,14 @@ def _crowds(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs
 
 def _rooms(args: argparse.Namespace, layers: list, shard: tuple[int, int], jobs: int,
            names: list[str]) -> dict:
+    from ..offline.navigate.planner import PlannerSettings
     from ..offline.navigate.room_run import RoomBench, TaskSettings, run_rooms
 
     sim = TaskSettings(rate_hz=args.rate_hz or TaskSettings.rate_hz)
     return run_rooms(args.scenes, layers, args.factors,
                      RoomBench(sim=sim, tasks=args.episodes, shard=shard, rest=args.rest,
-                               kinds=tuple(args.kinds or ())),
+                               kinds=tuple(args.kinds or ()),
+                               planner=PlannerSettings(search=args.search)),
                      jobs, lambda records, done, total: _progress(args, names, shard, done,
                                                                   records),
                      keep=args.figure_episode)

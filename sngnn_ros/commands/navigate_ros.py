@@ -48,7 +48,7 @@ def replay(args: argparse.Namespace) -> dict[str, Any] | None:
     spec = {"data": args.data, "scenes": args.scenes, "layer": args.layer[0],
             "factors": args.factors, "episodes": args.episodes,
             "shard": parse_shard(args.shard), "rest": args.rest, "rate_hz": args.rate_hz,
-            "kinds": list(args.kinds or ())}
+            "kinds": list(args.kinds or ()), "search": args.search}
     env = overlay_env(args.people_msgs)
     with tempfile.TemporaryDirectory(prefix="sngnn_navigate_ros_") as tmp:
         out = Path(tmp) / "replay.json"

@@ -55,6 +55,7 @@ import numpy as np
 from ..offline.navigate.episodes import Crowd, Episode
 from ..offline.navigate.layers import Layer, layer_config
 from ..offline.navigate.metrics import episode_metrics
+from ..offline.navigate.planner import PlannerSettings
 from ..offline.navigate.run import BenchSettings, select
 from ..offline.navigate.simulate import Drive, EpisodeRun, SimSettings
 from .spinning import spin_in_thread
@@ -404,6 +405,7 @@ class _Args:
     verbose: bool = False
     scenes: str | None = None  # room tasks instead of the crowd's episodes
     kinds: list[str] = field(default_factory=list)  # room tasks of these kinds only
+    search: str = "dijkstra"  # the planner's search (PlannerSettings.search)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -424,12 +426,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             bench = RoomBench(sim=TaskSettings(rate_hz=a.rate_hz), tasks=a.episodes,
                               shard=tuple(a.shard), rest=a.rest,  # type: ignore[arg-type]
-                              kinds=tuple(a.kinds))
+                              kinds=tuple(a.kinds), planner=PlannerSettings(search=a.search))
             result = run_room_replay(a.scenes, Layer.parse(a.layer), a.factors, bench,
                                      ReplaySettings(verbose=a.verbose), progress=progress)
         else:
             settings = BenchSettings(sim=SimSettings(rate_hz=a.rate_hz), episodes=a.episodes,
-                                     shard=tuple(a.shard), rest=a.rest)  # type: ignore[arg-type]
+                                     shard=tuple(a.shard), rest=a.rest,  # type: ignore[arg-type]
+                                     planner=PlannerSettings(search=a.search))
             result = run_replay(a.data, Layer.parse(a.layer), a.factors, settings,
                                 ReplaySettings(verbose=a.verbose), progress=progress)
     except (OSError, ValueError, RuntimeError) as exc:

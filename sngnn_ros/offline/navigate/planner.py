@@ -9,16 +9,22 @@
   0..252 (Smac Planner 2D's travel cost: 1 + ``cost_travel_multiplier`` · c / 252),
   and impassable where c >= 253 or where the cell's centre is within
   `lethal_radius` of a person (the robot's radius plus a person's: the bodies).
-- **The plan** is the cheapest 8-connected path on that grid, found by
-  scikit-image's `MCP_Geometric` (Dijkstra with the step's length times the
-  mean cost of the two cells), from the robot's cell to the goal's.
+- **The plan** is the cheapest 8-connected path on that grid (a step costs its
+  length times the mean cost of its two cells), from the robot's cell to the
+  goal's: found by scikit-image's `MCP_Geometric` (Dijkstra; the default, what
+  every record was made with) or by an A* search (``search="astar"``: `astar`, as
+  Nav2's Smac Planner 2D searches; far faster). Both find the least cost; where
+  several paths cost that (open floor), Dijkstra's choice is left to rounding and
+  A*'s runs along the straight line, so the robot's runs, and the figures, differ
+  somewhat (docs/speed.md, "The planner's search").
 
 The planning grid is the episode's room at the social map's resolution; the
 social map (8 m × 8 m around the robot) is written into it where it covers it,
 the rest of the room free, as in a global costmap whose social layer covers
 the window the node publishes.
 
-Needs scikit-image (the ``bench`` extra), imported only when a plan is made.
+The Dijkstra search needs scikit-image (the ``bench`` extra), imported only when such
+a plan is made; the A* search is a C extension of this package (or the same in Python).
 """
 
 from __future__ import annotations
@@ -30,14 +36,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...core.costmap import GridGeometry
+from .astar import least_cost_path
 
-__all__ = ["LETHAL", "MAX_NON_OBSTACLE", "NEEDS_SKIMAGE", "PlannerSettings", "cell_costs",
-           "nav2_cost", "nearest_passable", "plan_path", "social_layer"]
+__all__ = ["LETHAL", "MAX_NON_OBSTACLE", "NEEDS_SKIMAGE", "SEARCHES", "PlannerSettings",
+           "cell_costs", "nav2_cost", "nearest_passable", "plan_path", "social_layer"]
 
 LETHAL = 254  # nav2_costmap_2d::LETHAL_OBSTACLE
 MAX_NON_OBSTACLE = 252  # nav2_costmap_2d::MAX_NON_OBSTACLE
-NEEDS_SKIMAGE = ("the planner needs scikit-image: pip install 'sngnn_ros[bench]' (or "
-                 "scikit-image), or tools/bootstrap for the development environment")
+SEARCHES = ("dijkstra", "astar")  # PlannerSettings.search: plan_path's two searches
+NEEDS_SKIMAGE = ("the planner's Dijkstra search needs scikit-image: pip install "
+                 "'sngnn_ros[bench]' (or scikit-image), or tools/bootstrap for the "
+                 "development environment (--search astar does without)")
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,11 @@ class PlannerSettings:
     factor: float = 3.0  # the social cost's weight: Smac 2D's cost_travel_multiplier
     neutral: float = 1.0  # cost of a free cell (per metre travelled)
     lethal_radius: float = 0.45  # [m] robot radius 0.25 + person radius 0.2
+    search: str = "dijkstra"  # plan_path's search: "dijkstra" (scikit-image's MCP) or "astar"
+
+    def __post_init__(self) -> None:
+        if self.search not in SEARCHES:
+            raise ValueError(f"search must be one of {SEARCHES}, not {self.search!r}")
 
 
 def nav2_cost(occupancy: NDArray[np.integer]) -> NDArray[np.uint8]:
@@ -104,19 +118,29 @@ def cell_costs(plan: GridGeometry, social: NDArray[np.uint8], people: NDArray[np
 
 
 def plan_path(plan: GridGeometry, costs: NDArray[np.float64], start: tuple[float, float],
-              goal: tuple[float, float]) -> NDArray[np.float64] | None:
-    """The cheapest path (L, 2) [m] of cell centres from `start`'s cell to `goal`'s; None
-    when either is outside the grid or impassable, or no path joins them."""
-    from skimage.graph import MCP_Geometric
-
+              goal: tuple[float, float], search: str = "dijkstra"
+              ) -> NDArray[np.float64] | None:
+    """The cheapest path (L, 2) [m] of cell centres from `start`'s cell to `goal`'s, found by
+    `search` (`SEARCHES`); None when either is outside the grid or impassable, or no path
+    joins them."""
     a, b = plan.cell_of(*start), plan.cell_of(*goal)
     if a is None or b is None or not (np.isfinite(costs[a]) and np.isfinite(costs[b])):
         return None
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    total, _ = mcp.find_costs([a], [b])
-    if not np.isfinite(total[b]):
-        return None
-    cells = np.asarray(mcp.traceback(b), dtype=np.float64)  # (L, 2) row, col
+    if search == "astar":
+        found = least_cost_path(costs, a, b)
+        if found is None:
+            return None
+        cells = found[0].astype(np.float64)
+    elif search == "dijkstra":
+        from skimage.graph import MCP_Geometric
+
+        mcp = MCP_Geometric(costs, fully_connected=True)
+        total, _ = mcp.find_costs([a], [b])
+        if not np.isfinite(total[b]):
+            return None
+        cells = np.asarray(mcp.traceback(b), dtype=np.float64)  # (L, 2) row, col
+    else:
+        raise ValueError(f"search must be one of {SEARCHES}, not {search!r}")
     return np.column_stack([plan.origin_x + (cells[:, 1] + 0.5) * plan.resolution,
                             plan.origin_y + (cells[:, 0] + 0.5) * plan.resolution])
 

@@ -102,7 +102,8 @@ class Drive:
             if self.clearing_m > 0:
                 here = nearest_passable(self.grid, costs, here, self.clearing_m)
         with TALLY.part("plan search"):
-            path = None if here is None else plan_path(self.grid, costs, here, self.goal)
+            path = None if here is None else plan_path(
+                self.grid, costs, here, self.goal, self.planner.search)
         TALLY.count("periods")
         self.state = drive(self.state, path, self.goal, self.limits, self.dt)
         self.t += self.dt
