@@ -18,6 +18,7 @@ from collections import defaultdict
 
 from sngnn_ros.offline.navigate.episodes import record_key
 from sngnn_ros.offline.navigate.metrics import bootstrap_mean
+from sngnn_ros.offline.navigate.run import WALKER
 
 DEFAULT = ("success", "spl", "time_to_goal", "min_dist", "within_0.5", "within_1.2",
            "crosses")
@@ -28,7 +29,7 @@ def _records(path: str) -> dict[tuple, dict]:
         run = json.load(f)
     out = {}
     for r in run["records"]:
-        if r.get("layer") == "walker":
+        if r.get("layer") == WALKER:
             continue
         out[(r["layer"], r["factor"], *record_key(r))] = r
     return out

@@ -63,8 +63,8 @@ def least_cost_path(costs: NDArray[np.float64], start: tuple[int, int], goal: tu
     for r, c in (start, goal):
         if not (0 <= r < height and 0 <= c < width):
             raise ValueError(f"least_cost_path: cell {(r, c)} is outside the {height}x{width} grid")
-    ok = np.isfinite(grid) & (grid >= 0)
-    floor = float(grid[ok].min()) if ok.any() else 0.0
+    floor = float(grid.min(where=np.isfinite(grid) & (grid >= 0), initial=math.inf))
+    floor = floor if math.isfinite(floor) else 0.0  # nothing passable
     s, g = start[0] * width + start[1], goal[0] * width + goal[1]
     if use_c is None:
         use_c = HAVE_C
