@@ -15,7 +15,8 @@ sngnn_estimator:
     # --- map --------------------------------------------------------------
     rate_hz: 5.0              # maximum costmap rate [Hz]; a map is made only when inputs changed
     max_input_age_s: 2.0      # ignore people/robot_pose older than this [s] (room, objects never age); 0 = no limit
-    grid_mode: "robot"        # robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic | room: the room's bounding box
+    grid_mode: "auto"         # auto: room while the room's grid has <= room_grid_max_cells, else robot | robot: centred on the robot | fixed: corner at fixed_origin_x/y | map: geometry of the `map` topic | room: the room's bounding box
+    room_grid_max_cells: 65536  # grid_mode auto: the largest room grid used instead of the window (a 12.8 m square at 0.05 m); 0 = always the window
     grid_width_m: 8.0         # [m]
     grid_height_m: 8.0        # [m]
     resolution: 0.05          # [m/cell] (Nav2's default)

@@ -42,7 +42,7 @@ FIXTURE = Path(__file__).resolve().parent / "data" / "socnav1_fixture.json"
 LAYOUT = Path(__file__).resolve().parents[1] / "config" / "foxglove_bag_layout.json"
 #: a small, fast map (the defaults are measured by tools/bag_bench.py)
 FAST = ["-p", "global_frame:=map", "-p", "robot_pose_source:=tf", "-p", "grid_width_m:=4.0",
-        "-p", "grid_height_m:=4.0", "-p", "resolution:=0.2", "--quiet"]
+        "-p", "grid_mode:=robot", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.2", "--quiet"]
 MAP_TOPICS = ("/social_costmap", "/compliance", "/social_markers")
 
 

@@ -50,7 +50,8 @@ from sngnn_ros.ros.node import MAP_QOS, SocialCostmapNode  # noqa: E402
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SEC = 10**9
-PARAMS = {"global_frame": "map", "robot_pose_source": "tf", "grid_width_m": 4.0,
+PARAMS = {"global_frame": "map", "robot_pose_source": "tf", "grid_mode": "robot",
+          "grid_width_m": 4.0,
           "grid_height_m": 4.0, "resolution": 0.2, "rate_hz": 100.0, "markers": False}
 INPUTS = {"/people": PoseArray, "/room": PolygonStamped}  # over DDS
 

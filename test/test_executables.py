@@ -18,7 +18,8 @@ from harness import Collected, installed_env
 
 BIN = Path(sys.executable).parent
 EXES = {name: BIN / name for name in ("estimator", "scene_player")}
-SMALL = ["-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.2"]
+SMALL = ["-p", "grid_mode:=robot",
+         "-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.2"]
 
 pytestmark = [
     pytest.mark.ros,
@@ -109,7 +110,8 @@ def test_demo_once_prints_a_map(env, tmp_path) -> None:
     proc = subprocess.run(
         [sys.executable, "-P", "-m", "sngnn_ros.ros.demo", "--once", "--timeout", "60",
          "--rate", "4",
-         *[a for kv in ("grid_width_m:=4.0", "grid_height_m:=4.0", "resolution:=0.2")
+         *[a for kv in ("grid_mode:=robot", "grid_width_m:=4.0", "grid_height_m:=4.0",
+                        "resolution:=0.2")
            for a in ("-p", kv)]],
         env=e, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr

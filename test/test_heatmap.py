@@ -130,15 +130,27 @@ def test_published_grid_colours_costs_as_a_map_viewer_does():
 
 
 def test_published_grid_is_the_nodes_map_of_the_scene(fixture_path, shipped_model_path):
-    """The picture's costs are the node's: its grid (centred on the robot, snapped), its
-    heading, the adaptive evaluation and the cap, with cells outside the room unknown."""
+    """The picture's costs are the node's: its grid (centred on the robot, snapped; the
+    whole room by default), its heading, the adaptive evaluation and the cap, with cells
+    outside the room unknown."""
+    import dataclasses
+
+    from sngnn_ros.core.scene import read_socnav1
     from sngnn_ros.estimator.node_config import EstimatorConfig
     from sngnn_ros.offline.grid_image import published_costmap
 
-    cfg = EstimatorConfig(grid_width_m=6.0, grid_height_m=4.0, resolution=0.2, max_cost=90)
+    cfg = EstimatorConfig(grid_mode="robot", grid_width_m=6.0, grid_height_m=4.0,
+                          resolution=0.2, max_cost=90)
     cm = published_costmap(fixture_path, LONE_HUMAN, str(shipped_model_path), cfg)
     assert (cm.grid.width, cm.grid.height, cm.grid.resolution) == (30, 20, pytest.approx(0.2))
     assert (cm.grid.origin_x, cm.grid.origin_y) == (pytest.approx(-3.0), pytest.approx(-2.0))
+    room = published_costmap(fixture_path, LONE_HUMAN, str(shipped_model_path),
+                             dataclasses.replace(cfg, grid_mode="auto")).grid  # the default
+    xy = read_socnav1(fixture_path)[LONE_HUMAN].scene.room
+    assert room.width * room.height > 30 * 20
+    assert room.origin_x <= xy[:, 0].min() < room.origin_x + 0.2
+    assert room.origin_y <= xy[:, 1].min() < room.origin_y + 0.2
+    assert xy[:, 0].max() <= room.origin_x + room.width * 0.2 + 1e-6
     assert set(np.unique(cm.cost[~cm.inside])) <= {-1}
     inside = cm.cost[cm.inside]
     assert inside.size and inside.min() >= 0 and inside.max() == 90  # capped at max_cost

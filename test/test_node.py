@@ -58,7 +58,8 @@ pytestmark = pytest.mark.ros
 ROOM = np.array([(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])
 PERSON = Entity(0, 1.0, 0.4, math.pi)  # 1 m ahead of the robot, facing it
 ROBOT = (0.0, 0.0, 0.0)
-SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
+SMALL = [Parameter("grid_mode", value="robot"),  # the window (the default: the room)
+         Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
          Parameter("max_input_age_s", value=0.0),
          Parameter("evaluation", value="exact"),  # compared cell by cell with the core
@@ -252,6 +253,28 @@ def test_costmap_geometry_values_and_equality_with_the_core(make, oracle) -> Non
     wait_for(lambda: h.scores, what="a compliance message")
     assert h.scores[-1] == pytest.approx(
         float(oracle.score(core_scene(), np.array([ROBOT]))[0]), abs=1e-5)
+
+
+def test_by_default_the_map_is_the_whole_room_wherever_the_robot_is(make, oracle) -> None:
+    """grid_mode auto (the default): the room's grid, the same cells however the robot
+    moves; past room_grid_max_cells the robot's window again."""
+    h = make([Parameter("grid_mode", value="auto")])
+    h.publish(robot=(0.55, -0.35, 1.0))
+    grid, cost = occupancy_grid_to_cost(h.next_map())
+    assert (grid.width, grid.height) == (30, 30)  # the 6 m room at 0.2 m, not the 4 m window
+    assert (grid.origin_x, grid.origin_y) == (pytest.approx(-3.0), pytest.approx(-3.0))
+    expected = compute_costmap(oracle, core_scene(), grid, HeadingPolicy.fixed(1.0))
+    assert np.array_equal(cost, published(expected, DEFAULTS).cost)
+    n = len(h.maps)
+    h.publish(robot=(-2.0, 2.1, 0.0))
+    again, _ = occupancy_grid_to_cost(h.next_map(n))
+    assert again == grid
+    n = len(h.maps)
+    res = h.node.set_parameters_atomically([Parameter("room_grid_max_cells", value=899)])
+    assert res.successful, res.reason
+    h.publish(robot=(-2.0, 2.1, 0.0))
+    window, _ = occupancy_grid_to_cost(h.next_map(n, lambda m: m.info.width == 20))
+    assert abs(window.origin_x + 2.0 + 2.0) <= 0.2 and abs(window.origin_y + 2.0 - 2.1) <= 0.2
 
 
 def test_grid_follows_the_robot_and_fixed_mode(make, oracle) -> None:

@@ -70,7 +70,8 @@ pytestmark = pytest.mark.ros
 
 ROOM = np.array([(-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0)])
 PERSON = Entity(0, 1.0, 0.4, math.pi)
-SMALL = [Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
+SMALL = [Parameter("grid_mode", value="robot"),  # the window (the default: the room)
+         Parameter("grid_width_m", value=4.0), Parameter("grid_height_m", value=4.0),
          Parameter("resolution", value=0.2), Parameter("rate_hz", value=20.0),
          Parameter("max_input_age_s", value=0.0),
          Parameter("evaluation", value="exact"),  # compared with the core's exact maps

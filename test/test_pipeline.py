@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -328,6 +329,30 @@ def test_grid_mode_room_covers_the_room_on_cells_of_the_resolution() -> None:
     with pytest.raises(InputError, match="more than 1000000") as err:
         room_grid(np.array([(0.0, 0.0), (60.0, 0.0), (60.0, 60.0)]), 0.05)
     assert err.value.kind == "invalid"
+
+
+def test_grid_mode_auto_is_the_room_up_to_its_cap_and_the_window_beyond() -> None:
+    """The default: a planner across a known room gets all of it (its far side never
+    reads free); a room too large for the cap, or none yet, gets the robot's window."""
+    assert EstimatorConfig().grid_mode == "auto" and EstimatorConfig().needs_robot
+    cfg = EstimatorConfig(resolution=0.25, room_grid_max_cells=17 * 15)
+    room = np.array([(-1.1, 0.3), (2.6, -0.6), (3.0, 2.2), (-0.9, 2.9)])  # 17 x 15 cells
+    whole = grid_for(EstimatorConfig(grid_mode="room", resolution=0.25), None, None, room)
+    robot = (0.4, 0.7, 0.3)
+    window = grid_for(replace(cfg, grid_mode="robot"), robot)
+    assert grid_for(cfg, robot, None, room) == whole
+    assert grid_for(cfg, (9.0, 9.0, 0.0), None, room) == whole  # wherever the robot is
+    assert grid_for(replace(cfg, room_grid_max_cells=17 * 15 - 1), robot, None, room) == window
+    assert grid_for(replace(cfg, room_grid_max_cells=0), robot, None, room) == window
+    for none in (None, np.zeros((0, 2))):
+        assert grid_for(cfg, robot, None, none) == window
+    huge = np.array([(0.0, 0.0), (600.0, 0.0), (600.0, 600.0)])  # over MAX_CELLS: no error
+    assert grid_for(EstimatorConfig(), robot, None, huge) == grid_for(
+        EstimatorConfig(grid_mode="robot"), robot)
+    # the crowd benchmark's 16 m square keeps the window; every dev room fits (docs)
+    square = np.array([(0.0, 0.0), (16.0, 0.0), (16.0, 16.0), (0.0, 16.0)])
+    assert grid_for(EstimatorConfig(), robot, None, square).n_cells == 160 * 160
+    assert grid_for(EstimatorConfig(), robot, None, square * 0.8).n_cells == 256 * 256
 
 
 def test_headings_for() -> None:

@@ -32,7 +32,8 @@ from harness import Collected, installed_env, spinning_node
 BIN = Path(sys.executable).parent
 ESTIMATOR, PLAYER = BIN / "estimator", BIN / "scene_player"
 STOP_LIMIT_S = 2.0  # issue 25: every process gone within 2 s of the signal
-SMALL = ["-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.1",
+SMALL = ["-p", "grid_mode:=robot",
+         "-p", "grid_width_m:=4.0", "-p", "grid_height_m:=4.0", "-p", "resolution:=0.1",
          "-p", "rate_hz:=10.0"]
 BAD_WORDS = ("Traceback", "terminate called", "RCLError", "exit code", "Aborted",
              "[ERROR]", "[FATAL]")

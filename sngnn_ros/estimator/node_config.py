@@ -27,7 +27,7 @@ from ..core.scene import polygon_problem
 
 __all__ = ["PARAMETERS", "SERVICE_POSES_BOUND", "EstimatorConfig", "ParamSpec", "validate"]
 
-GRID_MODES = ("robot", "fixed", "map", "room")
+GRID_MODES = ("auto", "robot", "fixed", "map", "room")
 ROBOT_POSE_SOURCES = ("pose_stamped", "pose_with_covariance", "odometry", "tf")
 PEOPLE_TYPES = ("pose_array", "people_msgs", "hri", "detection3d")
 OBJECT_TYPES = ("pose_array", "detection3d")
@@ -37,6 +37,7 @@ ROOM_SOURCES = ("topic", "map")
 _ROOMS = RoomSettings()  # the defaults of core.map_room
 EVALUATIONS = ("exact", "adaptive")  # core.costmap.EVALUATIONS (kept import-free of torch)
 MAX_CELLS = 1_000_000  # a larger map is a configuration mistake (and seconds per map)
+ROOM_GRID_MAX_CELLS = 65_536  # grid_mode auto: a 12.8 m square room at 0.05 m (2.56 windows)
 
 
 @dataclass(frozen=True)
@@ -77,11 +78,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("max_input_age_s", 2.0, "inputs with header.stamp older than this [s] are not used "
               "(0 = no limit; a zero stamp never ages; the room and objects never age)",
               (0.0, 86400.0)),
-    ParamSpec("grid_mode", "robot", "'robot': the grid is centred on the robot and follows it; "
-              "'fixed': corner at fixed_origin_x/y; 'map': the geometry of the latched `map` "
-              "topic's info (must be in global_frame); 'room': the room polygon's bounding "
-              "box, the whole room wherever the robot is (grid_width_m/height_m unused)",
-              choices=GRID_MODES),
+    ParamSpec("grid_mode", "auto", "'auto': 'room' while the node has a room whose grid has "
+              "at most room_grid_max_cells cells, else 'robot'; 'robot': the grid is centred on "
+              "the robot and follows it; 'fixed': corner at fixed_origin_x/y; 'map': the "
+              "geometry of the latched `map` topic's info (must be in global_frame); 'room': "
+              "the room polygon's bounding box, the whole room wherever the robot is "
+              "(grid_width_m/height_m unused)", choices=GRID_MODES),
+    ParamSpec("room_grid_max_cells", ROOM_GRID_MAX_CELLS, "grid_mode auto: the largest room "
+              "grid [cells] used instead of the robot's window (65536: a 12.8 m square room at "
+              "0.05 m); 0 = always the window", (0, MAX_CELLS)),
     ParamSpec("grid_width_m", 8.0, "grid size along x [m]", (0.01, 1000.0)),
     ParamSpec("grid_height_m", 8.0, "grid size along y [m]", (0.01, 1000.0)),
     ParamSpec("resolution", 0.05, "cell size [m/cell] (0.05 = Nav2's default)", (0.005, 10.0)),
@@ -234,7 +239,8 @@ class EstimatorConfig:
     threads: int = 0
     rate_hz: float = 5.0
     max_input_age_s: float = 2.0
-    grid_mode: str = "robot"
+    grid_mode: str = "auto"
+    room_grid_max_cells: int = ROOM_GRID_MAX_CELLS
     grid_width_m: float = 8.0
     grid_height_m: float = 8.0
     resolution: float = 0.05
@@ -336,7 +342,7 @@ class EstimatorConfig:
     @property
     def needs_robot(self) -> bool:
         """Whether a map can only be made once the robot pose is known."""
-        return self.grid_mode == "robot" or self.heading_mode == "robot" \
+        return self.grid_mode in ("robot", "auto") or self.heading_mode == "robot" \
             or self.room_source == "map"
 
     @property

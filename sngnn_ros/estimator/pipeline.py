@@ -380,7 +380,10 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
     ``grid_mode`` 'map' uses `map_grid` (the geometry of the latest ``map``
     message) as it is; `InputError('missing')` until there is one. ``grid_mode`` 'room'
     covers `room` (the room polygon (N, 2) [m] of the snapshot: `room_grid`);
-    `InputError('missing')` without one.
+    `InputError('missing')` without one. ``grid_mode`` 'auto' (the default) is 'room'
+    where there is a room whose grid has at most ``room_grid_max_cells`` cells, and
+    'robot' otherwise: the window's costs inside the room, and the rest of the room too,
+    so that a planner across the room never sees its far side as free.
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
     shimmer): the grid centre is within one cell of the robot. The resolution
@@ -397,6 +400,10 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
         return map_grid
     if config.grid_mode == "room":
         return room_grid(room, res)
+    if config.grid_mode == "auto" and room is not None and len(room) >= 3:
+        whole = _room_cells(room, res)
+        if whole.n_cells <= config.room_grid_max_cells:
+            return whole
     if robot is None:
         raise ValueError("grid_mode 'robot' needs the robot pose")
     ox = math.floor((robot[0] - 0.5 * w * res) / res + 0.5) * res
@@ -416,15 +423,21 @@ def room_grid(room: NDArray[np.float64] | None, resolution: float) -> GridGeomet
     if room is None or len(room) < 3:
         raise InputError("missing", "waiting for a room (grid_mode 'room': the room topic, "
                                     "room_polygon or room_source 'map')")
+    g = _room_cells(room, resolution)
+    if g.n_cells > MAX_CELLS:
+        raise InputError("invalid", f"the room's grid of {g.width * resolution:g} x "
+                                    f"{g.height * resolution:g} m at {resolution:g} m/cell has "
+                                    f"{g.n_cells} cells, more than {MAX_CELLS} (grid_mode 'room')")
+    return g
+
+
+def _room_cells(room: NDArray[np.float64], resolution: float) -> GridGeometry:
+    """The cells on multiples of `resolution` [m] over the bounding box of `room` (N >= 3, 2)."""
     pts = np.asarray(room, np.float64)
     x0, y0 = (math.floor(v / resolution) * resolution for v in pts.min(axis=0))
     x1, y1 = pts.max(axis=0)
     w = max(1, math.ceil((x1 - x0) / resolution - 1e-9))
     h = max(1, math.ceil((y1 - y0) / resolution - 1e-9))
-    if w * h > MAX_CELLS:
-        raise InputError("invalid", f"the room's grid of {w * resolution:g} x "
-                                    f"{h * resolution:g} m at {resolution:g} m/cell has "
-                                    f"{w * h} cells, more than {MAX_CELLS} (grid_mode 'room')")
     return GridGeometry(x0, y0, resolution, w, h)
 
 

@@ -239,9 +239,11 @@ class SocialCostmapNode(LifecycleNode):
                                        1.0 / cfg.rate_hz)
         w, h = cfg.grid_cells
         info = self._estimation.describe()
+        mode = (f"auto (the room's grid up to {cfg.room_grid_max_cells} cells, else the window)"
+                if cfg.grid_mode == "auto" else cfg.grid_mode)
         self.get_logger().info(
             f"{NODE_NAME} configured: model '{self.model_path}' ({info.get('backend')} kernel, "
-            f"{info.get('process')}), grid {cfg.grid_mode} {w * cfg.resolution:g} x "
+            f"{info.get('process')}), grid {mode} {w * cfg.resolution:g} x "
             f"{h * cfg.resolution:g} m at {cfg.resolution:g} m/cell ({w} x {h} cells), heading "
             f"{cfg.heading_mode}, up to {cfg.rate_hz:g} Hz, frame "
             f"{repr(cfg.target_frame) if cfg.target_frame else 'from the first input'}, "
