@@ -321,6 +321,16 @@ def test_both_searches_drive_the_robot_through_the_crowd(tmp_path, monkeypatch):
     itself = same.compare(a, a, ("success", "within_1.2"))
     assert all(r["identical"] == r["n"] and r["within_1.2"][2:] == (0.0, 0.0, 0.0)
                for r in itself)
+    # --rename: a layer of another name in A (an option spelt out) pairs with B's
+    spelt = json.loads((tmp_path / "dijkstra.json").read_text())
+    for r in spelt["records"]:
+        r["layer"] = "proxemics{grid_mode=room}" if r["layer"] == "proxemics" else r["layer"]
+    (tmp_path / "spelt.json").write_text(json.dumps(spelt))
+    renamed = same._records(str(tmp_path / "spelt.json"), {"proxemics{grid_mode=room}":
+                                                           "proxemics"})
+    rows = same.compare(renamed, a, ("success",))
+    assert {(r["layer"], r["n"], r["identical"]) for r in rows} == {("none", 2, 2),
+                                                                    ("proxemics", 2, 2)}
 
 
 def test_layer_names_give_model_motion_and_cost_exponent():
@@ -508,6 +518,7 @@ def test_the_node_is_given_the_in_process_maps_configuration():
     cfg = layer_config(Layer.parse("gat+motion"))
     assert params["motion_horizon_s"] == repr(cfg.motion_horizon_s) != "0.0"
     assert params["resolution"] == "0.05" and params["grid_width_m"] == "8.0"
+    assert params["grid_mode"] == "auto" and params["room_grid_max_cells"] == "65536"
     assert params["rate_hz"] == "10.0" and params["people_type"] == "people_msgs"
     assert params["threads"] == "1" and params["infer_interactions"] == "true"
     assert params["cost_exponent"] == "1.0"

@@ -6,6 +6,10 @@ For a change that should not move the benchmark's figures but may change single 
 (the planner's A* search picking another of equally cheap paths: docs/speed.md).
 
     python tools/same_figures.py A.json B.json [--metrics success spl within_1.2 ...]
+        [--rename LAYER_IN_A LAYER_IN_B ...]
+
+`--rename` pairs a layer of A with a layer of B of another name (the same map under an
+option given in A and a default in B: 'gat{grid_mode=room}' and 'gat').
 """
 
 from __future__ import annotations
@@ -24,13 +28,17 @@ DEFAULT = ("success", "spl", "time_to_goal", "min_dist", "within_0.5", "within_1
            "crosses")
 
 
-def _records(path: str) -> dict[tuple, dict]:
+def _records(path: str, rename: dict[str, str] | None = None) -> dict[tuple, dict]:
+    """The run's records by (layer, factor, episode); layers named in `rename` take the
+    name it gives (and the record compared is renamed too)."""
     with open(path, encoding="utf-8") as f:
         run = json.load(f)
     out = {}
     for r in run["records"]:
         if r.get("layer") == WALKER:
             continue
+        if rename and r["layer"] in rename:
+            r = {**r, "layer": rename[r["layer"]]}
         out[(r["layer"], r["factor"], *record_key(r))] = r
     return out
 
@@ -67,8 +75,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("a")
     p.add_argument("b")
     p.add_argument("--metrics", nargs="+", default=list(DEFAULT))
+    p.add_argument("--rename", nargs=2, action="append", default=[],
+                   metavar=("LAYER_IN_A", "LAYER_IN_B"),
+                   help="pair A's layer of the first name with B's of the second")
     args = p.parse_args(argv)
-    rows = compare(_records(args.a), _records(args.b), tuple(args.metrics))
+    rows = compare(_records(args.a, dict(args.rename)), _records(args.b),
+                   tuple(args.metrics))
     shown = [m for m in args.metrics if any(m in r for r in rows)]
     print("| layer | W | n | identical | " + " | ".join(f"{m}: A / B, B - A [95 %]"
                                                       for m in shown) + " |")

@@ -66,7 +66,8 @@ __all__ = ["LATENCY_METRICS", "ROS_SUFFIX", "ReplaySettings", "main", "node_para
 FRAME = "map"
 ROS_SUFFIX = " (ros)"  # the replay's records are the layer's name with this
 #: the estimator parameters taken from the layer's in-process configuration
-CONFIG_PARAMS = ("threads", "grid_mode", "grid_width_m", "grid_height_m", "resolution",
+CONFIG_PARAMS = ("threads", "grid_mode", "room_grid_max_cells", "grid_width_m", "grid_height_m",
+                 "resolution",
                  "heading_mode", "n_headings", "evaluation", "adaptive_tolerance", "max_cost",
                  "cost_exponent", "cost_shape", "outside_room_cost", "infer_interactions",
                  "relevance_radius_m", "max_people", "nearest_people", "motion_horizon_s",
