@@ -349,6 +349,10 @@ def test_grid_mode_auto_is_the_room_up_to_its_cap_and_the_window_beyond() -> Non
     huge = np.array([(0.0, 0.0), (600.0, 0.0), (600.0, 600.0)])  # over MAX_CELLS: no error
     assert grid_for(EstimatorConfig(), robot, None, huge) == grid_for(
         EstimatorConfig(grid_mode="robot"), robot)
+    # a corridor the network gets clipped around the map's centre keeps the window
+    corridor = np.array([(0.0, 0.0), (17.0, 0.0), (17.0, 2.0), (0.0, 2.0)])  # 13,600 cells
+    assert grid_for(EstimatorConfig(), robot, None, corridor).n_cells == 160 * 160
+    assert grid_for(EstimatorConfig(room_clip_m=0.0), robot, None, corridor).n_cells == 13_600
     # the crowd benchmark's 16 m square keeps the window; every dev room fits (docs)
     square = np.array([(0.0, 0.0), (16.0, 0.0), (16.0, 16.0), (0.0, 16.0)])
     assert grid_for(EstimatorConfig(), robot, None, square).n_cells == 160 * 160

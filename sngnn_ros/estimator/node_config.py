@@ -79,7 +79,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "(0 = no limit; a zero stamp never ages; the room and objects never age)",
               (0.0, 86400.0)),
     ParamSpec("grid_mode", "auto", "'auto': 'room' while the node has a room whose grid has "
-              "at most room_grid_max_cells cells, else 'robot'; 'robot': the grid is centred on "
+              "at most room_grid_max_cells cells (and room_clip_m does not cut it), else "
+              "'robot'; 'robot': the grid is centred on "
               "the robot and follows it; 'fixed': corner at fixed_origin_x/y; 'map': the "
               "geometry of the latched `map` topic's info (must be in global_frame); 'room': "
               "the room polygon's bounding box, the whole room wherever the robot is "

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..core.costmap import GridGeometry, HeadingPolicy
 from ..core.interactions import infer_interactions
+from ..core.room import LARGE_ROOM_M
 from ..core.scene import Entity, Interaction, Scene
 from .node_config import MAX_CELLS, EstimatorConfig
 
@@ -383,7 +384,9 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
     `InputError('missing')` without one. ``grid_mode`` 'auto' (the default) is 'room'
     where there is a room whose grid has at most ``room_grid_max_cells`` cells, and
     'robot' otherwise: the window's costs inside the room, and the rest of the room too,
-    so that a planner across the room never sees its far side as free.
+    so that a planner across the room never sees its far side as free. A room the network
+    is given clipped around the map's centre (more than `LARGE_ROOM_M` across, with
+    ``room_clip_m``) keeps the window, whose centre is the robot.
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
     shimmer): the grid centre is within one cell of the robot. The resolution
@@ -402,7 +405,8 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
         return room_grid(room, res)
     if config.grid_mode == "auto" and room is not None and len(room) >= 3:
         whole = _room_cells(room, res)
-        if whole.n_cells <= config.room_grid_max_cells:
+        clipped = config.room_clip_m > 0 and float(np.ptp(room, axis=0).max()) > LARGE_ROOM_M
+        if whole.n_cells <= config.room_grid_max_cells and not clipped:
             return whole
     if robot is None:
         raise ValueError("grid_mode 'robot' needs the robot pose")
