@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["COLLINEAR_M", "LARGE_ROOM_M", "ROOM_CLIP_M", "ROOM_TOLERANCE_M",
-           "SOCNAV1_MAX_CORNERS", "clip_to_box", "deviation", "room_as_learned",
+           "SOCNAV1_MAX_CORNERS", "clip_to_box", "deviation", "is_clipped", "room_as_learned",
            "within_tolerance"]
 
 SOCNAV1_MAX_CORNERS = 20  # SocNav1 rooms: closed polygons of up to 21 points
@@ -43,6 +43,12 @@ ROOM_TOLERANCE_M = 0.1  # [m] the node's default room_tolerance_m: two cells of 
 #: the margin keeps rooms of about 16 m whole (the crowd benchmark's 16 m square)
 LARGE_ROOM_M = 16.5
 ROOM_CLIP_M = 12.0  # [m] the node's default room_clip_m: 95 % of SocNav1's rooms are within
+
+
+def is_clipped(room: NDArray[np.float64], clip_m: float) -> bool:
+    """Whether the network is given `room` (N, 2) [m] cut to a square of side `clip_m` [m]
+    (0: never): a room larger than any of SocNav1's, more than `LARGE_ROOM_M` across."""
+    return clip_m > 0 and len(room) > 0 and float(np.ptp(room, axis=0).max()) > LARGE_ROOM_M
 
 
 def deviation(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:

@@ -37,11 +37,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..core.room import (
-    LARGE_ROOM_M,
     ROOM_CLIP_M,
     ROOM_TOLERANCE_M,
     SOCNAV1_MAX_CORNERS,
     clip_to_box,
+    is_clipped,
     room_as_learned,
     within_tolerance,
 )
@@ -145,8 +145,7 @@ def learned_room(room: NDArray[np.float64], bounds: Bounds,
     """The room the network is given (module doc, 4.), a large one clipped around `centre`
     [m] (None: never clipped); `room` itself when unchanged."""
     arr = np.ascontiguousarray(room, dtype=np.float64)
-    if centre is not None and bounds.room_clip_m > 0 and len(arr) \
-            and float(np.ptp(arr, axis=0).max()) > LARGE_ROOM_M:
+    if centre is not None and is_clipped(arr, bounds.room_clip_m):
         half = 0.5 * bounds.room_clip_m
         part = clip_to_box(_steps_removed(arr.tobytes(), arr.shape, bounds.room_tolerance_m),
                            centre[0] - half, centre[1] - half, centre[0] + half,

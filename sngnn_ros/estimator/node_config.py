@@ -80,11 +80,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               (0.0, 86400.0)),
     ParamSpec("grid_mode", "auto", "'auto': 'room' while the node has a room whose grid has "
               "at most room_grid_max_cells cells (and room_clip_m does not cut it), else "
-              "'robot'; 'robot': the grid is centred on "
-              "the robot and follows it; 'fixed': corner at fixed_origin_x/y; 'map': the "
-              "geometry of the latched `map` topic's info (must be in global_frame); 'room': "
-              "the room polygon's bounding box, the whole room wherever the robot is "
-              "(grid_width_m/height_m unused)", choices=GRID_MODES),
+              "'robot'; 'robot': the grid is centred on the robot and follows it; 'fixed': "
+              "corner at fixed_origin_x/y; 'map': the geometry of the latched `map` topic's "
+              "info (must be in global_frame); 'room': the room polygon's bounding box, the "
+              "whole room wherever the robot is (grid_width_m/height_m unused)",
+              choices=GRID_MODES),
     ParamSpec("room_grid_max_cells", ROOM_GRID_MAX_CELLS, "grid_mode auto: the largest room "
               "grid [cells] used instead of the robot's window (65536: a 12.8 m square room at "
               "0.05 m); 0 = always the window", (0, MAX_CELLS)),

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from ..core.costmap import GridGeometry, HeadingPolicy
 from ..core.interactions import infer_interactions
-from ..core.room import LARGE_ROOM_M
+from ..core.room import is_clipped
 from ..core.scene import Entity, Interaction, Scene
 from .node_config import MAX_CELLS, EstimatorConfig
 
@@ -385,7 +385,7 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
     where there is a room whose grid has at most ``room_grid_max_cells`` cells, and
     'robot' otherwise: the window's costs inside the room, and the rest of the room too,
     so that a planner across the room never sees its far side as free. A room the network
-    is given clipped around the map's centre (more than `LARGE_ROOM_M` across, with
+    is given clipped around the map's centre (`is_clipped` with
     ``room_clip_m``) keeps the window, whose centre is the robot.
 
     Snapping keeps cell boundaries in place as the robot moves (no sub-cell
@@ -405,8 +405,8 @@ def grid_for(config: EstimatorConfig, robot: Sequence[float] | None,
         return room_grid(room, res)
     if config.grid_mode == "auto" and room is not None and len(room) >= 3:
         whole = _room_cells(room, res)
-        clipped = config.room_clip_m > 0 and float(np.ptp(room, axis=0).max()) > LARGE_ROOM_M
-        if whole.n_cells <= config.room_grid_max_cells and not clipped:
+        if whole.n_cells <= config.room_grid_max_cells and not is_clipped(room,
+                                                                           config.room_clip_m):
             return whole
     if robot is None:
         raise ValueError("grid_mode 'robot' needs the robot pose")
