@@ -261,7 +261,7 @@ def test_service_poses_in_another_frame_are_transformed(rig) -> None:
     room.publish(room_to_polygon(ROOM, "map", now))
     robot.publish(xyyaw_to_pose_stamped(0.0, 0.0, 0.0, "map", now))
     people.publish(entities_to_pose_array((PERSON,), "map", now))
-    r.next_map(0)
+    r.next_map(0, lambda m: any(m.data))  # a map of the scene, not the blank one at activation
     cli = r.client.create_client(srv.GetCompliance, "get_compliance")
     assert cli.wait_for_service(timeout_sec=WAIT)
 
