@@ -67,11 +67,10 @@ FRAME = "map"
 ROS_SUFFIX = " (ros)"  # the replay's records are the layer's name with this
 #: the estimator parameters taken from the layer's in-process configuration
 CONFIG_PARAMS = ("threads", "grid_mode", "room_grid_max_cells", "grid_width_m", "grid_height_m",
-                 "resolution",
-                 "heading_mode", "n_headings", "evaluation", "adaptive_tolerance", "max_cost",
-                 "cost_exponent", "cost_shape", "outside_room_cost", "infer_interactions",
-                 "relevance_radius_m", "max_people", "nearest_people", "motion_horizon_s",
-                 "motion_steps", "motion_min_speed")
+                 "resolution", "heading_mode", "n_headings", "evaluation", "adaptive_tolerance",
+                 "max_cost", "cost_exponent", "cost_shape", "outside_room_cost",
+                 "infer_interactions", "relevance_radius_m", "max_people", "nearest_people",
+                 "motion_horizon_s", "motion_steps", "motion_min_speed")
 #: what a run through ROS adds to `episode_metrics` (module docstring)
 LATENCY_METRICS = ("maps", "map_latency_ms", "map_latency_p95_ms", "map_age_ms",
                    "map_age_periods", "late_periods")
