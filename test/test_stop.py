@@ -269,3 +269,23 @@ def test_many_stops(env, player, client, tmp_path) -> None:
             event, after = "start", rng.uniform(1.0, 4.0)
         stop_at(env, tmp_path, client, Moment(event, after), rng.choice([INT, TERM]),
                 rng.random() < 0.5, params)
+
+
+def test_what_a_stop_leaves_half_built_reports_nothing_and_nothing_else_is_hidden() -> None:
+    """A signal can land inside rclpy's executor constructor (rclpy.spin); its __del__ then
+    fails on an attribute it never got. After the stop that is dropped; before it, every
+    unraisable exception still reaches the hook."""
+    from sngnn_ros.ros import entry
+
+    seen = []
+    hook = entry.quiet_after_stop(seen.append)
+    assert not entry._STOP.is_set()
+    hook("before the stop")
+    assert seen == ["before the stop"]
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            entry.request_stop(signal.SIGINT, None)
+        hook("an executor's __del__ after the stop")
+        assert seen == ["before the stop"]
+    finally:
+        entry._STOP.clear()

@@ -26,6 +26,20 @@ def request_stop(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def quiet_after_stop(hook: Callable[[Any], None]) -> Callable[[Any], None]:
+    """A `sys.unraisablehook` that drops what a stop leaves behind and passes the rest on
+    to `hook`: once a signal asked for the stop (`request_stop`), the KeyboardInterrupt can
+    land inside a constructor (rclpy's executor, made by ``rclpy.spin``), whose object's
+    ``__del__`` then fails on the attributes it never got. That traceback is the stop,
+    not an error (module `run_node`)."""
+
+    def unraisable(args: Any) -> None:
+        if not _STOP.is_set():
+            hook(args)
+
+    return unraisable
+
+
 def stopping() -> bool:
     """A stop was asked for (`request_stop`), or rclpy's context is shut down."""
     return _STOP.is_set() or not rclpy.ok()

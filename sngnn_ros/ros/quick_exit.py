@@ -59,17 +59,19 @@ def run_stoppable(load: Callable[[], Callable[[list[str] | None], int]], args: l
     once with status 0. From then on both signals are a Ctrl-C
     (`sngnn_ros.ros.entry.request_stop`: KeyboardInterrupt in the main thread,
     after rclpy's own handlers, installed by ``rclpy.init``, have shut its
-    context down), which the main's teardown turns into status 0. `after()`
+    context down), which the main's teardown turns into status 0, and what the
+    interrupt leaves half-built reports nothing (`entry.quiet_after_stop`). `after()`
     runs once the main has returned (cleanup a second signal may have cut
     short); then the process ends with `_leave`.
     """
     for sig in _SIGNALS:
         signal.signal(sig, _exit_at_once)
     main = load()
-    from .entry import request_stop
+    from .entry import quiet_after_stop, request_stop
 
     for sig in _SIGNALS:
         signal.signal(sig, request_stop)
+    sys.unraisablehook = quiet_after_stop(sys.unraisablehook)
     try:
         status = main(args)
     except KeyboardInterrupt:
