@@ -98,3 +98,36 @@ def test_kinds_keeps_only_those_tasks_and_picks_among_them(tasks):
     through = [t.key() for t in tasks if t.kind != CONTROL]
     assert [t.key() for t in every] == through
     assert len(run) == 6 and {t.kind for t in run} <= {PEOPLE, OBJECT}
+
+
+def test_the_world_measures_near_its_walls_bodies_and_links_as_over_every_cell(
+        _fixture_scenes_cache):
+    """The world measures walls, bodies and interaction bands only around each of them (a
+    hall's grid has millions of cells); what it blocks and bands is what measuring every
+    cell against everything gives, cell for cell."""
+    from sngnn_ros.offline.navigate.rooms import WorldSettings
+
+    s = WorldSettings()
+    for ls in list(_fixture_scenes_cache)[:40]:
+        if not ls.scene.humans:
+            continue
+        world = RoomWorld(ls.scene, s)
+        g, room = world.grid, ls.scene.room
+        centres = g.cell_centres()
+        free = g.inside(room) & (
+            segment_distance(centres, room[:-1], room[1:]).min(axis=1) >= s.robot_radius)
+        for entities, radius in ((ls.scene.humans, s.person_radius),
+                                 (ls.scene.objects, s.object_radius)):
+            if entities:
+                xy = np.array([(e.x, e.y) for e in entities])
+                near = np.hypot(centres[:, None, 0] - xy[None, :, 0],
+                                centres[:, None, 1] - xy[None, :, 1])
+                free &= (near > radius + s.robot_radius).all(axis=1)
+        np.testing.assert_array_equal(world.blocked, ~free.reshape(g.height, g.width))
+        segments = tuple((seg.p, seg.q) for seg in world.segments) + (
+            ((room[0, 0], room[0, 1]), (room[2, 0], room[2, 1])),)  # and one across the room
+        ends = np.asarray(segments, np.float64)
+        d = segment_distance(centres, ends[:, 0], ends[:, 1]).min(axis=1)
+        band = world.band(segments)
+        np.testing.assert_array_equal(band, (d <= g.resolution).reshape(band.shape))
+        assert band.any()

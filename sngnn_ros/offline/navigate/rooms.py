@@ -28,7 +28,8 @@ from ...core.costmap import GridGeometry
 from ...core.scene import Scene
 from ...estimator.pipeline import InteractionRef
 
-__all__ = ["OBJECT", "PEOPLE", "RoomWorld", "Segment", "WorldSettings", "segment_distance"]
+__all__ = ["OBJECT", "PEOPLE", "RoomWorld", "Segment", "WorldSettings", "points_clear",
+           "segment_distance", "segments_near"]
 
 PEOPLE, OBJECT = "people", "object"  # the kinds of interaction: two people, a person and a thing
 
@@ -63,6 +64,56 @@ def segment_distance(xy: NDArray[np.float64], p: NDArray[np.float64],
     return np.hypot(*np.moveaxis(rel - t[..., None] * pq, -1, 0))
 
 
+def _axis(origin: float, res: float, n: int) -> NDArray[np.float64]:
+    """The cell centres [m] along one axis of a grid, as `GridGeometry.cell_centres` has
+    them."""
+    return origin + (np.arange(n) + 0.5) * res
+
+
+def _window(centres: NDArray[np.float64], lo: float, hi: float, res: float) -> slice:
+    """The cells whose centres lie in [lo - res, hi + res]: every cell whose centre is
+    within lo..hi, and one more each side."""
+    return slice(int(np.searchsorted(centres, lo - res)),
+                 int(np.searchsorted(centres, hi + res, side="right")))
+
+
+def segments_near(grid: GridGeometry, p: NDArray[np.float64], q: NDArray[np.float64],
+                  radius: float) -> NDArray[np.float64]:
+    """(height, width) each cell centre's distance [m] to the nearest segment p[i]-q[i]
+    (S, 2), the same numbers as `segment_distance` over every cell, where that is at most
+    `radius`; larger (+inf where no segment is near) elsewhere. Each segment is measured
+    over the cells of its bounding box grown by `radius` only: every cell within `radius`
+    of it lies there (a large hall's grid has millions of cells)."""
+    cols = _axis(grid.origin_x, grid.resolution, grid.width)
+    rows = _axis(grid.origin_y, grid.resolution, grid.height)
+    out = np.full((grid.height, grid.width), np.inf)
+    for a, b in zip(np.asarray(p, np.float64), np.asarray(q, np.float64), strict=True):
+        lo, hi = np.minimum(a, b) - radius, np.maximum(a, b) + radius
+        cs = _window(cols, lo[0], hi[0], grid.resolution)
+        rs = _window(rows, lo[1], hi[1], grid.resolution)
+        xx, yy = np.meshgrid(cols[cs], rows[rs])
+        if xx.size:
+            d = segment_distance(np.stack([xx.ravel(), yy.ravel()], axis=1), a[None], b[None])
+            np.minimum(out[rs, cs], d.reshape(xx.shape), out=out[rs, cs])
+    return out
+
+
+def points_clear(grid: GridGeometry, xy: NDArray[np.float64],
+                 radius: float) -> NDArray[np.bool_]:
+    """(height, width) whether each cell centre is farther than `radius` [m] from every
+    point (M, 2), each point measured over the cells of its square of side 2 `radius`
+    only (`segments_near`)."""
+    cols = _axis(grid.origin_x, grid.resolution, grid.width)
+    rows = _axis(grid.origin_y, grid.resolution, grid.height)
+    clear = np.ones((grid.height, grid.width), bool)
+    for x, y in np.asarray(xy, np.float64).reshape(-1, 2):
+        cs = _window(cols, x - radius, x + radius, grid.resolution)
+        rs = _window(rows, y - radius, y + radius, grid.resolution)
+        near = np.hypot(cols[cs][None, :] - x, rows[rs][:, None] - y)
+        clear[rs, cs] &= near > radius
+    return clear
+
+
 class RoomWorld:
     """One scene made ready for the planner and the metrics (module docstring)."""
 
@@ -75,17 +126,14 @@ class RoomWorld:
         hi = room.max(axis=0) + settings.margin
         w, h = (int(math.ceil(v)) for v in (hi - lo) / res)
         self.grid = GridGeometry(float(lo[0]), float(lo[1]), res, w, h)
-        centres = self.grid.cell_centres()
-        walls = segment_distance(centres, room[:-1], room[1:]).min(axis=1)
-        free = self.grid.inside(room) & (walls >= settings.robot_radius)
+        walls = segments_near(self.grid, room[:-1], room[1:], settings.robot_radius)
+        free = self.grid.inside(room).reshape(h, w) & (walls >= settings.robot_radius)
         for entities, radius in ((scene.humans, settings.person_radius),
                                  (scene.objects, settings.object_radius)):
             if entities:
                 xy = np.array([(e.x, e.y) for e in entities])
-                near = np.hypot(centres[:, None, 0] - xy[None, :, 0],
-                                centres[:, None, 1] - xy[None, :, 1])
-                free &= (near > radius + settings.robot_radius).all(axis=1)
-        self.blocked = ~free.reshape(h, w)  # impassable for the robot's centre
+                free &= points_clear(self.grid, xy, radius + settings.robot_radius)
+        self.blocked = ~free  # (h, w) impassable for the robot's centre
         #: the people as `SocialMap.costs` takes them (M, 5: x, y, vx, vy, yaw): standing
         self.people = np.array([(e.x, e.y, 0.0, 0.0, e.yaw) for e in scene.humans],
                                np.float64).reshape(-1, 5)
@@ -121,5 +169,5 @@ class RoomWorld:
         if not segments:
             return np.zeros_like(self.blocked)
         ends = np.asarray(segments, np.float64)
-        d = segment_distance(self.grid.cell_centres(), ends[:, 0], ends[:, 1]).min(axis=1)
-        return (d <= self.grid.resolution).reshape(self.blocked.shape)
+        res = self.grid.resolution
+        return segments_near(self.grid, ends[:, 0], ends[:, 1], res) <= res
