@@ -27,7 +27,8 @@ distance from the robot to its nearest person, the mean cost of its human label
 scenes with nobody within 2 m of the robot, by how many people they hold. It shows the
 fall-off the labels ask for, and which crowds the network was never shown; and the
 MSE against the labels of the network's published cost, linear, with cost_exponent 2 and
-stretched by a ramp (--ramp LOW HIGH): what each shape of the map costs against the raters.
+3, disturbing (cost_exponent 1 and 2) and stretched by a ramp (--ramp LOW HIGH): what each
+shape of the map costs against the raters.
 """
 
 from __future__ import annotations
@@ -118,7 +119,8 @@ def profile(data: str, specs: list[str], n_episodes: int, walkers: bool = False
 def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
                ) -> dict[str, float]:
     """MSE against the labels' cost / 100 of the network's cost / 100 as published linear,
-    with ``cost_exponent`` 2 and 3, with ``cost_shape`` disturbing, and stretched by a ramp
+    with ``cost_exponent`` 2 and 3, with ``cost_shape`` disturbing (exponent 1 and 2), and
+    stretched by a ramp
     (costs up to `ramp[0]` free, from `ramp[1]` on full, between stretched to 0..100;
     docs/navigation.md, "a cost ramp")."""
     from sngnn_ros.core.costmap import cost_fraction
@@ -128,6 +130,8 @@ def shaped_mse(label: np.ndarray, model: np.ndarray, ramp: tuple[float, float]
     shapes = {"linear": model, "cost_exponent 2": 100.0 * (model / 100.0) ** 2,
               "cost_exponent 3": 100.0 * (model / 100.0) ** 3,
               "cost_shape disturbing": 100.0 * cost_fraction(compliance, 1.0, "disturbing"),
+              "cost_shape disturbing, cost_exponent 2": 100.0 * cost_fraction(
+                  compliance, 2.0, "disturbing"),
               f"ramp {low:g}..{high:g}": 100.0 * np.clip((model - low) / (high - low), 0, 1)}
     return {name: float(np.mean(((c - label) / 100.0) ** 2)) for name, c in shapes.items()}
 
