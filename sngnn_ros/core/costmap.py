@@ -66,11 +66,14 @@ class GridGeometry:
     def n_cells(self) -> int:
         return self.width * self.height
 
+    def axes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The cell centres [m] along x (width,) and along y (height,)."""
+        return (self.origin_x + (np.arange(self.width) + 0.5) * self.resolution,
+                self.origin_y + (np.arange(self.height) + 0.5) * self.resolution)
+
     def cell_centres(self) -> NDArray[np.float64]:
         """(height * width, 2) cell centres [m], row-major."""
-        cols = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
-        rows = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
-        xx, yy = np.meshgrid(cols, rows)
+        xx, yy = np.meshgrid(*self.axes())
         return np.stack([xx.ravel(), yy.ravel()], axis=1)
 
     def inside(self, poly: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -82,8 +85,7 @@ class GridGeometry:
         (O(cells × most crossings of a row): 2 for a convex room), instead of
         testing every cell against every edge.
         """
-        ys = self.origin_y + (np.arange(self.height) + 0.5) * self.resolution
-        xs = self.origin_x + (np.arange(self.width) + 0.5) * self.resolution
+        xs, ys = self.axes()
         x0, y0, x1, y1 = poly[:-1, 0], poly[:-1, 1], poly[1:, 0], poly[1:, 1]
         py = ys[:, None]
         crosses = (y0 > py) != (y1 > py)  # (rows, edges)

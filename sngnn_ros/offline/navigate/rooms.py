@@ -64,12 +64,6 @@ def segment_distance(xy: NDArray[np.float64], p: NDArray[np.float64],
     return np.hypot(*np.moveaxis(rel - t[..., None] * pq, -1, 0))
 
 
-def _axis(origin: float, res: float, n: int) -> NDArray[np.float64]:
-    """The cell centres [m] along one axis of a grid, as `GridGeometry.cell_centres` has
-    them."""
-    return origin + (np.arange(n) + 0.5) * res
-
-
 def _window(centres: NDArray[np.float64], lo: float, hi: float, res: float) -> slice:
     """The cells whose centres lie in [lo - res, hi + res]: every cell whose centre is
     within lo..hi, and one more each side."""
@@ -84,8 +78,7 @@ def segments_near(grid: GridGeometry, p: NDArray[np.float64], q: NDArray[np.floa
     `radius`; larger (+inf where no segment is near) elsewhere. Each segment is measured
     over the cells of its bounding box grown by `radius` only: every cell within `radius`
     of it lies there (a large hall's grid has millions of cells)."""
-    cols = _axis(grid.origin_x, grid.resolution, grid.width)
-    rows = _axis(grid.origin_y, grid.resolution, grid.height)
+    cols, rows = grid.axes()
     out = np.full((grid.height, grid.width), np.inf)
     for a, b in zip(np.asarray(p, np.float64), np.asarray(q, np.float64), strict=True):
         lo, hi = np.minimum(a, b) - radius, np.maximum(a, b) + radius
@@ -103,8 +96,7 @@ def points_clear(grid: GridGeometry, xy: NDArray[np.float64],
     """(height, width) whether each cell centre is farther than `radius` [m] from every
     point (M, 2), each point measured over the cells of its square of side 2 `radius`
     only (`segments_near`)."""
-    cols = _axis(grid.origin_x, grid.resolution, grid.width)
-    rows = _axis(grid.origin_y, grid.resolution, grid.height)
+    cols, rows = grid.axes()
     clear = np.ones((grid.height, grid.width), bool)
     for x, y in np.asarray(xy, np.float64).reshape(-1, 2):
         cs = _window(cols, x - radius, x + radius, grid.resolution)
