@@ -138,7 +138,9 @@ def _avoidable(world: RoomWorld, start: np.ndarray, goal: np.ndarray,
     """Whether a path from start to goal crosses no interaction, nor the `extra` segments."""
     walls = world.band(tuple((s.p, s.q) for s in world.segments) + extra)
     costs = np.where(world.blocked | walls, np.inf, 1.0)
-    return plan_path(world.grid, costs, tuple(start), tuple(goal)) is not None
+    # only whether a path exists: any complete search of the same moves answers alike, and
+    # the A* search, led by the goal, opens far fewer cells of a large hall than Dijkstra's
+    return plan_path(world.grid, costs, tuple(start), tuple(goal), "astar") is not None
 
 
 def _tasks_of(ls: LabelledScene, rule: TaskRule, settings: WorldSettings) -> list[RoomTask]:
